@@ -1,0 +1,4 @@
+//! One module per subcommand.
+pub mod plan;
+pub mod sim;
+pub mod train;

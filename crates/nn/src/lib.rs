@@ -1,0 +1,8 @@
+//! `nn`: (overview to be written by the crate's owner).
+
+use serde::{Deserialize, Serialize};
+
+/// Settings of the `nn` crate: the `[nn]` table of the config tree.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NnConfig {}
