@@ -1,8 +1,105 @@
-//! `nn`: (overview to be written by the crate's owner).
+//! `nn`: the small, fast f32 neural-network toolkit PPO needs, on the CPU.
+//!
+//! - [`Mlp`]: fully connected network, forward and backward on row-major batches through the `gemm`
+//!   crate's micro-kernels (AVX2/AVX-512 chosen at run time), flat parameters, work buffers
+//!   ([`MlpWork`]) allocated once and reused, so a training step allocates nothing.
+//! - [`Adam`], [`clip_global_norm`], orthogonal initialisation ([`Mlp::init_orthogonal`]).
+//! - [`GaussianPolicy`]: the saved policy (actor + state-independent log-std + observation
+//!   normaliser [`RunningNorm`]) with safetensors save/load and deterministic actions;
+//!   [`gaussian_log_prob`] / [`gaussian_entropy`] for the diagonal Gaussian head.
+//! - [`io`]: safetensors read/write helpers and atomic file writes (used for checkpoints too).
+//!
+//! The crate knows nothing about PPO's loss or about quadrotors. Thread parallelism is left to the
+//! caller (the `ppo` crate splits batches into fixed row chunks), so every function here is
+//! single-threaded and deterministic.
 
 use serde::{Deserialize, Serialize};
 
+pub mod adam;
+mod gemm_ops;
+pub mod io;
+pub mod mlp;
+pub mod normalizer;
+pub mod policy;
+
+pub use adam::{clip_global_norm, global_norm, Adam};
+pub use gemm_ops::{matmul, matmul_a_bt, matmul_at_b};
+pub use mlp::{param_count, Mlp, MlpWork};
+pub use normalizer::RunningNorm;
+pub use policy::{gaussian_entropy, gaussian_log_prob, GaussianPolicy, PolicyHeader, HALF_LN_2PI};
+
+/// Errors of the `nn` crate.
+#[derive(Debug, thiserror::Error)]
+pub enum NnError {
+    /// A configuration field is invalid (the message names it).
+    #[error("invalid nn config: {0}")]
+    Config(String),
+    /// Layer or tensor shapes are inconsistent.
+    #[error("shape error: {0}")]
+    Shape(String),
+    /// A file is not a valid safetensors/policy file.
+    #[error("format error: {0}")]
+    Format(String),
+    /// Reading or writing a file failed.
+    #[error("I/O error: {0}")]
+    Io(String),
+}
+
+/// Hidden-layer nonlinearity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// max(0, x) — the paper's choice.
+    Relu,
+    /// tanh(x).
+    Tanh,
+}
+
 /// Settings of the `nn` crate: the `[nn]` table of the config tree.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct NnConfig {}
+pub struct NnConfig {
+    /// Hidden layer widths of the actor (neurons per layer; paper: [256, 256]).
+    pub actor_hidden: Vec<usize>,
+    /// Hidden layer widths of the critic (neurons per layer; paper: [256, 256]).
+    pub critic_hidden: Vec<usize>,
+    /// Hidden-layer activation: "relu" (paper) or "tanh".
+    pub activation: Activation,
+    /// Normalised observations are clipped to ±this many standard deviations (dimensionless).
+    pub obs_clip: f32,
+}
+
+impl Default for NnConfig {
+    fn default() -> Self {
+        Self { actor_hidden: vec![256, 256], critic_hidden: vec![256, 256], activation: Activation::Relu, obs_clip: 10.0 }
+    }
+}
+
+impl NnConfig {
+    /// Checks every field; the error names the offending one.
+    pub fn validate(&self) -> Result<(), NnError> {
+        for (name, h) in [("nn.actor_hidden", &self.actor_hidden), ("nn.critic_hidden", &self.critic_hidden)] {
+            if h.is_empty() || h.iter().any(|&w| w == 0 || w > 16384) {
+                return Err(NnError::Config(format!("{name} must list 1+ widths in 1..=16384, got {h:?}")));
+            }
+        }
+        if !(self.obs_clip.is_finite() && self.obs_clip > 0.0) {
+            return Err(NnError::Config(format!("nn.obs_clip must be finite and > 0, got {}", self.obs_clip)));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_validation_names_the_field() {
+        assert!(NnConfig::default().validate().is_ok());
+        let c = NnConfig { critic_hidden: vec![], ..Default::default() };
+        assert!(c.validate().unwrap_err().to_string().contains("nn.critic_hidden"));
+        let c = NnConfig { obs_clip: 0.0, ..Default::default() };
+        assert!(c.validate().unwrap_err().to_string().contains("nn.obs_clip"));
+    }
+}

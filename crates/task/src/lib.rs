@@ -1,8 +1,146 @@
-//! `task`: (overview to be written by the crate's owner).
+//! `task`: the minimum-time state-to-state learning task (paper sections 3.2–3.4 and 4.3).
+//!
+//! A vectorised environment ([`QuadEnv`], implementing [`ppo::VecEnv`]) of many quadrotors in the
+//! `sim` simulator. Each control step (100 Hz by default: 10 simulator steps of 1 ms) the policy's
+//! action in [−1, 1]⁴ is mapped to a collective-thrust-and-body-rates command ([`action`]) for the
+//! simulator's rate controller. The observation is the paper's 23 values ([`obs`]). The reward is
+//! the sum of the paper's terms ([`reward`]), including the PMM proxy: at every episode reset a
+//! minimum-time point-mass trajectory from the start state to the goal at rest is planned
+//! (`pmm::state_to_state`, allocation-free) and sampled at the elapsed time. Start positions come
+//! from a curriculum over the start distance ([`curriculum`]). Episodes last 5 s (truncated) and
+//! terminate when the vehicle leaves a box around the goal or its state stops being finite.
+//!
+//! Choices where the paper is silent or ambiguous are listed, with reasons, in `docs/TASK.md`.
+
+pub mod action;
+pub mod curriculum;
+pub mod env;
+pub mod obs;
+pub mod reward;
+
+pub use action::{ActionConfig, ActionMap};
+pub use curriculum::{Curriculum, CurriculumConfig};
+pub use env::QuadEnv;
+pub use obs::{ACT_DIM, OBS_DIM, OBS_LAYOUT};
+pub use reward::{RewardConfig, RewardTerms, TERM_NAMES};
 
 use serde::{Deserialize, Serialize};
 
-/// Settings of the `task` crate: the `[task]` table of the config tree.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+/// Errors of the task crate.
+#[derive(Debug, thiserror::Error)]
+pub enum TaskError {
+    /// A config value is out of its allowed range.
+    #[error("invalid `{field}`: {reason}")]
+    Invalid { field: &'static str, reason: String },
+    /// The simulator configuration is invalid.
+    #[error(transparent)]
+    Sim(#[from] sim::SimError),
+    /// The PMM planner rejected the reference problem.
+    #[error("PMM reference: {0}")]
+    Pmm(#[from] pmm::PmmError),
+}
+
+/// How episodes start (the `[task.start]` table).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct TaskConfig {}
+pub struct StartConfig {
+    /// Start heading drawn uniformly in ±this [rad] (the paper: π).
+    pub heading_range_rad: f64,
+    /// Start velocity: each axis uniform in ±this [m/s] (0: at rest, the paper).
+    pub velocity_range_mps: f64,
+    /// Start tilt: roll and pitch each uniform in ±this [rad] (0: level, the paper).
+    pub tilt_range_rad: f64,
+    /// Share of episodes that start at the goal (position error 0) to practise hovering [0, 1].
+    pub at_goal_share: f64,
+}
+
+impl Default for StartConfig {
+    fn default() -> Self {
+        Self { heading_range_rad: std::f64::consts::PI, velocity_range_mps: 0.0, tilt_range_rad: 0.0, at_goal_share: 0.0 }
+    }
+}
+
+/// Settings of the learning task: the `[task]` table of the config tree.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskConfig {
+    /// Simulator steps per control step [steps]; with `sim.dt_s` = 1 ms, 10 gives 100 Hz control.
+    pub substeps: usize,
+    /// Episode length before truncation [s] (the paper: 5 s).
+    pub episode_s: f64,
+    /// The episode terminates when any axis of `p − p_goal` exceeds this [m]. Must exceed the largest
+    /// curriculum range.
+    pub bounds_half_extent_m: f64,
+    /// Goal position [m, world].
+    pub goal_world: [f64; 3],
+    /// Goal heading [rad].
+    pub goal_yaw_rad: f64,
+    /// Seed of the environments' random draws (each env derives its own stream from it).
+    pub seed: u64,
+    /// Start distribution.
+    pub start: StartConfig,
+    /// Action scaling.
+    pub action: ActionConfig,
+    /// Reward scales.
+    pub reward: RewardConfig,
+    /// Start-distance curriculum.
+    pub curriculum: CurriculumConfig,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            substeps: 10,
+            episode_s: 5.0,
+            bounds_half_extent_m: 30.0,
+            goal_world: [0.0; 3],
+            goal_yaw_rad: 0.0,
+            seed: 0,
+            start: StartConfig::default(),
+            action: ActionConfig::default(),
+            reward: RewardConfig::default(),
+            curriculum: CurriculumConfig::default(),
+        }
+    }
+}
+
+impl TaskConfig {
+    /// Checks every value, naming the offending field.
+    pub fn validate(&self) -> Result<(), TaskError> {
+        use TaskError::Invalid;
+        if self.substeps == 0 {
+            return Err(Invalid { field: "task.substeps", reason: "must be ≥ 1".into() });
+        }
+        if !(self.episode_s.is_finite() && self.episode_s > 0.0) {
+            return Err(Invalid { field: "task.episode_s", reason: format!("must be > 0, got {}", self.episode_s) });
+        }
+        self.curriculum.validate()?;
+        let max_range = self.curriculum.ranges_m.iter().cloned().fold(0.0, f64::max);
+        if !(self.bounds_half_extent_m.is_finite() && self.bounds_half_extent_m > max_range) {
+            return Err(Invalid {
+                field: "task.bounds_half_extent_m",
+                reason: format!("must exceed the largest curriculum range {max_range} m, got {}", self.bounds_half_extent_m),
+            });
+        }
+        if self.goal_world.iter().any(|v| !v.is_finite()) || !self.goal_yaw_rad.is_finite() {
+            return Err(Invalid { field: "task.goal_world", reason: "goal must be finite".into() });
+        }
+        let s = &self.start;
+        for (f, v) in [
+            ("task.start.heading_range_rad", s.heading_range_rad),
+            ("task.start.velocity_range_mps", s.velocity_range_mps),
+            ("task.start.tilt_range_rad", s.tilt_range_rad),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Invalid { field: f, reason: format!("must be finite and ≥ 0, got {v}") });
+            }
+        }
+        if !(0.0..=1.0).contains(&s.at_goal_share) {
+            return Err(Invalid { field: "task.start.at_goal_share", reason: format!("must be in [0, 1], got {}", s.at_goal_share) });
+        }
+        if s.tilt_range_rad >= std::f64::consts::FRAC_PI_2 {
+            return Err(Invalid { field: "task.start.tilt_range_rad", reason: "must be below π/2".into() });
+        }
+        self.reward.validate()
+    }
+}

@@ -4,6 +4,7 @@
 //! (medians over repetitions). Without `--json` the figures are printed for people; with it, stdout
 //! holds one JSON object mapping each key to its value (plus `threads`), and progress goes to stderr.
 
+mod mpc;
 mod pmm;
 mod ppo;
 mod sim;
@@ -36,6 +37,7 @@ pub enum Section {
     Sim,
     Pmm,
     Ppo,
+    Mpc,
 }
 
 /// Arguments of `aerodash bench`.
@@ -76,6 +78,7 @@ pub fn run(args: BenchArgs, global: &Global) -> Result<()> {
             Section::Sim => sim::run(&cfg, args.quick)?,
             Section::Pmm => pmm::run(&cfg, args.quick)?,
             Section::Ppo => ppo::run(&cfg, args.quick)?,
+            Section::Mpc => mpc::run(&cfg, args.quick)?,
         };
         if !args.json {
             for x in &f {

@@ -1,0 +1,510 @@
+//! Three axes, one segment: synchronisation and limited thrust decomposition (LTD).
+//!
+//! # Thrust box
+//! The mass-normalised thrust is `f = a − g_vec` with `g_vec = (0, 0, −g)` (world, z up), limited
+//! to `‖f‖ ≤ F` (`F` = `max_acc_norm_mps2`). We split the ball into a per-axis box of thrust
+//! magnitudes `u = (ux, uy, uz)` with `‖u‖ = F` and `uz ≥ g`; the acceleration intervals are
+//! `x, y: [−ux, ux]`, `z: [−uz − g, uz − g]`. Whatever phase each axis is in at a given time,
+//! every thrust component stays within its box side (scaling an axis's accelerations by `k ∈ (0,1]`
+//! or coasting keeps `|a_z + g| ≤ uz` because `uz ≥ g`), so `‖f‖ ≤ ‖u‖ = F` holds at every instant,
+//! not only at the phase ends.
+//!
+//! # Synchronisation
+//! Each axis's minimum time `T_i(u_i)` is computed; the slowest sets `T = max T_i`, and every other
+//! axis is re-fitted to last exactly `T` with its accelerations scaled by one `k_i ∈ (0, 1]`
+//! ([`crate::axis::fit_duration`]). If some axis has no such `k` (its feasible durations have a gap
+//! containing `T`), `T` is increased (geometric search, then bisection to 1e-9 relative) to the
+//! shortest duration found at which every axis fits.
+//!
+//! # Limited thrust decomposition
+//! Start from equal accelerations `a` on every axis, `2a² + (a + g)² = F²` (box
+//! `u = (a, a, a + g)`, a ≈ 15.999 m/s² for F = 34.32, g = 9.8066). After a synchronised solve, the
+//! thrust actually used on each axis, `w_i = max |a_phase + g_i|` over its phases, lies inside the
+//! box; rescaling `w` onto the sphere (`u ← w F/‖w‖`) moves the thrust that the faster axes leave
+//! unused to the slower ones. Repeat until `F − ‖w‖ ≤ ltd_precision` or `ltd_max_iter` solves. The
+//! fixed point has every moving axis at its full box side with equal minimum times, which is the
+//! least duration over all boxes on the sphere (each `T_i` decreases in `u_i`). The best solve seen
+//! is returned. For rest-to-rest segments the first rescale already lands on the fixed point
+//! (`T_i ∝ √(d_i/u_i)`).
+
+use crate::axis::{self, AxisBounds, AxisProfile};
+use crate::{Limits, PmmError, Sample};
+
+/// One synchronised three-axis segment. `Copy`, allocation-free to build and to sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Segment3 {
+    /// The x, y, z profiles; all last [`Segment3::duration_s`].
+    pub axes: [AxisProfile; 3],
+    duration_s: f64,
+}
+
+impl Segment3 {
+    /// Duration of the segment (s).
+    #[inline]
+    pub fn duration_s(&self) -> f64 {
+        self.duration_s
+    }
+
+    /// Position, velocity and acceleration `t` seconds after the segment's start, in constant time.
+    /// Before 0: the start state; at or after the end: the end state with zero acceleration (at
+    /// rest when the end velocity is zero).
+    #[inline]
+    pub fn sample(&self, t_s: f64) -> Sample {
+        let mut s = Sample::default();
+        // Each axis's own duration may differ from the segment's by round-off: at or after the
+        // segment's end every axis reports its exact end state.
+        let t_s = if t_s >= self.duration_s { f64::INFINITY } else { t_s };
+        for (i, ax) in self.axes.iter().enumerate() {
+            let (p, v, a) = ax.sample(t_s);
+            s.p[i] = p;
+            s.v[i] = v;
+            s.a[i] = a;
+        }
+        s
+    }
+
+    /// Start position (m, world).
+    pub fn start_pos(&self) -> [f64; 3] {
+        [self.axes[0].p0, self.axes[1].p0, self.axes[2].p0]
+    }
+
+    /// End position (m, world).
+    pub fn end_pos(&self) -> [f64; 3] {
+        [self.axes[0].p1, self.axes[1].p1, self.axes[2].p1]
+    }
+
+    /// End velocity (m/s, world).
+    pub fn end_vel(&self) -> [f64; 3] {
+        [self.axes[0].v1, self.axes[1].v1, self.axes[2].v1]
+    }
+}
+
+/// LTD settings (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LtdSettings {
+    /// Stop when the used thrust norm is within this of the limit (m/s²).
+    pub precision_mps2: f64,
+    /// Most synchronised solves per segment.
+    pub max_iter: u32,
+}
+
+impl Default for LtdSettings {
+    fn default() -> Self {
+        Self { precision_mps2: 0.01, max_iter: 20 }
+    }
+}
+
+/// The equal-acceleration thrust box: `2a² + (a + g)² = F²` ⇒ `a = (−g + √(3F² − 2g²))/3`.
+#[inline]
+pub fn equal_box(limits: &Limits) -> [f64; 3] {
+    let (f, g) = (limits.max_acc_norm_mps2, limits.g_mps2);
+    let a = (-g + (3.0 * f * f - 2.0 * g * g).sqrt()) / 3.0;
+    [a, a, a + g]
+}
+
+/// Smallest box side kept (m/s²): keeps the acceleration intervals non-degenerate.
+const MIN_SIDE: f64 = 1e-6;
+
+#[inline]
+fn bounds_of(boxu: &[f64; 3], limits: &Limits) -> [AxisBounds; 3] {
+    let g = limits.g_mps2;
+    let v = limits.max_vel_mps;
+    let bx = AxisBounds { acc_lo_mps2: -boxu[0].max(MIN_SIDE), acc_hi_mps2: boxu[0].max(MIN_SIDE), vel_max_mps: v };
+    let by = AxisBounds { acc_lo_mps2: -boxu[1].max(MIN_SIDE), acc_hi_mps2: boxu[1].max(MIN_SIDE), vel_max_mps: v };
+    let bz = AxisBounds { acc_lo_mps2: -boxu[2] - g, acc_hi_mps2: (boxu[2] - g).max(MIN_SIDE), vel_max_mps: v };
+    [bx, by, bz]
+}
+
+/// A solved segment with what the optimiser needs: the box it was solved in and each axis's
+/// minimum-time profile in that box.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Solved {
+    pub seg: Segment3,
+    pub boxu: [f64; 3],
+    pub tmin: [AxisProfile; 3],
+}
+
+/// Synchronised solve in a fixed box.
+fn sync_in_box(p0: &[f64; 3], v0: &[f64; 3], p1: &[f64; 3], v1: &[f64; 3], boxu: &[f64; 3], limits: &Limits) -> Result<Solved, PmmError> {
+    let b = bounds_of(boxu, limits);
+    let mut tmin = [AxisProfile::default(); 3];
+    let mut t = 0.0f64;
+    for i in 0..3 {
+        tmin[i] = axis::min_time(p0[i], v0[i], p1[i], v1[i], &b[i]).ok_or(PmmError::NoSolution { what: "one-axis minimum-time profile" })?;
+        t = t.max(tmin[i].duration_s());
+    }
+    let fit_axis = |i: usize, t: f64| -> Option<(AxisProfile, f64)> {
+        if tmin[i].duration_s() == t {
+            Some((tmin[i], 1.0))
+        } else {
+            axis::fit_duration(p0[i], v0[i], p1[i], v1[i], &b[i], t)
+        }
+    };
+    // Fits every axis to `t`; on failure returns the first axis that did not fit.
+    let try_fit = |t: f64| -> Result<([AxisProfile; 3], [f64; 3]), usize> {
+        let mut prof = [AxisProfile::default(); 3];
+        let mut k = [1.0; 3];
+        for i in 0..3 {
+            let (p, ki) = fit_axis(i, t).ok_or(i)?;
+            prof[i] = p;
+            k[i] = ki;
+        }
+        Ok((prof, k))
+    };
+    let (prof, t) = match try_fit(t) {
+        Ok((p, _)) => (p, t),
+        Err(mut bad) => {
+            // Fallback: axis `bad` cannot take exactly `t` (a gap in its feasible durations).
+            // Search longer durations, testing the failing axis first (cheap), then all axes.
+            let mut lo = t;
+            let mut step = 1e-3 * t.max(1e-3);
+            let mut found = None;
+            for _ in 0..80 {
+                let hi = lo + step;
+                if fit_axis(bad, hi).is_some() {
+                    match try_fit(hi) {
+                        Ok(pk) => {
+                            found = Some((hi, pk));
+                            break;
+                        }
+                        Err(other) => bad = other,
+                    }
+                }
+                lo = hi;
+                step *= 2.0;
+            }
+            let (mut hi, mut pk) = found.ok_or(PmmError::NoSolution { what: "synchronised three-axis segment" })?;
+            // Bisect down to the gap's edge (1e-9 relative).
+            for _ in 0..60 {
+                if hi - lo <= 1e-9 * hi {
+                    break;
+                }
+                let mid = 0.5 * (lo + hi);
+                if fit_axis(bad, mid).is_none() {
+                    lo = mid;
+                    continue;
+                }
+                match try_fit(mid) {
+                    Ok(x) => {
+                        hi = mid;
+                        pk = x;
+                    }
+                    Err(other) => {
+                        bad = other;
+                        lo = mid;
+                    }
+                }
+            }
+            (pk.0, hi)
+        }
+    };
+    Ok(Solved { seg: Segment3 { axes: prof, duration_s: t }, boxu: *boxu, tmin })
+}
+
+/// Smallest share of the thrust limit every box side keeps (x, y: `u_i ≥ SIDE_FLOOR·F`;
+/// z: `u_z ≥ g + SIDE_FLOOR·F`). An idle axis thus keeps 0.1 % of the limit (on a pure x move the
+/// z floor costs x ≈ 0.06 % of its acceleration, 0.03 % of time), so a later change of its boundary
+/// velocities never meets
+/// a near-zero acceleration interval.
+const SIDE_FLOOR: f64 = 1e-3;
+
+/// `max(λ w_i, floor_i)` with `λ` such that the result lies on the thrust sphere `‖u‖ = F`.
+fn onto_sphere(w: &[f64; 3], limits: &Limits) -> [f64; 3] {
+    let f = limits.max_acc_norm_mps2;
+    let m = SIDE_FLOOR * f;
+    let floor = [m, m, limits.g_mps2 + m];
+    let w = [w[0].max(0.0), w[1].max(0.0), w[2].max(0.0)];
+    let nw = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    if nw == 0.0 {
+        return equal_box(limits);
+    }
+    let mut lambda = f / nw;
+    for _ in 0..4 {
+        let (mut fixed2, mut free2) = (0.0, 0.0);
+        for i in 0..3 {
+            if lambda * w[i] <= floor[i] {
+                fixed2 += floor[i] * floor[i];
+            } else {
+                free2 += w[i] * w[i];
+            }
+        }
+        if free2 == 0.0 || fixed2 >= f * f {
+            break;
+        }
+        let next = ((f * f - fixed2) / free2).sqrt();
+        if next == lambda {
+            break;
+        }
+        lambda = next;
+    }
+    let u = [(lambda * w[0]).max(floor[0]), (lambda * w[1]).max(floor[1]), (lambda * w[2]).max(floor[2])];
+    // Guard the sphere: round-off or an inconsistent fixed set could leave ‖u‖ slightly above F.
+    let nu = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+    if nu > f {
+        let s = f / nu;
+        [u[0] * s, u[1] * s, u[2] * s]
+    } else {
+        u
+    }
+}
+
+/// Thrust magnitude actually used per axis (`max |a + g_i|` over the phases of positive length).
+#[inline]
+fn used_thrust(seg: &Segment3, g: f64) -> [f64; 3] {
+    let mut w = [0.0; 3];
+    for (i, ax) in seg.axes.iter().enumerate() {
+        let gi = if i == 2 { g } else { 0.0 };
+        let (acc, n) = ax.used_accels();
+        let mut m = gi.abs();
+        for a in &acc[..n] {
+            m = m.max((a + gi).abs());
+        }
+        w[i] = m;
+    }
+    w
+}
+
+/// Solves one segment: synchronised in `box0` and, with `ltd`, refined by LTD from there.
+pub(crate) fn solve(
+    p0: &[f64; 3],
+    v0: &[f64; 3],
+    p1: &[f64; 3],
+    v1: &[f64; 3],
+    limits: &Limits,
+    box0: &[f64; 3],
+    ltd: Option<&LtdSettings>,
+) -> Result<Solved, PmmError> {
+    let box0 = onto_sphere(box0, limits);
+    // A warm-started box that no longer suits the boundary velocities may leave no common time:
+    // fall back to the equal box.
+    let mut cur = match sync_in_box(p0, v0, p1, v1, &box0, limits) {
+        Ok(s) => s,
+        Err(_) => sync_in_box(p0, v0, p1, v1, &equal_box(limits), limits)?,
+    };
+    let Some(ltd) = ltd else { return Ok(cur) };
+    let f = limits.max_acc_norm_mps2;
+    let g = limits.g_mps2;
+    let mut best = cur;
+    for _ in 1..ltd.max_iter.max(1) {
+        let w = used_thrust(&cur.seg, g);
+        let norm = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        if f - norm <= ltd.precision_mps2 || cur.seg.duration_s == 0.0 {
+            break;
+        }
+        let nb = onto_sphere(&w, limits);
+        cur = sync_in_box(p0, v0, p1, v1, &nb, limits)?;
+        if cur.seg.duration_s < best.seg.duration_s {
+            best = cur;
+        }
+    }
+    Ok(best)
+}
+
+impl Solved {
+    /// Gradients of the segment duration with respect to the start and end velocities (s per
+    /// m/s).
+    ///
+    /// Without LTD (fixed box) the slowest axis alone sets the duration. With LTD the duration
+    /// `T` at the decomposition's fixed point solves `Σ_i w_i(T, v)² = F²`, where `w_i` is the
+    /// thrust axis `i` uses when fitted to last exactly `T` (least scale): by the implicit-function
+    /// theorem `∂T/∂v_i = −w_i ∂w_i/∂v_i / Σ_k w_k ∂w_k/∂T`. This also covers an axis that needs
+    /// thrust to *lose* time (`∂w/∂T > 0`), which a min-time formula misses. The partial
+    /// derivatives of `w` are finite differences of the closed-form fit (no iteration noise).
+    pub fn gradient(&self, limits: &Limits, ltd: bool) -> ([f64; 3], [f64; 3]) {
+        let t = self.seg.duration_s;
+        let zero = ([0.0; 3], [0.0; 3]);
+        if t <= 0.0 {
+            return zero;
+        }
+        if ltd {
+            if let Some(g) = self.gradient_ltd(limits) {
+                return g;
+            }
+        }
+        let mut slow = 0;
+        for i in 1..3 {
+            if self.tmin[i].duration_s() > self.tmin[slow].duration_s() {
+                slow = i;
+            }
+        }
+        let (a, b) = axis::min_time_gradient(&self.tmin[slow]);
+        let (mut g0, mut g1) = zero;
+        g0[slow] = a;
+        g1[slow] = b;
+        (g0, g1)
+    }
+
+    fn gradient_ltd(&self, limits: &Limits) -> Option<([f64; 3], [f64; 3])> {
+        let t = self.seg.duration_s;
+        let bnd = bounds_of(&self.boxu, limits);
+        let g = limits.g_mps2;
+        let used = |i: usize, v0: f64, v1: f64, tt: f64| -> Option<f64> {
+            let a = &self.seg.axes[i];
+            let (p, _) = axis::fit_duration(a.p0, v0, a.p1, v1, &bnd[i], tt)?;
+            let gi = if i == 2 { g } else { 0.0 };
+            let (acc, n) = p.used_accels();
+            Some(acc[..n].iter().fold(gi, |m, x| m.max((x + gi).abs())))
+        };
+        // One-sided difference, trying +h then −h (a fit may not exist on one side).
+        let diff = |f: &dyn Fn(f64) -> Option<f64>, x: f64, h: f64, w0: f64| -> Option<f64> {
+            if let Some(w) = f(x + h) {
+                return Some((w - w0) / h);
+            }
+            f(x - h).map(|w| (w0 - w) / h)
+        };
+        let mut w = [0.0; 3];
+        let mut dwdt = [0.0; 3];
+        let mut dw0 = [0.0; 3];
+        let mut dw1 = [0.0; 3];
+        let mut den = 0.0;
+        for i in 0..3 {
+            let a = self.seg.axes[i];
+            w[i] = used(i, a.v0, a.v1, t)?;
+            let ht = 1e-7 * t.max(1e-3);
+            dwdt[i] = diff(&|x| used(i, a.v0, a.v1, x), t, ht, w[i])?;
+            let hv = 1e-7 * (1.0 + a.v0.abs().max(a.v1.abs()));
+            dw0[i] = diff(&|x| used(i, x, a.v1, t), a.v0, hv, w[i])?;
+            dw1[i] = diff(&|x| used(i, a.v0, x, t), a.v1, hv, w[i])?;
+            den += w[i] * dwdt[i];
+        }
+        if !(den < 0.0) {
+            return None;
+        }
+        let mut g0 = [0.0; 3];
+        let mut g1 = [0.0; 3];
+        for i in 0..3 {
+            g0[i] = -w[i] * dw0[i] / den;
+            g1[i] = -w[i] * dw1[i] / den;
+        }
+        Some((g0, g1))
+    }
+}
+
+/// Checks a 3-vector argument for finiteness and (for velocities) the per-axis limit.
+#[inline]
+pub(crate) fn check_vec(v: &[f64; 3], field: &'static str) -> Result<(), PmmError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(PmmError::Invalid { field, reason: "must be finite" })
+    }
+}
+
+#[inline]
+pub(crate) fn check_vel(v: &[f64; 3], field: &'static str, limits: &Limits) -> Result<(), PmmError> {
+    check_vec(v, field)?;
+    if v.iter().all(|x| x.abs() <= limits.max_vel_mps) {
+        Ok(())
+    } else {
+        Err(PmmError::Invalid { field, reason: "a component exceeds max_vel (per-axis speed limit)" })
+    }
+}
+
+/// Minimum-time segment from `(p0, v0)` to `(p1, v1)` with LTD. Allocates nothing.
+pub fn segment(p0: [f64; 3], v0: [f64; 3], p1: [f64; 3], v1: [f64; 3], limits: &Limits, ltd: &LtdSettings) -> Result<Segment3, PmmError> {
+    limits.validate()?;
+    check_vec(&p0, "p0")?;
+    check_vec(&p1, "p1")?;
+    check_vel(&v0, "v0", limits)?;
+    check_vel(&v1, "v1", limits)?;
+    Ok(solve(&p0, &v0, &p1, &v1, limits, &equal_box(limits), Some(ltd))?.seg)
+}
+
+/// The RL task's call: minimum-time segment from the current state `(p0, v0)` to `goal` at rest,
+/// with the default LTD settings (0.01 m/s², 20 solves). Allocates nothing; `Segment3` is `Copy`.
+pub fn state_to_state(p0: [f64; 3], v0: [f64; 3], goal: [f64; 3], limits: &Limits) -> Result<Segment3, PmmError> {
+    segment(p0, v0, goal, [0.0; 3], limits, &LtdSettings::default())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lim() -> Limits {
+        Limits::default()
+    }
+
+    fn thrust_norm(a: &[f64; 3], g: f64) -> f64 {
+        (a[0] * a[0] + a[1] * a[1] + (a[2] + g) * (a[2] + g)).sqrt()
+    }
+
+    #[test]
+    fn equal_box_is_on_sphere() {
+        let l = lim();
+        let b = equal_box(&l);
+        assert!((b[0] - 15.999).abs() < 1e-3, "{b:?}");
+        let n = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+        assert!((n - l.max_acc_norm_mps2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ltd_uses_full_thrust_on_a_single_axis_move() {
+        // Pure x move, rest to rest: the optimum puts all thrust left after hovering on x,
+        // a_x = √(F² − g²).
+        let l = lim();
+        let s = state_to_state([0.0; 3], [0.0; 3], [20.0, 0.0, 0.0], &l).unwrap();
+        let ax = (l.max_acc_norm_mps2.powi(2) - l.g_mps2.powi(2)).sqrt();
+        let expect = 2.0 * (20.0 / ax).sqrt();
+        assert!(s.duration_s() <= expect * 1.001, "{} vs {}", s.duration_s(), expect);
+        assert!(s.duration_s() >= expect * (1.0 - 1e-9));
+    }
+
+    #[test]
+    fn ltd_never_slower_than_equal_box_and_respects_thrust() {
+        let l = lim();
+        let cases = [
+            ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [10.0, 3.0, -2.0], [0.0; 3]),
+            ([1.0, -2.0, 3.0], [5.0, -4.0, 2.0], [-3.0, 8.0, 1.0], [0.0; 3]),
+            ([0.0; 3], [20.0, 0.0, 0.0], [1.0, 1.0, 0.0], [3.0, -3.0, 1.0]),
+        ];
+        for (p0, v0, p1, v1) in cases {
+            let eq = solve(&p0, &v0, &p1, &v1, &l, &equal_box(&l), None).unwrap();
+            let s = segment(p0, v0, p1, v1, &l, &LtdSettings::default()).unwrap();
+            assert!(s.duration_s() <= eq.seg.duration_s() + 1e-12);
+            let n = 2000;
+            for i in 0..=n {
+                let smp = s.sample(s.duration_s() * i as f64 / n as f64);
+                assert!(thrust_norm(&smp.a, l.g_mps2) <= l.max_acc_norm_mps2 + 1e-9);
+            }
+            let e = s.sample(s.duration_s());
+            assert_eq!(e.p, p1);
+            assert_eq!(e.v, v1);
+        }
+    }
+
+    #[test]
+    fn state_to_state_rejects_bad_input() {
+        let l = lim();
+        let e = state_to_state([f64::NAN, 0.0, 0.0], [0.0; 3], [1.0; 3], &l).unwrap_err();
+        assert!(e.to_string().contains("p0"), "{e}");
+        let e = state_to_state([0.0; 3], [100.0, 0.0, 0.0], [1.0; 3], &l).unwrap_err();
+        assert!(e.to_string().contains("v0"), "{e}");
+        let e = state_to_state([0.0; 3], [0.0; 3], [1.0, f64::INFINITY, 0.0], &l).unwrap_err();
+        assert!(e.to_string().contains("p1"), "{e}");
+        let bad = Limits { max_acc_norm_mps2: 9.0, ..l };
+        let e = state_to_state([0.0; 3], [0.0; 3], [1.0; 3], &bad).unwrap_err();
+        assert!(e.to_string().contains("max_acc_norm"), "{e}");
+    }
+
+    #[test]
+    fn start_equal_goal_at_rest_is_zero_time() {
+        let s = state_to_state([1.0, 2.0, 3.0], [0.0; 3], [1.0, 2.0, 3.0], &lim()).unwrap();
+        assert_eq!(s.duration_s(), 0.0);
+        let smp = s.sample(0.7);
+        assert_eq!(smp.p, [1.0, 2.0, 3.0]);
+        assert_eq!(smp.v, [0.0; 3]);
+    }
+
+    #[test]
+    fn sync_fits_an_axis_that_must_reverse() {
+        // x has v0 = v1 = 10 over 10 m; y needs ~3 s, so x must dip below zero speed and come
+        // back to fit.
+        let l = Limits { max_acc_norm_mps2: 34.32, max_vel_mps: 90.0, g_mps2: 9.8066 };
+        let eqb = equal_box(&l);
+        let s = solve(&[0.0; 3], &[10.0, 0.0, 0.0], &[10.0, 36.0, 0.0], &[10.0, 0.0, 0.0], &l, &eqb, None).unwrap();
+        let e = s.seg.sample(s.seg.duration_s());
+        assert_eq!(e.p, [10.0, 36.0, 0.0]);
+        assert_eq!(e.v, [10.0, 0.0, 0.0]);
+        assert!(s.seg.duration_s() >= s.tmin[1].duration_s());
+    }
+}

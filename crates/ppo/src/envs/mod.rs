@@ -1,0 +1,3 @@
+//! Built-in environments (for tests, examples and `aerodash train` before the quadrotor task).
+pub mod pointmass;
+pub use pointmass::{PointMassConfig, PointMassEnv};

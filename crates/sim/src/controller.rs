@@ -1,0 +1,312 @@
+//! The body-rate controller: collective thrust and body rates in, motor speed commands out.
+//!
+//! It plays PX4's role below the policy. Every sim step:
+//! 1. rate error `e = ω_des − ω`; integral `∫e dt` (clamped, anti-windup); derivative on the
+//!    measurement (`−Δω/dt`, no kick on command steps);
+//! 2. desired angular acceleration `α = kp ⊙ e + ki ⊙ ∫e − kd ⊙ ω̇_meas` and torque
+//!    `τ = J α + ω × J ω` (gains are per unit inertia, i.e. the torque gains are `kp·J` etc., as in
+//!    the MRS controller; the gyroscopic term cancels the rigid body's own coupling);
+//! 3. collective `F = m · thrust_mps2`;
+//! 4. allocation by the exact inverse of the mixing matrix (its columns are orthogonal):
+//!    `f_i = F/4 + s_x,i τx/(4 l/√2) + s_y,i τy/(4 l/√2) + s_z,i τz/(4κ)` with
+//!    `s_x = (1, −1, −1, 1)`, `s_y = (−1, −1, 1, 1)`, `s_z = (1, −1, 1, −1)`;
+//! 5. saturation into `[f_min, f_max] = c_f [Ω_min², Ω_max²]`, priority roll/pitch > yaw >
+//!    collective: the roll/pitch differential is scaled down (direction kept) only if its spread
+//!    exceeds `f_max − f_min`; yaw is then scaled by the largest factor in [0, 1] that still fits;
+//!    finally the collective is shifted (never the differentials) into the range that is left;
+//! 6. `Ω_des = sqrt(f/c_f)`, then a lead on the motor lag: with `motor_lag_target_s = T > 0` the
+//!    command is `Ω_c = Ω + (Ω_des − Ω) k_mot / T`, which turns the motor's first-order lag
+//!    `k_mot` into an effective `T` (until the command saturates). It uses the measured motor
+//!    speeds (ESC RPM telemetry on a real vehicle) so that it stays right when `k_mot` is
+//!    randomised; its gain uses the model's `k_mot`.
+//!
+//! The model (mass, inertia, arm, κ, c_f, k_mot, limits) is the controller's belief: the nominal
+//! vehicle by default, so under domain randomisation it does not know the sampled values
+//! (`use_true_params = true` gives it the true ones instead). The motor commands are finally
+//! clamped by the simulator to the true vehicle's limits.
+//!
+//! Tuning (a300, k_mot = 0.05 s): with the lead `T = 0.01 s` the rate loop is
+//! `α = kp e` through a 10 ms lag, `T s² + s + kp = 0`; kp = 40 /s gives ωn ≈ 63 rad/s, ζ ≈ 0.8,
+//! a 2 rad/s roll step settles within 5 % in 53 ms with 1.7 % overshoot (test
+//! `rate_step_settles_within_100_ms`, example `rate_step`, docs/SIM.md).
+
+use crate::{invalid, SimError, State, VehicleParams};
+use serde::{Deserialize, Serialize};
+
+/// Collective thrust and body rates: the command the policy gives.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ctbr {
+    /// Mass-normalised collective thrust along +z body [m/s²] (hover: g).
+    pub thrust_mps2: f64,
+    /// Desired body rates (roll, pitch, yaw about body x, y, z) [rad/s].
+    pub rates_body_rad_s: [f64; 3],
+}
+
+impl Ctbr {
+    /// Thrust `g`, zero rates.
+    pub fn hover(params: &VehicleParams) -> Self {
+        Self { thrust_mps2: params.gravity_mps2, rates_body_rad_s: [0.0; 3] }
+    }
+}
+
+/// Gains and options of the rate controller (the `[sim.rate_controller]` table).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RateControllerConfig {
+    /// Proportional gain per unit inertia, per body axis [1/s] (torque gain = kp · J).
+    pub kp_per_s: [f64; 3],
+    /// Integral gain per unit inertia [1/s²].
+    pub ki_per_s2: [f64; 3],
+    /// Derivative gain per unit inertia (on the measured rate) [-].
+    pub kd: [f64; 3],
+    /// Clamp on each axis's integral of the rate error [rad].
+    pub integral_limit_rad: [f64; 3],
+    /// Target effective motor time constant of the lead compensation [s]; 0 turns it off.
+    /// Ignored when not below the model's motor time constant.
+    pub motor_lag_target_s: f64,
+    /// Add the gyroscopic feed-forward `ω × Jω` to the torque.
+    pub gyro_feedforward: bool,
+    /// Give the controller the true (randomised) parameters instead of the nominal ones.
+    pub use_true_params: bool,
+}
+
+impl Default for RateControllerConfig {
+    fn default() -> Self {
+        Self {
+            kp_per_s: [40.0, 40.0, 20.0],
+            ki_per_s2: [0.0; 3],
+            kd: [0.0; 3],
+            integral_limit_rad: [0.5; 3],
+            motor_lag_target_s: 0.01,
+            gyro_feedforward: true,
+            use_true_params: false,
+        }
+    }
+}
+
+impl RateControllerConfig {
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let arrays: [(&str, &[f64; 3]); 4] = [
+            ("sim.rate_controller.kp_per_s", &self.kp_per_s),
+            ("sim.rate_controller.ki_per_s2", &self.ki_per_s2),
+            ("sim.rate_controller.kd", &self.kd),
+            ("sim.rate_controller.integral_limit_rad", &self.integral_limit_rad),
+        ];
+        for (name, a) in arrays {
+            for (i, v) in a.iter().enumerate() {
+                if !(v.is_finite() && *v >= 0.0) {
+                    return Err(invalid(format!("{name}[{i}]"), format!("must be finite and >= 0, got {v}")));
+                }
+            }
+        }
+        let t = self.motor_lag_target_s;
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(invalid("sim.rate_controller.motor_lag_target_s", format!("must be finite and >= 0, got {t}")));
+        }
+        Ok(())
+    }
+}
+
+/// The controller's memory (cleared at every reset).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RateControllerState {
+    /// Integral of the rate error per body axis [rad].
+    pub integral_rad: [f64; 3],
+    /// Body rates at the previous call [rad/s] (for the derivative term).
+    pub prev_omega_body: [f64; 3],
+    /// Whether `prev_omega_body` holds a value (false right after a reset).
+    pub has_prev: bool,
+}
+
+/// Rate controller: gains, the vehicle model it believes in, and its memory.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RateController {
+    /// Gains and options.
+    pub config: RateControllerConfig,
+    /// The vehicle parameters the controller uses (nominal unless `use_true_params`).
+    pub model: VehicleParams,
+    /// Integrator and derivative memory.
+    pub state: RateControllerState,
+}
+
+const SX: [f64; 4] = [1.0, -1.0, -1.0, 1.0];
+const SY: [f64; 4] = [-1.0, -1.0, 1.0, 1.0];
+const SZ: [f64; 4] = [1.0, -1.0, 1.0, -1.0];
+
+/// Per-motor thrusts [N] for collective `thrust_n` [N] and body torque `torque_nm` [N m], inside
+/// `[f_min, f_max]` by the priority roll/pitch > yaw > collective (see the module docs).
+#[inline(always)]
+pub fn allocate(thrust_n: f64, torque_nm: &[f64; 3], arm_m: f64, kappa_m: f64, f_min: f64, f_max: f64) -> [f64; 4] {
+    let inv4a = std::f64::consts::SQRT_2 / (4.0 * arm_m);
+    let inv4k = 1.0 / (4.0 * kappa_m);
+    let range = f_max - f_min;
+    let (tx, ty) = (torque_nm[0] * inv4a, torque_nm[1] * inv4a);
+    let mut d = [0.0; 4];
+    for i in 0..4 {
+        d[i] = SX[i] * tx + SY[i] * ty;
+    }
+    let spread = |v: &[f64; 4]| {
+        let hi = v[0].max(v[1]).max(v[2].max(v[3]));
+        let lo = v[0].min(v[1]).min(v[2].min(v[3]));
+        (lo, hi)
+    };
+    let (lo, hi) = spread(&d);
+    if hi - lo > range {
+        let s = range / (hi - lo);
+        for v in &mut d {
+            *v *= s;
+        }
+    }
+    let tz = torque_nm[2] * inv4k;
+    let z = [SZ[0] * tz, SZ[1] * tz, SZ[2] * tz, SZ[3] * tz];
+    // Largest yaw scale k ∈ [0, 1] with (d_i + k z_i) − (d_j + k z_j) ≤ range for every pair.
+    let mut k: f64 = 1.0;
+    for i in 0..4 {
+        for j in 0..4 {
+            let dz = z[i] - z[j];
+            if dz > 0.0 {
+                k = k.min((range - (d[i] - d[j])) / dz);
+            }
+        }
+    }
+    let k = k.max(0.0);
+    let mut m = [0.0; 4];
+    for i in 0..4 {
+        m[i] = d[i] + k * z[i];
+    }
+    let (lo, hi) = spread(&m);
+    // Collective per motor, shifted into what the differentials leave.
+    let c = (0.25 * thrust_n).min(f_max - hi).max(f_min - lo);
+    let mut f = [0.0; 4];
+    for i in 0..4 {
+        f[i] = (c + m[i]).max(f_min).min(f_max);
+    }
+    f
+}
+
+impl RateController {
+    /// A controller with gains `config` believing in `model`, memory cleared.
+    pub fn new(config: RateControllerConfig, model: VehicleParams) -> Self {
+        Self { config, model, state: RateControllerState::default() }
+    }
+
+    /// Clears the integrator and derivative memory.
+    pub fn reset(&mut self) {
+        self.state = RateControllerState::default();
+    }
+
+    /// Motor speed commands [rad/s] for one sim step of `dt_s` [s] from the current state.
+    /// A non-finite command gives an error and leaves the memory unchanged.
+    #[inline]
+    pub fn motor_commands(&mut self, cmd: &Ctbr, s: &State, dt_s: f64) -> Result<[f64; 4], SimError> {
+        if !cmd.thrust_mps2.is_finite() {
+            return Err(SimError::NonFinite { field: "ctbr.thrust_mps2" });
+        }
+        if !cmd.rates_body_rad_s.iter().all(|r| r.is_finite()) {
+            return Err(SimError::NonFinite { field: "ctbr.rates_body_rad_s" });
+        }
+        let g = &self.config;
+        let m = &self.model;
+        let st = &mut self.state;
+        let w = s.omega_body;
+        let j = m.inertia_kg_m2;
+        let inv_dt = 1.0 / dt_s;
+        let mut tau = [0.0; 3];
+        for i in 0..3 {
+            let e = cmd.rates_body_rad_s[i] - w[i];
+            let lim = g.integral_limit_rad[i];
+            st.integral_rad[i] = (st.integral_rad[i] + e * dt_s).max(-lim).min(lim);
+            let dw = if st.has_prev { (w[i] - st.prev_omega_body[i]) * inv_dt } else { 0.0 };
+            let alpha = g.kp_per_s[i] * e + g.ki_per_s2[i] * st.integral_rad[i] - g.kd[i] * dw;
+            tau[i] = j[i] * alpha;
+        }
+        st.prev_omega_body = w;
+        st.has_prev = true;
+        if g.gyro_feedforward {
+            let h = [j[0] * w[0], j[1] * w[1], j[2] * w[2]];
+            tau[0] += w[1] * h[2] - w[2] * h[1];
+            tau[1] += w[2] * h[0] - w[0] * h[2];
+            tau[2] += w[0] * h[1] - w[1] * h[0];
+        }
+        let cf = m.thrust_coeff_n_per_rad_s2;
+        let (lo, hi) = (m.motor_speed_min_rad_s, m.motor_speed_max_rad_s);
+        let f = allocate(m.mass_kg * cmd.thrust_mps2, &tau, m.arm_length_m, m.torque_coeff_m, cf * lo * lo, cf * hi * hi);
+        let inv_cf = 1.0 / cf;
+        let t = g.motor_lag_target_s;
+        let lead = if t > 0.0 && t < m.motor_time_constant_s { m.motor_time_constant_s / t } else { 1.0 };
+        let mut out = [0.0; 4];
+        for i in 0..4 {
+            let des = (f[i] * inv_cf).sqrt();
+            let o = s.motor_speed_rad_s[i];
+            out[i] = (o + (des - o) * lead).max(lo).min(hi);
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::torque_from_thrusts;
+
+    #[test]
+    fn allocation_inverts_mixing_when_feasible() {
+        let p = VehicleParams::a300();
+        let (fmin, fmax) = p.motor_thrust_range_n();
+        let tau = [0.3, -0.2, 0.05];
+        let f = allocate(12.0, &tau, p.arm_length_m, p.torque_coeff_m, fmin, fmax);
+        let back = torque_from_thrusts(&f, p.arm_length_m, p.torque_coeff_m);
+        for i in 0..3 {
+            assert!((back[i] - tau[i]).abs() < 1e-12, "{i}: {back:?}");
+        }
+        assert!((f.iter().sum::<f64>() - 12.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn saturation_keeps_roll_pitch_then_yaw() {
+        let p = VehicleParams::a300();
+        let (fmin, fmax) = p.motor_thrust_range_n();
+        let (a, k) = (p.arm_length_m, p.torque_coeff_m);
+        // Huge yaw demand at moderate roll: roll kept exactly, yaw reduced, all within limits.
+        let tau = [0.5, 0.0, 5.0];
+        let f = allocate(12.0, &tau, a, k, fmin, fmax);
+        let back = torque_from_thrusts(&f, a, k);
+        assert!((back[0] - 0.5).abs() < 1e-9, "{back:?}");
+        assert!(back[1].abs() < 1e-9);
+        assert!(back[2] > 0.0 && back[2] < 5.0);
+        assert!(f.iter().all(|x| *x >= fmin - 1e-12 && *x <= fmax + 1e-12));
+        // Full thrust with a roll demand: collective gives way, roll is kept.
+        let f = allocate(4.0 * fmax, &[0.5, 0.0, 0.0], a, k, fmin, fmax);
+        let back = torque_from_thrusts(&f, a, k);
+        assert!((back[0] - 0.5).abs() < 1e-9, "{back:?}");
+        assert!(f.iter().sum::<f64>() < 4.0 * fmax);
+        // Impossible roll: direction kept, magnitude scaled.
+        let f = allocate(20.0, &[100.0, 50.0, 0.0], a, k, fmin, fmax);
+        let back = torque_from_thrusts(&f, a, k);
+        assert!((back[0] / back[1] - 2.0).abs() < 1e-9, "{back:?}");
+    }
+
+    #[test]
+    fn hover_command_gives_hover_speed() {
+        let p = VehicleParams::a300();
+        let mut c = RateController::new(RateControllerConfig::default(), p);
+        let s = State::hover_at([0.0; 3], &p);
+        let o = c.motor_commands(&Ctbr::hover(&p), &s, 0.001).unwrap();
+        for x in o {
+            assert!((x - p.hover_motor_speed_rad_s()).abs() < 1e-9, "{o:?}");
+        }
+        let bad = Ctbr { thrust_mps2: f64::NAN, ..Ctbr::hover(&p) };
+        assert_eq!(c.motor_commands(&bad, &s, 0.001), Err(SimError::NonFinite { field: "ctbr.thrust_mps2" }));
+    }
+
+    #[test]
+    fn config_validation_names_field() {
+        let mut c = RateControllerConfig::default();
+        c.kd[1] = -1.0;
+        assert!(c.validate().unwrap_err().to_string().contains("kd[1]"));
+    }
+}

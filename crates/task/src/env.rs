@@ -1,0 +1,642 @@
+//! The vectorised quadrotor environment ([`QuadEnv`]), implementing [`ppo::VecEnv`].
+//!
+//! Every environment slot holds its own vehicle (with per-episode randomised parameters), its own
+//! PCG random stream, its PMM reference and its episode bookkeeping. A batched step runs the slots
+//! in parallel (rayon); they share nothing, and everything that crosses slots (the curriculum, the
+//! metrics) is updated afterwards in slot order, so results do not depend on the thread count.
+
+use crate::action::ActionMap;
+use crate::curriculum::Curriculum;
+use crate::obs::{observe, quat_from_yaw, ObsInputs, ACT_DIM, OBS_DIM};
+use crate::reward::{StepInputs, TERM_NAMES};
+use crate::{TaskConfig, TaskError};
+use ppo::{StepBuffers, VecEnv};
+use rand::{RngExt, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sim::{Ctbr, Quadrotor, State, VehicleParams};
+
+/// One environment: vehicle, random stream, reference and episode state.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Slot {
+    quad: Quadrotor,
+    rng: Pcg64Mcg,
+    /// The episode's start position and velocity (the PMM reference is re-planned from these when a
+    /// checkpoint is loaded, which gives the same segment bit for bit).
+    start_pos_world: [f64; 3],
+    start_vel_world: [f64; 3],
+    #[serde(skip, default = "default_segment")]
+    reference: pmm::Segment3,
+    /// Control steps taken in this episode.
+    steps: u32,
+    prev_action: [f64; 4],
+    /// Curriculum stage the episode started in.
+    stage: usize,
+    /// Undiscounted return so far.
+    ep_return: f64,
+}
+
+fn default_segment() -> pmm::Segment3 {
+    pmm::Segment3::default()
+}
+
+/// What one slot's step reports to the sequential part.
+#[derive(Debug, Clone, Copy, Default)]
+struct Outcome {
+    terms: [f64; 9],
+    done: bool,
+    terminated: bool,
+    final_error_m: f64,
+    ep_return: f64,
+    ep_steps: u32,
+    stage: usize,
+}
+
+/// Metrics accumulated between two `take_metrics` calls.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct Accum {
+    term_sums: [f64; 9],
+    steps: u64,
+    episodes: u64,
+    terminated: u64,
+    final_err_sq: f64,
+    final_within_1m: u64,
+}
+
+/// The state saved into checkpoints.
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    slots: Vec<Slot>,
+    curriculum: Curriculum,
+    total_steps: u64,
+    accum: Accum,
+}
+
+/// Many quadrotors learning the state-to-state task.
+pub struct QuadEnv {
+    cfg: TaskConfig,
+    sim_cfg: sim::SimConfig,
+    nominal: VehicleParams,
+    limits: pmm::Limits,
+    action_map: ActionMap,
+    max_steps: u32,
+    slots: Vec<Slot>,
+    outcomes: Vec<Outcome>,
+    curriculum: Curriculum,
+    total_steps: u64,
+    accum: Accum,
+}
+
+/// Per-slot seed: splitmix64 of the base seed and the slot index (independent streams).
+fn slot_seed(seed: u64, index: usize) -> u64 {
+    let mut z = seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0xD1B5_4A32_D192_ED03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn norm3(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+impl QuadEnv {
+    /// Builds `num_envs` environments from the task, simulator and planner settings.
+    pub fn new(
+        num_envs: usize,
+        cfg: &TaskConfig,
+        sim_cfg: &sim::SimConfig,
+        limits: pmm::Limits,
+    ) -> Result<Self, TaskError> {
+        cfg.validate()?;
+        sim_cfg.validate()?;
+        if num_envs == 0 {
+            return Err(TaskError::Invalid { field: "ppo.num_envs", reason: "must be ≥ 1".into() });
+        }
+        let nominal = sim_cfg.resolve_vehicle()?;
+        let g = sim_cfg.gravity_mps2;
+        let (_, f_max) = nominal.motor_thrust_range_n();
+        let action_map = ActionMap::new(&cfg.action, 4.0 * f_max / nominal.mass_kg, g)?;
+        let max_steps = ((cfg.episode_s / (sim_cfg.dt_s * cfg.substeps as f64)).round() as u32).max(1);
+        let quad = sim_cfg.make_quadrotor(cfg.goal_world)?;
+        let slots = (0..num_envs)
+            .map(|i| Slot {
+                quad: quad.clone(),
+                rng: Pcg64Mcg::seed_from_u64(slot_seed(cfg.seed, i)),
+                start_pos_world: cfg.goal_world,
+                start_vel_world: [0.0; 3],
+                reference: pmm::Segment3::default(),
+                steps: 0,
+                prev_action: [0.0; 4],
+                stage: 0,
+                ep_return: 0.0,
+            })
+            .collect();
+        Ok(Self {
+            cfg: cfg.clone(),
+            sim_cfg: sim_cfg.clone(),
+            nominal,
+            limits,
+            action_map,
+            max_steps,
+            slots,
+            outcomes: vec![Outcome::default(); num_envs],
+            curriculum: Curriculum::new(cfg.curriculum.clone()),
+            total_steps: 0,
+            accum: Accum::default(),
+        })
+    }
+
+    /// The current curriculum (stage, window, promotion steps).
+    pub fn curriculum(&self) -> &Curriculum {
+        &self.curriculum
+    }
+
+    /// The resolved action map.
+    pub fn action_map(&self) -> &ActionMap {
+        &self.action_map
+    }
+
+    /// Control steps per episode.
+    pub fn max_steps(&self) -> u32 {
+        self.max_steps
+    }
+
+    /// The state of slot `i`'s vehicle.
+    pub fn vehicle_state(&self, i: usize) -> &State {
+        &self.slots[i].quad.state
+    }
+}
+
+/// Everything a slot needs from the environment (shared, read-only during a parallel step).
+struct Shared<'a> {
+    cfg: &'a TaskConfig,
+    sim_cfg: &'a sim::SimConfig,
+    nominal: &'a VehicleParams,
+    limits: &'a pmm::Limits,
+    action_map: &'a ActionMap,
+    max_steps: u32,
+    stage: usize,
+    range_m: f64,
+}
+
+impl Slot {
+    fn reset(&mut self, sh: &Shared) {
+        let cfg = sh.cfg;
+        let r = sh.range_m;
+        let at_goal = cfg.start.at_goal_share > 0.0 && self.rng.random_range(0.0..1.0) < cfg.start.at_goal_share;
+        let mut p = cfg.goal_world;
+        if !at_goal && r > 0.0 {
+            for k in 0..3 {
+                p[k] += self.rng.random_range(-r..=r);
+            }
+        }
+        let h = cfg.start.heading_range_rad;
+        let yaw = if h > 0.0 { self.rng.random_range(-h..=h) } else { 0.0 };
+        let mut v = [0.0; 3];
+        let vr = cfg.start.velocity_range_mps;
+        if vr > 0.0 {
+            for vk in &mut v {
+                *vk = self.rng.random_range(-vr..=vr);
+            }
+        }
+        let params = sh.sim_cfg.randomization.sample(sh.nominal, &mut self.rng);
+        let mut state = State::hover_at_yaw(p, yaw, &params);
+        let tr = cfg.start.tilt_range_rad;
+        if tr > 0.0 {
+            let roll = self.rng.random_range(-tr..=tr);
+            let pitch = self.rng.random_range(-tr..=tr);
+            // q = q_yaw ⊗ q_pitch ⊗ q_roll (ZYX).
+            let (cr, sr) = ((0.5 * roll).cos(), (0.5 * roll).sin());
+            let (cp, sp) = ((0.5 * pitch).cos(), (0.5 * pitch).sin());
+            let (cy, sy) = ((0.5 * yaw).cos(), (0.5 * yaw).sin());
+            state.quat_body_to_world = [
+                cy * cp * cr + sy * sp * sr,
+                cy * cp * sr - sy * sp * cr,
+                cy * sp * cr + sy * cp * sr,
+                sy * cp * cr - cy * sp * sr,
+            ];
+        } else {
+            state.quat_body_to_world = quat_from_yaw(yaw);
+        }
+        state.vel_world = v;
+        self.quad.reset(state, params);
+        self.start_pos_world = p;
+        self.start_vel_world = v;
+        self.replan(sh.limits, cfg.goal_world);
+        self.steps = 0;
+        self.prev_action = [0.0; 4];
+        self.stage = sh.stage;
+        self.ep_return = 0.0;
+    }
+
+    fn replan(&mut self, limits: &pmm::Limits, goal: [f64; 3]) {
+        // The reference problem is always feasible for validated limits; should the planner still
+        // fail, the reference degenerates to the goal at rest (documented), never a panic.
+        self.reference = pmm::state_to_state(self.start_pos_world, self.start_vel_world, goal, limits)
+            .or_else(|_| pmm::state_to_state(goal, [0.0; 3], goal, limits))
+            .unwrap_or_default();
+    }
+
+    fn observe(&self, cfg: &TaskConfig, out: &mut [f32]) {
+        let s = &self.quad.state;
+        observe(
+            &ObsInputs {
+                vel_world: s.vel_world,
+                quat_body_to_world: s.quat_body_to_world,
+                pos_world: s.pos_world,
+                goal_world: cfg.goal_world,
+                goal_yaw_rad: cfg.goal_yaw_rad,
+                omega_body: s.omega_body,
+                prev_action: self.prev_action,
+            },
+            out,
+        );
+        // A diverged state never reaches the policy as NaN: such episodes terminate, and their
+        // final observation is zeroed where non-finite.
+        for o in out.iter_mut() {
+            if !o.is_finite() {
+                *o = 0.0;
+            }
+        }
+    }
+
+    /// One control step. Writes the next observation (after an auto-reset) and, when the episode
+    /// ended, the final observation.
+    fn step(&mut self, sh: &Shared, raw_action: &[f32], obs: &mut [f32], final_obs: &mut [f32]) -> Outcome {
+        let cfg = sh.cfg;
+        let raw = [raw_action[0] as f64, raw_action[1] as f64, raw_action[2] as f64, raw_action[3] as f64];
+        let (thrust, rates, action) = sh.action_map.map(raw);
+        let cmd = Ctbr { thrust_mps2: thrust, rates_body_rad_s: rates };
+        let prev_pos = self.quad.state.pos_world;
+        let dt = sh.sim_cfg.dt_s;
+        let mut crashed = false;
+        for _ in 0..cfg.substeps {
+            if self.quad.step_ctbr(&cmd, dt).is_err() {
+                crashed = true;
+                break;
+            }
+        }
+        self.steps += 1;
+        let t = self.steps as f64 * dt * cfg.substeps as f64;
+        let s = &self.quad.state;
+        let rel = [s.pos_world[0] - cfg.goal_world[0], s.pos_world[1] - cfg.goal_world[1], s.pos_world[2] - cfg.goal_world[2]];
+        let finite = s.is_finite();
+        crashed |= !finite;
+        let out_of_bounds = finite && rel.iter().any(|d| d.abs() > cfg.bounds_half_extent_m);
+        let terminated = crashed || out_of_bounds;
+        let reference = self.reference.sample(t);
+        let mut terms = if finite {
+            cfg.reward
+                .terms(&StepInputs {
+                    pos_world: s.pos_world,
+                    prev_pos_world: prev_pos,
+                    vel_world: s.vel_world,
+                    acc_world: self.quad.last_accel_world(),
+                    omega_body: s.omega_body,
+                    yaw_rad: s.yaw_rad(),
+                    goal_world: cfg.goal_world,
+                    goal_yaw_rad: cfg.goal_yaw_rad,
+                    action,
+                    prev_action: self.prev_action,
+                    pmm_pos_world: reference.p,
+                    pmm_vel_world: reference.v,
+                    crashed: terminated,
+                })
+                .as_array()
+        } else {
+            let mut a = [0.0; 9];
+            a[8] = -cfg.reward.crash_penalty.abs();
+            a
+        };
+        for x in &mut terms {
+            *x *= cfg.reward.scale;
+        }
+        let r: f64 = terms.iter().sum();
+        self.ep_return += r;
+        self.prev_action = action;
+        let truncated = !terminated && self.steps >= sh.max_steps;
+        let done = terminated || truncated;
+        let mut out = Outcome { terms, done, terminated, ..Default::default() };
+        if done {
+            self.observe(cfg, final_obs);
+            out.final_error_m = if finite { norm3(rel) } else { f64::INFINITY };
+            out.ep_return = self.ep_return;
+            out.ep_steps = self.steps;
+            out.stage = self.stage;
+            self.reset(sh);
+        }
+        self.observe(cfg, obs);
+        out
+    }
+}
+
+/// Borrows the read-only parts of a `QuadEnv` as a [`Shared`] (a macro so that the borrow stays
+/// disjoint from `slots` and `outcomes`, which the parallel step mutates).
+macro_rules! shared {
+    ($env:expr) => {
+        Shared {
+            cfg: &$env.cfg,
+            sim_cfg: &$env.sim_cfg,
+            nominal: &$env.nominal,
+            limits: &$env.limits,
+            action_map: &$env.action_map,
+            max_steps: $env.max_steps,
+            stage: $env.curriculum.stage,
+            range_m: $env.curriculum.range_m(),
+        }
+    };
+}
+
+impl VecEnv for QuadEnv {
+    fn num_envs(&self) -> usize {
+        self.slots.len()
+    }
+
+    fn obs_dim(&self) -> usize {
+        OBS_DIM
+    }
+
+    fn act_dim(&self) -> usize {
+        ACT_DIM
+    }
+
+    fn reset_all(&mut self, obs: &mut [f32]) {
+        let sh = shared!(self);
+        let cfg = &self.cfg;
+        self.slots.par_iter_mut().zip(obs.par_chunks_mut(OBS_DIM)).for_each(|(slot, o)| {
+            slot.reset(&sh);
+            slot.observe(cfg, o);
+        });
+    }
+
+    fn step(&mut self, actions: &[f32], out: &mut StepBuffers) {
+        let n = self.slots.len();
+        assert_eq!(actions.len(), n * ACT_DIM, "actions: expected {} values", n * ACT_DIM);
+        {
+            let sh = shared!(self);
+            self.slots
+                .par_iter_mut()
+                .zip(actions.par_chunks(ACT_DIM))
+                .zip(out.obs.par_chunks_mut(OBS_DIM))
+                .zip(out.final_obs.par_chunks_mut(OBS_DIM))
+                .zip(self.outcomes.par_iter_mut())
+                .with_min_len(8)
+                .for_each(|((((slot, a), o), fo), oc)| {
+                    *oc = slot.step(&sh, a, o, fo);
+                });
+        }
+        self.total_steps += n as u64;
+        for (i, oc) in self.outcomes.iter().enumerate() {
+            out.reward[i] = oc.terms.iter().sum::<f64>() as f32;
+            out.terminated[i] = oc.terminated;
+            out.truncated[i] = oc.done && !oc.terminated;
+            for (s, t) in self.accum.term_sums.iter_mut().zip(oc.terms) {
+                *s += t;
+            }
+            self.accum.steps += 1;
+            if oc.done {
+                self.accum.episodes += 1;
+                self.accum.terminated += oc.terminated as u64;
+                let e = if oc.final_error_m.is_finite() { oc.final_error_m } else { 1e3 };
+                self.accum.final_err_sq += e * e;
+                self.accum.final_within_1m += (e < 1.0) as u64;
+                self.curriculum.record(oc.stage, oc.final_error_m, self.total_steps);
+            }
+        }
+    }
+
+    fn take_metrics(&mut self) -> Vec<(String, f64)> {
+        let a = std::mem::take(&mut self.accum);
+        let per_step = |x: f64| if a.steps > 0 { x / a.steps as f64 } else { f64::NAN };
+        let per_ep = |x: f64| if a.episodes > 0 { x / a.episodes as f64 } else { f64::NAN };
+        let mut m: Vec<(String, f64)> =
+            TERM_NAMES.iter().zip(a.term_sums).map(|(n, s)| (n.to_string(), per_step(s))).collect();
+        m.push(("stage".into(), self.curriculum.stage as f64));
+        m.push(("start_range_m".into(), self.curriculum.range_m()));
+        m.push(("curriculum_rmse_m".into(), self.curriculum.rmse_m()));
+        m.push(("episodes".into(), a.episodes as f64));
+        m.push(("terminated_frac".into(), per_ep(a.terminated as f64)));
+        m.push(("final_err_rmse_m".into(), per_ep(a.final_err_sq).sqrt()));
+        m.push(("final_within_1m_frac".into(), per_ep(a.final_within_1m as f64)));
+        m
+    }
+
+    fn save_state(&self) -> Vec<u8> {
+        let saved = Saved {
+            slots: self.slots.clone(),
+            curriculum: self.curriculum.clone(),
+            total_steps: self.total_steps,
+            accum: self.accum.clone(),
+        };
+        serde_json::to_vec(&saved).expect("environment state serialises")
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let saved: Saved = serde_json::from_slice(bytes).map_err(|e| format!("environment state: {e}"))?;
+        if saved.slots.len() != self.slots.len() {
+            return Err(format!(
+                "environment state holds {} environments, the config asks for {}",
+                saved.slots.len(),
+                self.slots.len()
+            ));
+        }
+        self.slots = saved.slots;
+        let goal = self.cfg.goal_world;
+        let limits = self.limits;
+        for s in &mut self.slots {
+            s.replan(&limits, goal);
+        }
+        self.curriculum = saved.curriculum;
+        self.total_steps = saved.total_steps;
+        self.accum = saved.accum;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env(n: usize, seed: u64) -> QuadEnv {
+        let cfg = TaskConfig { seed, ..Default::default() };
+        let sim_cfg = sim::SimConfig::default();
+        QuadEnv::new(n, &cfg, &sim_cfg, pmm::Limits::from_config(&pmm::PmmConfig::default())).unwrap()
+    }
+
+    /// Deterministic pseudo-random actions, including extreme and NaN values.
+    fn actions(n: usize, k: usize, wild: bool) -> Vec<f32> {
+        (0..n * ACT_DIM)
+            .map(|i| {
+                let h = slot_seed(k as u64, i);
+                let u = (h >> 11) as f64 / (1u64 << 53) as f64;
+                if wild {
+                    match h % 11 {
+                        0 => f32::NAN,
+                        1 => f32::INFINITY,
+                        2 => -1e30,
+                        3 => 7.0,
+                        _ => (4.0 * u - 2.0) as f32,
+                    }
+                } else {
+                    (0.6 * u - 0.3) as f32
+                }
+            })
+            .collect()
+    }
+
+    fn run(e: &mut QuadEnv, steps: usize, from: usize, wild: bool) -> Vec<u32> {
+        let n = e.num_envs();
+        let mut out = StepBuffers::new(n, OBS_DIM);
+        let mut bits = Vec::new();
+        for k in from..from + steps {
+            e.step(&actions(n, k, wild), &mut out);
+            bits.extend(out.obs.iter().map(|x| x.to_bits()));
+            bits.extend(out.reward.iter().map(|x| x.to_bits()));
+            bits.extend(out.terminated.iter().zip(&out.truncated).map(|(a, b)| *a as u32 + 2 * *b as u32));
+        }
+        bits
+    }
+
+    #[test]
+    fn reference_starts_at_the_start_and_ends_at_the_goal_at_rest() {
+        let mut e = env(8, 3);
+        let mut obs = vec![0f32; 8 * OBS_DIM];
+        e.curriculum.stage = 3; // ±20 m starts
+        e.reset_all(&mut obs);
+        for s in &e.slots {
+            let r0 = s.reference.sample(0.0);
+            for k in 0..3 {
+                assert!((r0.p[k] - s.start_pos_world[k]).abs() < 1e-9);
+                assert!((r0.p[k] - s.quad.state.pos_world[k]).abs() < 1e-9);
+            }
+            let d = s.reference.duration_s();
+            assert!(d > 0.0 && d.is_finite());
+            for t in [d, d + 1.0, 100.0] {
+                let r = s.reference.sample(t);
+                for k in 0..3 {
+                    assert!((r.p[k] - e.cfg.goal_world[k]).abs() < 1e-6, "t {t}: {:?}", r.p);
+                    assert!(r.v[k].abs() < 1e-9);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn starts_follow_the_curriculum_range_and_are_at_rest() {
+        let mut e = env(64, 1);
+        let mut obs = vec![0f32; 64 * OBS_DIM];
+        e.reset_all(&mut obs);
+        for (i, s) in e.slots.iter().enumerate() {
+            assert!(s.start_pos_world.iter().all(|p| p.abs() <= 1.0));
+            assert_eq!(&obs[i * OBS_DIM..i * OBS_DIM + 3], &[0.0, 0.0, 0.0]);
+            assert_eq!(&obs[i * OBS_DIM + 12..i * OBS_DIM + 15], &s.start_pos_world.map(|x| x as f32));
+        }
+        let spread = e.slots.iter().map(|s| s.start_pos_world[0]).fold(0.0f64, |a, b| a.max(b.abs()));
+        assert!(spread > 0.5, "starts are not spread over the range: {spread}");
+    }
+
+    #[test]
+    fn wild_actions_never_give_non_finite_values() {
+        let mut e = env(16, 5);
+        let mut obs = vec![0f32; 16 * OBS_DIM];
+        e.curriculum.stage = 3;
+        e.reset_all(&mut obs);
+        let mut out = StepBuffers::new(16, OBS_DIM);
+        let mut ended = 0;
+        for k in 0..600 {
+            e.step(&actions(16, k, true), &mut out);
+            assert!(out.obs.iter().all(|x| x.is_finite()), "step {k}");
+            assert!(out.final_obs.iter().all(|x| x.is_finite()), "step {k}");
+            assert!(out.reward.iter().all(|x| x.is_finite()), "step {k}: {:?}", out.reward);
+            for i in 0..16 {
+                assert!(!(out.terminated[i] && out.truncated[i]));
+                ended += (out.terminated[i] || out.truncated[i]) as usize;
+            }
+        }
+        assert!(ended > 0, "600 steps of wild actions ended no episode");
+        let m = e.take_metrics();
+        assert!(m.iter().all(|(n, v)| v.is_finite() || n == "curriculum_rmse_m"), "{m:?}");
+    }
+
+    #[test]
+    fn episodes_truncate_at_five_seconds() {
+        // Nominal vehicles: with randomised mass a hover command is not a hover (the controller
+        // converts the mass-normalised thrust with the nominal mass).
+        let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
+        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let mut e = QuadEnv::new(4, &TaskConfig { seed: 2, ..Default::default() }, &sim_cfg, lim).unwrap();
+        let mut obs = vec![0f32; 4 * OBS_DIM];
+        e.reset_all(&mut obs);
+        let mut out = StepBuffers::new(4, OBS_DIM);
+        let hover = vec![0f32; 4 * ACT_DIM];
+        for k in 0..500 {
+            e.step(&hover, &mut out);
+            let last = k == 499;
+            for i in 0..4 {
+                assert!(!out.terminated[i], "hovering near the goal terminated at step {k}");
+                assert_eq!(out.truncated[i], last, "step {k}");
+            }
+        }
+        // Truncated episodes of a hover command from ±1 m starts end where they started (≤ √3 m).
+        let m: std::collections::HashMap<_, _> = e.take_metrics().into_iter().collect();
+        assert_eq!(m["episodes"], 4.0);
+        assert!(m["final_err_rmse_m"] < 1.8, "{m:?}");
+    }
+
+    #[test]
+    fn same_seed_same_bits_whatever_the_thread_count() {
+        let go = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut e = env(33, 9);
+                let mut obs = vec![0f32; 33 * OBS_DIM];
+                e.reset_all(&mut obs);
+                run(&mut e, 120, 0, true)
+            })
+        };
+        let a = go(1);
+        assert_eq!(a, go(2));
+        assert_eq!(a, go(3));
+        let mut other = env(33, 10);
+        let mut obs = vec![0f32; 33 * OBS_DIM];
+        other.reset_all(&mut obs);
+        assert_ne!(a, run(&mut other, 120, 0, true), "a different seed gave the same rollout");
+    }
+
+    #[test]
+    fn save_and_load_continue_bit_for_bit_with_the_curriculum() {
+        let mut a = env(12, 4);
+        let mut obs = vec![0f32; 12 * OBS_DIM];
+        a.reset_all(&mut obs);
+        run(&mut a, 70, 0, false);
+        a.curriculum.stage = 2;
+        a.curriculum.window.push_back(1.5);
+        a.curriculum.promoted_at_steps = vec![100, 200];
+        let saved = a.save_state();
+        let tail_a = run(&mut a, 300, 70, false);
+        let mut b = env(12, 777); // different seed: everything must come from the saved state
+        b.load_state(&saved).unwrap();
+        assert_eq!(b.curriculum.stage, 2);
+        assert_eq!(b.curriculum.promoted_at_steps, vec![100, 200]);
+        let tail_b = run(&mut b, 300, 70, false);
+        assert_eq!(tail_a, tail_b);
+        assert!(env(5, 0).load_state(&saved).unwrap_err().contains("12 environments"));
+        assert!(env(5, 0).load_state(b"garbage").is_err());
+    }
+
+    #[test]
+    fn invalid_config_is_rejected_naming_the_field() {
+        let sim_cfg = sim::SimConfig::default();
+        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let cfg = TaskConfig { bounds_half_extent_m: 10.0, ..Default::default() };
+        let e = QuadEnv::new(2, &cfg, &sim_cfg, lim).err().unwrap();
+        assert!(e.to_string().contains("bounds_half_extent_m"), "{e}");
+        let cfg = TaskConfig { substeps: 0, ..Default::default() };
+        assert!(QuadEnv::new(2, &cfg, &sim_cfg, lim).err().unwrap().to_string().contains("substeps"));
+        let mut cfg = TaskConfig::default();
+        cfg.reward.k_goal = f64::NAN;
+        assert!(QuadEnv::new(2, &cfg, &sim_cfg, lim).err().unwrap().to_string().contains("k_goal"));
+        assert!(QuadEnv::new(0, &TaskConfig::default(), &sim_cfg, lim).is_err());
+    }
+}

@@ -1,0 +1,345 @@
+//! The reward terms of the paper (section 3.4, Table 1), one function each.
+//!
+//! All terms are evaluated once per control step (100 Hz) on the state after the step. The paper's
+//! Table 1 prints some penalty scales as positive (K_ω, K_τ, K_c) although the text calls those terms
+//! penalties; here every penalty scale is stored as given in the config and the functions apply
+//! `-|K|`, so a penalty is negative whatever sign the config (or Table 1) uses. See docs/TASK.md.
+
+use serde::{Deserialize, Serialize};
+
+/// Scales and constants of the reward (the `[task.reward]` table). Defaults: Table 1 of the paper.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// K_g: distance-to-goal scale [1/step]. Reward `K_g (1 − ‖p − p_g‖/G)`.
+    pub k_goal: f64,
+    /// G: the convergence radius in the distance term [m]. The paper does not give it; the default
+    /// (40 m) keeps `1 − d/G` within about [−0.7, 1] over the ±20 m start cube, so the term is a
+    /// gentle pull everywhere rather than a large negative offset.
+    pub goal_radius_m: f64,
+    /// K_φ: heading penalty scale [1/(rad·step)]; applied as `−|K_φ| |φ − φ_g|`.
+    pub k_heading: f64,
+    /// K_s: stay-at-goal scale [1/(m²·step)]; reward `K_s (p_t − p_{t−1})·(p_g − p_t)` (see
+    /// [`stay_at_goal`]).
+    pub k_stay: f64,
+    /// K_a: acceleration penalty scale [1/((m/s²)·step)]; applied as `−|K_a| ‖a‖`.
+    pub k_acc: f64,
+    /// K_ω: angular-velocity penalty scale [1/((rad/s)·step)]; applied as `−|K_ω| ‖ω‖`.
+    pub k_omega: f64,
+    /// K_τ: thrust-smoothing penalty scale [1/step per unit of normalised action]; `−|K_τ| |τ_t − τ_{t−1}|`.
+    pub k_thrust_smooth: f64,
+    /// K_c: commanded-rate smoothing penalty scale [1/step per unit of normalised action];
+    /// `−|K_c| ‖ω^c_t − ω^c_{t−1}‖`.
+    pub k_rate_smooth: f64,
+    /// k_p^PMM: PMM position-tracking penalty scale [1/(m·step)]; `−|k_p| ‖p − p_PMM(t)‖`.
+    pub k_pmm_pos: f64,
+    /// k_v^PMM: PMM velocity-tracking penalty scale [1/((m/s)·step)]; `−|k_v| ‖v − v_PMM(t)‖`.
+    pub k_pmm_vel: f64,
+    /// Reward added once when an episode terminates early (out of bounds or non-finite state)
+    /// [reward units]; applied as `−|value|`. Not in the paper: without it, a policy whose step
+    /// rewards are mostly negative learns to leave the box early. See docs/TASK.md.
+    pub crash_penalty: f64,
+    /// Multiplies the whole step reward (after summing the terms) [dimensionless]. 1 = the paper.
+    pub scale: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            k_goal: 0.2,
+            goal_radius_m: 40.0,
+            k_heading: -1.0,
+            k_stay: 0.2,
+            k_acc: -0.15,
+            k_omega: 0.25,
+            k_thrust_smooth: 0.4,
+            k_rate_smooth: 0.35,
+            k_pmm_pos: -3.0,
+            k_pmm_vel: -0.3,
+            crash_penalty: 500.0,
+            scale: 1.0,
+        }
+    }
+}
+
+/// Names of the reward terms, in the order of [`RewardTerms::as_array`]; used as metric names.
+pub const TERM_NAMES: [&str; 9] = [
+    "r_goal",
+    "r_heading",
+    "r_stay",
+    "r_acc",
+    "r_omega",
+    "r_thrust_smooth",
+    "r_rate_smooth",
+    "r_pmm",
+    "r_crash",
+];
+
+/// The value of every term for one step (already scaled, before `scale`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RewardTerms {
+    pub goal: f64,
+    pub heading: f64,
+    pub stay: f64,
+    pub acc: f64,
+    pub omega: f64,
+    pub thrust_smooth: f64,
+    pub rate_smooth: f64,
+    pub pmm: f64,
+    pub crash: f64,
+}
+
+impl RewardTerms {
+    /// The terms in the order of [`TERM_NAMES`].
+    pub fn as_array(&self) -> [f64; 9] {
+        [
+            self.goal,
+            self.heading,
+            self.stay,
+            self.acc,
+            self.omega,
+            self.thrust_smooth,
+            self.rate_smooth,
+            self.pmm,
+            self.crash,
+        ]
+    }
+
+    /// Sum of all terms.
+    pub fn total(&self) -> f64 {
+        self.as_array().iter().sum()
+    }
+}
+
+fn norm3(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+fn sub3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Wraps an angle to [−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut x = (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
+    if x < -std::f64::consts::PI {
+        x += two_pi;
+    }
+    x
+}
+
+/// Distance to goal, `r_g = K_g (1 − ‖p_t − p^g‖ / G)`.
+pub fn distance_to_goal(k_g: f64, g_radius_m: f64, pos_world: [f64; 3], goal_world: [f64; 3]) -> f64 {
+    k_g * (1.0 - norm3(sub3(pos_world, goal_world)) / g_radius_m)
+}
+
+/// Heading, `r_φ = K_φ |φ_t − φ_g|` with the difference wrapped to [−π, π]; a penalty (−|K_φ|).
+pub fn heading(k_phi: f64, yaw_rad: f64, goal_yaw_rad: f64) -> f64 {
+    -k_phi.abs() * wrap_pi(yaw_rad - goal_yaw_rad).abs()
+}
+
+/// Stay at goal, `r_s = K_s (s_p · s_g)`.
+///
+/// The paper writes `s_p = ‖p_t − p_{t−1}‖`, `s_g = ‖p_t − p^g‖` (a product of two distances) but
+/// describes the term as rewarding alignment of the motion direction with the direction to the
+/// goal. We read `·` as the dot product of the two vectors, the motion `p_t − p_{t−1}` and the
+/// direction to the goal `p^g − p_t`: positive when moving towards the goal, negative when moving
+/// away, zero when still. It equals `−½ Δ(‖p − p^g‖²)` to first order, i.e. potential-based
+/// shaping with potential `−½ K_s ‖p − p^g‖²`, which does not change the optimal policy's goal.
+pub fn stay_at_goal(k_s: f64, pos_world: [f64; 3], prev_pos_world: [f64; 3], goal_world: [f64; 3]) -> f64 {
+    k_s * dot3(sub3(pos_world, prev_pos_world), sub3(goal_world, pos_world))
+}
+
+/// Acceleration, `r_a = K_a ‖a_t‖` (a: the vehicle's world-frame linear acceleration [m/s²]); a penalty.
+pub fn acceleration(k_a: f64, acc_world: [f64; 3]) -> f64 {
+    -k_a.abs() * norm3(acc_world)
+}
+
+/// Angular velocity, `r_ω = K_ω ‖ω_t‖` (body rates [rad/s]); a penalty.
+pub fn angular_velocity(k_omega: f64, omega_body: [f64; 3]) -> f64 {
+    -k_omega.abs() * norm3(omega_body)
+}
+
+/// Thrust smoothing, `r_τ = K_τ |τ_t − τ_{t−1}|` on the normalised thrust action; a penalty.
+pub fn thrust_smoothing(k_tau: f64, thrust_action: f64, prev_thrust_action: f64) -> f64 {
+    -k_tau.abs() * (thrust_action - prev_thrust_action).abs()
+}
+
+/// Commanded angular velocity smoothing, `r_c = K_c |ω^c_t − ω^c_{t−1}|` (Euclidean norm of the
+/// change of the three normalised rate actions); a penalty.
+pub fn rate_smoothing(k_c: f64, rate_action: [f64; 3], prev_rate_action: [f64; 3]) -> f64 {
+    -k_c.abs() * norm3(sub3(rate_action, prev_rate_action))
+}
+
+/// PMM proxy, `r_PMM = k_p ‖p_t − p_t^PMM‖ + k_v ‖v_t − v_t^PMM‖`; a penalty.
+pub fn pmm_proxy(
+    k_p: f64,
+    k_v: f64,
+    pos_world: [f64; 3],
+    vel_world: [f64; 3],
+    pmm_pos_world: [f64; 3],
+    pmm_vel_world: [f64; 3],
+) -> f64 {
+    -k_p.abs() * norm3(sub3(pos_world, pmm_pos_world)) - k_v.abs() * norm3(sub3(vel_world, pmm_vel_world))
+}
+
+/// Everything one step's reward depends on.
+#[derive(Debug, Clone, Copy)]
+pub struct StepInputs {
+    pub pos_world: [f64; 3],
+    pub prev_pos_world: [f64; 3],
+    pub vel_world: [f64; 3],
+    pub acc_world: [f64; 3],
+    pub omega_body: [f64; 3],
+    pub yaw_rad: f64,
+    pub goal_world: [f64; 3],
+    pub goal_yaw_rad: f64,
+    /// This step's and the previous step's normalised actions [thrust, ωx, ωy, ωz] in [−1, 1].
+    pub action: [f64; 4],
+    pub prev_action: [f64; 4],
+    /// PMM reference position and velocity at this step's time.
+    pub pmm_pos_world: [f64; 3],
+    pub pmm_vel_world: [f64; 3],
+    /// The episode ended early this step (out of bounds or non-finite).
+    pub crashed: bool,
+}
+
+impl RewardConfig {
+    /// Every term for one step.
+    pub fn terms(&self, s: &StepInputs) -> RewardTerms {
+        RewardTerms {
+            goal: distance_to_goal(self.k_goal, self.goal_radius_m, s.pos_world, s.goal_world),
+            heading: heading(self.k_heading, s.yaw_rad, s.goal_yaw_rad),
+            stay: stay_at_goal(self.k_stay, s.pos_world, s.prev_pos_world, s.goal_world),
+            acc: acceleration(self.k_acc, s.acc_world),
+            omega: angular_velocity(self.k_omega, s.omega_body),
+            thrust_smooth: thrust_smoothing(self.k_thrust_smooth, s.action[0], s.prev_action[0]),
+            rate_smooth: rate_smoothing(
+                self.k_rate_smooth,
+                [s.action[1], s.action[2], s.action[3]],
+                [s.prev_action[1], s.prev_action[2], s.prev_action[3]],
+            ),
+            pmm: pmm_proxy(self.k_pmm_pos, self.k_pmm_vel, s.pos_world, s.vel_world, s.pmm_pos_world, s.pmm_vel_world),
+            crash: if s.crashed { -self.crash_penalty.abs() } else { 0.0 },
+        }
+    }
+
+    /// Checks every value is finite and the radius positive.
+    pub fn validate(&self) -> Result<(), crate::TaskError> {
+        let fields = [
+            ("task.reward.k_goal", self.k_goal),
+            ("task.reward.goal_radius_m", self.goal_radius_m),
+            ("task.reward.k_heading", self.k_heading),
+            ("task.reward.k_stay", self.k_stay),
+            ("task.reward.k_acc", self.k_acc),
+            ("task.reward.k_omega", self.k_omega),
+            ("task.reward.k_thrust_smooth", self.k_thrust_smooth),
+            ("task.reward.k_rate_smooth", self.k_rate_smooth),
+            ("task.reward.k_pmm_pos", self.k_pmm_pos),
+            ("task.reward.k_pmm_vel", self.k_pmm_vel),
+            ("task.reward.crash_penalty", self.crash_penalty),
+            ("task.reward.scale", self.scale),
+        ];
+        for (name, v) in fields {
+            if !v.is_finite() {
+                return Err(crate::TaskError::Invalid { field: name, reason: format!("must be finite, got {v}") });
+            }
+        }
+        if self.goal_radius_m <= 0.0 {
+            return Err(crate::TaskError::Invalid {
+                field: "task.reward.goal_radius_m",
+                reason: format!("must be > 0, got {}", self.goal_radius_m),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const EPS: f64 = 1e-12;
+
+    #[test]
+    fn distance_term_hand_values() {
+        assert!((distance_to_goal(0.2, 40.0, [0.0; 3], [0.0; 3]) - 0.2).abs() < EPS);
+        // 3-4-0 triangle: d = 5, 0.2 (1 - 5/40) = 0.175
+        assert!((distance_to_goal(0.2, 40.0, [3.0, 4.0, 0.0], [0.0; 3]) - 0.175).abs() < EPS);
+        assert!((distance_to_goal(0.2, 10.0, [0.0, 0.0, 20.0], [0.0; 3]) + 0.2).abs() < EPS);
+    }
+
+    #[test]
+    fn heading_is_a_wrapped_penalty_whatever_the_sign() {
+        assert!((heading(-1.0, 0.5, 0.0) + 0.5).abs() < EPS);
+        assert!((heading(1.0, 0.5, 0.0) + 0.5).abs() < EPS);
+        // 3.0 and -3.0 are 0.283 rad apart across ±π, not 6 rad.
+        let d = std::f64::consts::TAU - 6.0;
+        assert!((heading(-1.0, 3.0, -3.0) + d).abs() < 1e-9);
+        assert!(heading(-1.0, 0.0, 0.0).abs() < EPS);
+    }
+
+    #[test]
+    fn stay_at_goal_rewards_approach_and_penalises_retreat() {
+        let goal = [0.0; 3];
+        // Moving from x=2 to x=1.9 towards the goal: (−0.1)·(−1.9) = 0.19, × 0.2 = 0.038.
+        let r = stay_at_goal(0.2, [1.9, 0.0, 0.0], [2.0, 0.0, 0.0], goal);
+        assert!((r - 0.038).abs() < 1e-12, "{r}");
+        assert!(stay_at_goal(0.2, [2.1, 0.0, 0.0], [2.0, 0.0, 0.0], goal) < 0.0);
+        // Sideways motion is neither.
+        assert!(stay_at_goal(0.2, [2.0, 0.1, 0.0], [2.0, 0.0, 0.0], goal).abs() < 0.01 * 0.2 + EPS);
+        assert_eq!(stay_at_goal(0.2, [0.0; 3], [0.0; 3], goal), 0.0);
+    }
+
+    #[test]
+    fn penalties_are_negative_with_positive_table_scales() {
+        assert!((acceleration(-0.15, [3.0, 4.0, 0.0]) + 0.75).abs() < EPS);
+        assert!((acceleration(0.15, [3.0, 4.0, 0.0]) + 0.75).abs() < EPS);
+        assert!((angular_velocity(0.25, [0.0, 0.0, 2.0]) + 0.5).abs() < EPS);
+        assert!((thrust_smoothing(0.4, 0.5, -0.5) + 0.4).abs() < EPS);
+        assert!((rate_smoothing(0.35, [0.3, 0.4, 0.0], [0.0; 3]) + 0.175).abs() < EPS);
+        let r = pmm_proxy(-3.0, -0.3, [1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0; 3], [0.0; 3]);
+        assert!((r + 3.0 + 0.6).abs() < EPS);
+    }
+
+    #[test]
+    fn terms_sum_and_crash() {
+        let cfg = RewardConfig::default();
+        let s = StepInputs {
+            pos_world: [0.0; 3],
+            prev_pos_world: [0.0; 3],
+            vel_world: [0.0; 3],
+            acc_world: [0.0; 3],
+            omega_body: [0.0; 3],
+            yaw_rad: 0.0,
+            goal_world: [0.0; 3],
+            goal_yaw_rad: 0.0,
+            action: [0.0; 4],
+            prev_action: [0.0; 4],
+            pmm_pos_world: [0.0; 3],
+            pmm_vel_world: [0.0; 3],
+            crashed: false,
+        };
+        let t = cfg.terms(&s);
+        // Hovering at the goal, at rest, aligned: only the distance term, = K_g.
+        assert!((t.total() - 0.2).abs() < EPS, "{t:?}");
+        let t2 = cfg.terms(&StepInputs { crashed: true, ..s });
+        assert!((t2.crash + 500.0).abs() < EPS);
+        assert_eq!(TERM_NAMES.len(), t.as_array().len());
+    }
+
+    #[test]
+    fn wrap_pi_range() {
+        for k in -20..20 {
+            let a = k as f64 * 0.77;
+            let w = wrap_pi(a);
+            assert!((-std::f64::consts::PI..=std::f64::consts::PI).contains(&w));
+            assert!(((a - w) / std::f64::consts::TAU - ((a - w) / std::f64::consts::TAU).round()).abs() < 1e-9);
+        }
+    }
+}
