@@ -1,8 +1,226 @@
-//! `eval`: (overview to be written by the crate's owner).
+//! `eval`: every controller judged by the same code on the same tasks.
+//!
+//! - [`tasks`]: flight tasks (the tasks file of `aerodash eval`, the paper shapes, random tasks).
+//! - [`controller`]: the [`Controller`] interface with the NMPC tracking a PMM plan
+//!   ([`NmpcController`]) and the learned policy flying waypoint to waypoint ([`PolicyController`]).
+//! - [`flight`]: flying one task in the full simulator (1 ms RK4, motors, rate controller) and
+//!   judging it: arrival time, top speed, RMSE to the reference, success.
+//! - [`evaluate`]: many tasks in parallel (rayon), reproducible from the seed whatever the thread
+//!   count, with optional per-task domain randomisation, and the summary.
+//!
+//! Definitions (arrival, duration, success, `pmm_time`) are in docs/EVALUATION.md, their constants
+//! in [`EvalConfig`] (the `[eval]` table).
 
+pub mod controller;
+pub mod flight;
+pub mod tasks;
+
+pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController};
+pub use flight::{fly, pmm_time, FlightResult, FlightSetup, LogRow};
+pub use tasks::{from_waypoints, parse_scenarios, parse_tasks, random_tasks, FlightTask};
+
+use rand::SeedableRng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Settings of the `eval` crate: the `[eval]` table of the config tree.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+/// Errors of the evaluation.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error("tasks file: {0}")]
+    TasksFile(String),
+    #[error("task `{id}`: `{field}` {reason}")]
+    Task { id: String, field: String, reason: String },
+    #[error("invalid `{field}`: {reason}")]
+    Invalid { field: &'static str, reason: String },
+    #[error("policy: {0}")]
+    Policy(String),
+    #[error(transparent)]
+    Pmm(#[from] pmm::PmmError),
+    #[error(transparent)]
+    Mpc(#[from] mpc::MpcError),
+    #[error(transparent)]
+    Sim(#[from] sim::SimError),
+}
+
+/// Settings of the evaluation: the `[eval]` table of the config tree.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct EvalConfig {}
+pub struct EvalConfig {
+    /// Arrival = first time within this distance of the final goal [m].
+    pub arrival_radius_m: f64,
+    /// Each task runs for `time_factor · pmm_time + time_margin_s` [dimensionless].
+    pub time_factor: f64,
+    /// See `time_factor` [s].
+    pub time_margin_s: f64,
+    /// Success needs the whole last `settle_window_s` within `settle_radius_m` of the goal [s] ...
+    pub settle_window_s: f64,
+    /// ... [m] ...
+    pub settle_radius_m: f64,
+    /// ... and under this speed [m/s].
+    pub settle_speed_mps: f64,
+    /// Out of bounds = leaving the box around the task's points grown by this margin [m].
+    pub bounds_margin_m: f64,
+    /// The policy switches to the next waypoint within this distance of the current one [m].
+    pub waypoint_switch_radius_m: f64,
+    /// Control period of the NMPC [s] (a whole number of simulator steps).
+    pub control_period_s: f64,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self {
+            arrival_radius_m: 0.5,
+            time_factor: 2.0,
+            time_margin_s: 3.0,
+            settle_window_s: 1.0,
+            settle_radius_m: 0.2,
+            settle_speed_mps: 0.3,
+            bounds_margin_m: 10.0,
+            waypoint_switch_radius_m: 1.0,
+            control_period_s: 0.01,
+        }
+    }
+}
+
+impl EvalConfig {
+    pub fn validate(&self) -> Result<(), EvalError> {
+        for (field, v) in [
+            ("eval.arrival_radius_m", self.arrival_radius_m),
+            ("eval.time_factor", self.time_factor),
+            ("eval.settle_window_s", self.settle_window_s),
+            ("eval.settle_radius_m", self.settle_radius_m),
+            ("eval.settle_speed_mps", self.settle_speed_mps),
+            ("eval.bounds_margin_m", self.bounds_margin_m),
+            ("eval.waypoint_switch_radius_m", self.waypoint_switch_radius_m),
+            ("eval.control_period_s", self.control_period_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(EvalError::Invalid { field, reason: format!("must be finite and > 0, got {v}") });
+            }
+        }
+        if !(self.time_margin_s.is_finite() && self.time_margin_s >= 0.0) {
+            return Err(EvalError::Invalid { field: "eval.time_margin_s", reason: "must be ≥ 0".into() });
+        }
+        Ok(())
+    }
+
+    /// Simulator steps per NMPC control step.
+    pub fn substeps(&self, sim_dt_s: f64) -> Result<usize, EvalError> {
+        let n = (self.control_period_s / sim_dt_s).round();
+        if n < 1.0 || ((n * sim_dt_s) - self.control_period_s).abs() > 1e-9 {
+            return Err(EvalError::Invalid {
+                field: "eval.control_period_s",
+                reason: format!("{} s is not a whole number of simulator steps of {sim_dt_s} s", self.control_period_s),
+            });
+        }
+        Ok(n as usize)
+    }
+}
+
+/// The summary over many results.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub n: usize,
+    pub success_rate: f64,
+    /// Median and 90th percentile of the time ratio over the tasks that arrived (null if none).
+    pub median_time_ratio: Option<f64>,
+    pub p90_time_ratio: Option<f64>,
+    pub arrived_rate: f64,
+    pub out_of_bounds_rate: f64,
+}
+
+/// Quantile by linear interpolation of sorted values.
+pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let x = q * (sorted.len() - 1) as f64;
+    let (i, f) = (x.floor() as usize, x - x.floor());
+    Some(if i + 1 < sorted.len() { sorted[i] * (1.0 - f) + sorted[i + 1] * f } else { sorted[i] })
+}
+
+pub fn summarize(results: &[FlightResult]) -> Summary {
+    let n = results.len();
+    let frac = |k: usize| if n > 0 { k as f64 / n as f64 } else { f64::NAN };
+    let mut ratios: Vec<f64> = results.iter().filter_map(|r| r.time_ratio).collect();
+    ratios.sort_by(|a, b| a.total_cmp(b));
+    Summary {
+        n,
+        success_rate: frac(results.iter().filter(|r| r.success).count()),
+        median_time_ratio: quantile(&ratios, 0.5),
+        p90_time_ratio: quantile(&ratios, 0.9),
+        arrived_rate: frac(ratios.len()),
+        out_of_bounds_rate: frac(results.iter().filter(|r| r.out_of_bounds).count()),
+    }
+}
+
+/// Per-task seed for the randomised vehicle (splitmix64 of seed and index).
+fn task_seed(seed: u64, i: usize) -> u64 {
+    let mut z = seed.wrapping_add((i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// What [`evaluate`] needs besides the tasks.
+pub struct EvalSetup<'a> {
+    pub sim_cfg: &'a sim::SimConfig,
+    pub eval_cfg: &'a EvalConfig,
+    /// PMM limits and settings of the reference time (`pmm_time`).
+    pub limits: pmm::Limits,
+    pub pmm_cfg: &'a pmm::PmmConfig,
+    /// Simulator steps per control step of the controller.
+    pub substeps: usize,
+    /// Sample each task's vehicle from `sim_cfg.randomization` (else the nominal vehicle).
+    pub randomize_dynamics: bool,
+    pub seed: u64,
+}
+
+/// Flies every task in parallel, each with a fresh controller from `make`; results in task order.
+pub fn evaluate(
+    tasks: &[FlightTask],
+    make: &(dyn Fn() -> Result<Box<dyn Controller>, EvalError> + Sync),
+    setup: &EvalSetup,
+) -> Result<Vec<FlightResult>, EvalError> {
+    setup.eval_cfg.validate()?;
+    let nominal = setup.sim_cfg.resolve_vehicle()?;
+    let results = tasks
+        .par_iter()
+        .enumerate()
+        .map(|(i, task)| {
+            let vehicle = if setup.randomize_dynamics {
+                let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(task_seed(setup.seed, i));
+                setup.sim_cfg.randomization.sample(&nominal, &mut rng)
+            } else {
+                nominal
+            };
+            let pmm_time_s = match pmm_time(task, &setup.limits, setup.pmm_cfg) {
+                Ok(t) => t,
+                Err(e) => return Ok(failed(task, format!("PMM reference: {e}"))),
+            };
+            let mut c = make()?;
+            let fs = FlightSetup { vehicle, sim_cfg: setup.sim_cfg, eval_cfg: setup.eval_cfg, substeps: setup.substeps, pmm_time_s };
+            Ok(fly(task, c.as_mut(), &fs, false).0)
+        })
+        .collect::<Result<Vec<_>, EvalError>>()?;
+    Ok(results)
+}
+
+fn failed(task: &FlightTask, error: String) -> FlightResult {
+    FlightResult {
+        id: task.id.clone(),
+        success: false,
+        arrival_time_s: None,
+        pmm_time_s: f64::NAN,
+        time_ratio: None,
+        max_speed_mps: 0.0,
+        final_position_error_m: f64::NAN,
+        out_of_bounds: false,
+        rmse_to_reference_m: None,
+        duration_s: 0.0,
+        error: Some(error),
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -160,3 +160,16 @@ fn fast_line_reference_is_tracked() {
     let peak = run.states.iter().map(|x| (x[7] * x[7] + x[8] * x[8] + x[9] * x[9]).sqrt()).fold(0.0, f64::max);
     assert!(peak > 27.0, "peak speed {peak} m/s: the reference was not flown");
 }
+
+#[test]
+fn controller_can_move_between_threads() {
+    fn assert_send<T: Send>(_: &T) {}
+    let cfg = MpcConfig::default();
+    let nmpc = Nmpc::new(&cfg, cfg.model.clone()).unwrap();
+    assert_send(&nmpc);
+    let handle = std::thread::spawn(move || {
+        let mut nmpc = nmpc;
+        nmpc.control(&MpcState::hover_at([0.0; 3]), &|_t| RefPoint::hover([0.0; 3], 0.0), 0.0).ok
+    });
+    assert!(handle.join().unwrap());
+}

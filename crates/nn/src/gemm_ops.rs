@@ -91,3 +91,39 @@ mod tests {
         assert_eq!(c3, want_acc);
     }
 }
+
+#[cfg(test)]
+mod cpu_time_bench {
+    //! `cargo test -p nn -- --ignored gemm_rate --nocapture`: GFLOP per CPU-second of the products.
+    use super::*;
+
+    fn cpu_s() -> f64 {
+        let s = std::fs::read_to_string("/proc/self/stat").unwrap();
+        let rest = &s[s.rfind(')').unwrap() + 2..];
+        let f: Vec<&str> = rest.split(' ').collect();
+        (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+    }
+
+    #[test]
+    #[ignore]
+    fn gemm_rate() {
+        let (m, n, k) = (512, 256, 256);
+        let a = vec![0.5f32; m * k];
+        let b = vec![0.25f32; k * n];
+        let mut c = vec![0.0f32; m * n];
+        for (name, f) in [
+            ("a·b", matmul as fn(&mut [f32], &[f32], &[f32], usize, usize, usize, bool)),
+            ("aᵀ·b", matmul_at_b),
+            ("a·bᵀ", matmul_a_bt),
+        ] {
+            f(&mut c, &a, &b, m, n, k, false);
+            let c0 = cpu_s();
+            let reps = 400;
+            for _ in 0..reps {
+                f(&mut c, &a, &b, m, n, k, false);
+            }
+            let cpu = cpu_s() - c0;
+            eprintln!("{name}: {:.1} GFLOP per CPU-s", (2 * m * n * k * reps) as f64 / cpu / 1e9);
+        }
+    }
+}

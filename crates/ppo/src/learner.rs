@@ -96,6 +96,7 @@ pub struct Learner {
 
 impl Learner {
     /// Orthogonally initialised actor (gains √2 hidden, 0.01 output) and critic (√2, 1).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         obs_dim: usize,
         act_dim: usize,
@@ -401,5 +402,56 @@ mod tests {
         assert_eq!(a.4, b.4);
         assert_eq!(a.5, b.5);
         assert_eq!(a.0, c.0);
+    }
+}
+
+#[cfg(test)]
+mod cpu_time_bench {
+    //! `cargo test -p ppo --release -- --ignored cpu_time --nocapture`: update throughput per
+    //! CPU-second of this process (meaningful on a contended machine, where wall time is not).
+    use super::*;
+    use rand::SeedableRng;
+    use rand_pcg::Pcg64Mcg;
+
+    fn cpu_s() -> f64 {
+        let s = std::fs::read_to_string("/proc/self/stat").unwrap();
+        let rest = &s[s.rfind(')').unwrap() + 2..];
+        let f: Vec<&str> = rest.split(' ').collect();
+        // fields 14, 15 of the full line = utime, stime (clock ticks, 100 Hz)
+        (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+    }
+
+    #[test]
+    #[ignore]
+    fn cpu_time() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        pool.install(|| {
+            let mut rng = Pcg64Mcg::seed_from_u64(5);
+            let mut l = Learner::new(23, 4, &[256, 256], &[256, 256], Activation::Relu, -0.5, 10.0, &mut rng).unwrap();
+            let m = 4096;
+            let obs: Vec<f32> = (0..m * 23).map(|i| ((i * 7919 % 1000) as f32) / 500.0 - 1.0).collect();
+            let act: Vec<f32> = (0..m * 4).map(|i| ((i * 104729 % 1000) as f32) / 500.0 - 1.0).collect();
+            let lp = vec![-3.0f32; m];
+            let adv: Vec<f32> = (0..m).map(|i| ((i * 31 % 100) as f32) / 50.0 - 1.0).collect();
+            let mb = Minibatch { obs: &obs, actions: &act, old_log_prob: &lp, advantages: &adv, returns: &adv };
+            let c = LossCoefs { clip_range: 0.2, value_coef: 0.5, entropy_coef: 0.0 };
+            l.compute_gradients(mb, c);
+            let (c0, t0) = (cpu_s(), std::time::Instant::now());
+            let reps = 20;
+            for _ in 0..reps {
+                l.compute_gradients(mb, c);
+                l.apply_gradients(1e-5, 0.5);
+            }
+            let (cpu, wall) = (cpu_s() - c0, t0.elapsed().as_secs_f64());
+            eprintln!("update: {:.0} samples per CPU-s, {:.0} per wall-s", (reps * m) as f64 / cpu, (reps * m) as f64 / wall);
+            let mut mu = vec![0.0; 500 * 4];
+            let mut v = vec![0.0; 500];
+            let (c0, t0) = (cpu_s(), std::time::Instant::now());
+            for _ in 0..200 {
+                l.forward(&obs[..500 * 23], 500, &mut mu, &mut v);
+            }
+            let (cpu, wall) = (cpu_s() - c0, t0.elapsed().as_secs_f64());
+            eprintln!("forward500: {:.0} calls per CPU-s, {:.0} per wall-s", 200.0 / cpu, 200.0 / wall);
+        });
     }
 }

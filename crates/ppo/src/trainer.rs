@@ -790,7 +790,7 @@ mod tests {
 
     #[test]
     fn learns_pointmass_to_threshold() {
-        // 30 iterations × 4096 steps. A random policy scores ≈ 0 (see envs::pointmass);
+        // 30 iterations × 4096 steps. The initial policy scores about −5 (it drifts out of the box);
         // reaching the goal scores ≈ 1.3 + 1 bonus on average.
         let (cfg, nn_cfg) = small_cfg(64 * 64 * 30);
         let dir = tmp("learn");

@@ -4,6 +4,7 @@
 //! (medians over repetitions). Without `--json` the figures are printed for people; with it, stdout
 //! holds one JSON object mapping each key to its value (plus `threads`), and progress goes to stderr.
 
+mod env;
 mod mpc;
 mod pmm;
 mod ppo;
@@ -38,6 +39,7 @@ pub enum Section {
     Pmm,
     Ppo,
     Mpc,
+    Env,
 }
 
 /// Arguments of `aerodash bench`.
@@ -67,7 +69,7 @@ pub fn median(xs: &mut [f64]) -> f64 {
 pub fn run(args: BenchArgs, global: &Global) -> Result<()> {
     let cfg = global.config()?;
     let sections = if args.sections.is_empty() {
-        vec![Section::Sim, Section::Pmm, Section::Ppo]
+        vec![Section::Sim, Section::Pmm, Section::Ppo, Section::Env, Section::Mpc]
     } else {
         args.sections.clone()
     };
@@ -79,6 +81,7 @@ pub fn run(args: BenchArgs, global: &Global) -> Result<()> {
             Section::Pmm => pmm::run(&cfg, args.quick)?,
             Section::Ppo => ppo::run(&cfg, args.quick)?,
             Section::Mpc => mpc::run(&cfg, args.quick)?,
+            Section::Env => env::run(&cfg, args.quick)?,
         };
         if !args.json {
             for x in &f {

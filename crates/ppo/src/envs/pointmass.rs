@@ -7,8 +7,8 @@
 //! `success_bonus` on reaching the goal ball (terminated), minus `crash_penalty` when leaving the
 //! `bound_m` box (terminated); the episode is truncated after `max_steps`. Episodes start at rest at
 //! the origin with the goal drawn uniformly in direction and in distance within
-//! [`goal_min_dist_m`, `goal_max_dist_m`]. A perfect policy earns ≈ d₀ − goal_radius + bonus; a random
-//! one ≈ 0.
+//! [`goal_min_dist_m`, `goal_max_dist_m`]. A perfect policy earns ≈ d₀ − goal_radius + bonus (≈ 2.3
+//! with the defaults); PPO's initial policy (σ = 1 noise) drifts out of the box and earns about −5.
 
 use crate::{PpoError, StepBuffers, VecEnv};
 use rand::{RngExt, SeedableRng};

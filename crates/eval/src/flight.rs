@@ -1,0 +1,197 @@
+//! Flying one task in the simulator and judging it (definitions in docs/EVALUATION.md).
+
+use crate::controller::Controller;
+use crate::tasks::FlightTask;
+use crate::{EvalConfig, EvalError};
+use serde::Serialize;
+use sim::{Quadrotor, State, VehicleParams};
+
+/// One logged control step.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct LogRow {
+    pub t_s: f64,
+    pub state: State,
+    /// Reference position and velocity (NaN when the controller has none).
+    pub ref_pos_world: [f64; 3],
+    pub ref_vel_world: [f64; 3],
+    /// The command applied from this step on.
+    pub thrust_mps2: f64,
+    pub rates_body_rad_s: [f64; 3],
+}
+
+/// The judged outcome of one flight (one entry of RESULTS.json).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FlightResult {
+    pub id: String,
+    pub success: bool,
+    /// First time within `eval.arrival_radius_m` of the final goal [s].
+    pub arrival_time_s: Option<f64>,
+    /// The PMM planner's minimum time for the same start, waypoints and goal [s].
+    pub pmm_time_s: f64,
+    /// `arrival_time_s / pmm_time_s`.
+    pub time_ratio: Option<f64>,
+    /// Top speed [m/s].
+    pub max_speed_mps: f64,
+    /// Distance from the goal at the end of the flight [m].
+    pub final_position_error_m: f64,
+    pub out_of_bounds: bool,
+    /// RMSE of the position to the controller's reference over the flight [m] (null without one).
+    pub rmse_to_reference_m: Option<f64>,
+    /// Flight duration simulated [s].
+    pub duration_s: f64,
+    pub error: Option<String>,
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    dist(a, [0.0; 3])
+}
+
+/// The PMM minimum time of a task with the given limits (rest at the goal).
+pub fn pmm_time(task: &FlightTask, limits: &pmm::Limits, pmm_cfg: &pmm::PmmConfig) -> Result<f64, EvalError> {
+    Ok(pmm::plan(&task.points(), task.start.velocity, [0.0; 3], limits, pmm_cfg)?.total_time_s())
+}
+
+/// How a flight is simulated.
+pub struct FlightSetup<'a> {
+    /// The true vehicle (possibly randomised).
+    pub vehicle: VehicleParams,
+    pub sim_cfg: &'a sim::SimConfig,
+    pub eval_cfg: &'a EvalConfig,
+    /// Simulator steps per control step.
+    pub substeps: usize,
+    /// PMM minimum time of the task [s] (sets the duration and the time ratio).
+    pub pmm_time_s: f64,
+}
+
+/// Flies `task` with `controller`; returns the judged result and, when `record`, the log.
+pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSetup, record: bool) -> (FlightResult, Vec<LogRow>) {
+    let e = setup.eval_cfg;
+    let dt = setup.sim_cfg.dt_s;
+    let control_dt = dt * setup.substeps as f64;
+    let duration = e.time_factor * setup.pmm_time_s + e.time_margin_s;
+    let steps = (duration / control_dt).ceil() as usize;
+    let goal = task.goal.position;
+    let mut result = FlightResult {
+        id: task.id.clone(),
+        success: false,
+        arrival_time_s: None,
+        pmm_time_s: setup.pmm_time_s,
+        time_ratio: None,
+        max_speed_mps: 0.0,
+        final_position_error_m: f64::NAN,
+        out_of_bounds: false,
+        rmse_to_reference_m: None,
+        duration_s: steps as f64 * control_dt,
+        error: None,
+    };
+    let mut log = Vec::new();
+    let mut state = State::hover_at_yaw(task.start.position, task.start.heading, &setup.vehicle);
+    state.vel_world = task.start.velocity;
+    let mut quad = match setup.sim_cfg.make_quadrotor(task.start.position) {
+        Ok(q) => q,
+        Err(err) => {
+            result.error = Some(err.to_string());
+            return (result, log);
+        }
+    };
+    quad.reset(state, setup.vehicle);
+    if let Err(err) = controller.reset(task, &quad.state) {
+        result.error = Some(err.to_string());
+        return (result, log);
+    }
+    // Bounds: the box around every point of the task, grown by the margin.
+    let pts = task.points();
+    let lo = [0, 1, 2].map(|k| pts.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min) - e.bounds_margin_m);
+    let hi = [0, 1, 2].map(|k| pts.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max) + e.bounds_margin_m);
+    let settle_steps = (e.settle_window_s / control_dt).round() as usize;
+    let mut sq_err = 0.0;
+    let mut n_ref = 0usize;
+    let mut settled_run = 0usize; // consecutive control steps within the settle limits
+    let mut arrival_step = None;
+    for k in 0..steps {
+        let t = k as f64 * control_dt;
+        let cmd = controller.control(t, &quad.state);
+        if record {
+            let r = controller.reference(t);
+            log.push(LogRow {
+                t_s: t,
+                state: quad.state,
+                ref_pos_world: r.map(|s| s.p).unwrap_or([f64::NAN; 3]),
+                ref_vel_world: r.map(|s| s.v).unwrap_or([f64::NAN; 3]),
+                thrust_mps2: cmd.thrust_mps2,
+                rates_body_rad_s: cmd.rates_body_rad_s,
+            });
+        }
+        if let Err(err) = step_n(&mut quad, &cmd, setup.substeps, dt) {
+            result.error = Some(err.to_string());
+            result.out_of_bounds = true;
+            break;
+        }
+        let s = &quad.state;
+        let t1 = t + control_dt;
+        let speed = norm(s.vel_world);
+        result.max_speed_mps = result.max_speed_mps.max(speed);
+        let d = dist(s.pos_world, goal);
+        if arrival_step.is_none() && d <= e.arrival_radius_m {
+            arrival_step = Some(k);
+            result.arrival_time_s = Some(t1);
+        }
+        if (0..3).any(|i| s.pos_world[i] < lo[i] || s.pos_world[i] > hi[i]) {
+            result.out_of_bounds = true;
+        }
+        if let Some(r) = controller.reference(t1) {
+            sq_err += dist(s.pos_world, r.p).powi(2);
+            n_ref += 1;
+        }
+        if d <= e.settle_radius_m && speed < e.settle_speed_mps {
+            settled_run += 1;
+        } else {
+            settled_run = 0;
+        }
+        result.final_position_error_m = d;
+    }
+    if n_ref > 0 {
+        result.rmse_to_reference_m = Some((sq_err / n_ref as f64).sqrt());
+    }
+    result.time_ratio = result.arrival_time_s.map(|a| a / setup.pmm_time_s.max(1e-9));
+    // Success: arrived, never out of bounds, and the whole last `settle_window_s` within the
+    // settle radius and under the settle speed.
+    result.success = result.error.is_none()
+        && result.arrival_time_s.is_some()
+        && !result.out_of_bounds
+        && settled_run >= settle_steps.max(1);
+    (result, log)
+}
+
+fn step_n(quad: &mut Quadrotor, cmd: &sim::Ctbr, n: usize, dt: f64) -> Result<(), sim::SimError> {
+    quad.step_ctbr_n(cmd, n, dt)
+}
+
+/// Writes a flight log as CSV: time, flown state, reference and command.
+pub fn write_log_csv(path: &std::path::Path, log: &[LogRow]) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(f, "t,px,py,pz,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz,ref_px,ref_py,ref_pz,ref_vx,ref_vy,ref_vz,cmd_thrust,cmd_wx,cmd_wy,cmd_wz")?;
+    for r in log {
+        let s = &r.state;
+        let v: Vec<f64> = [r.t_s]
+            .iter()
+            .chain(&s.pos_world)
+            .chain(&s.quat_body_to_world)
+            .chain(&s.vel_world)
+            .chain(&s.omega_body)
+            .chain(&r.ref_pos_world)
+            .chain(&r.ref_vel_world)
+            .chain(std::iter::once(&r.thrust_mps2))
+            .chain(&r.rates_body_rad_s)
+            .copied()
+            .collect();
+        let line: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
+        writeln!(f, "{}", line.join(","))?;
+    }
+    f.flush()
+}

@@ -1,0 +1,108 @@
+use super::*;
+
+fn nmpc_factory<'a>(sim_cfg: &'a sim::SimConfig, limits: pmm::Limits) -> impl Fn() -> Result<Box<dyn Controller>, EvalError> + Sync + 'a {
+    move || {
+        let mcfg = mpc::MpcConfig::default();
+        let model = mpc_model_for(&sim_cfg.resolve_vehicle()?, &mcfg.model, sim_cfg.gravity_mps2);
+        Ok(Box::new(NmpcController::new(&mcfg, model, limits, pmm::PmmConfig::default())?) as Box<dyn Controller>)
+    }
+}
+
+fn setup<'a>(sim_cfg: &'a sim::SimConfig, eval_cfg: &'a EvalConfig, pmm_cfg: &'a pmm::PmmConfig, randomize: bool, seed: u64) -> EvalSetup<'a> {
+    EvalSetup {
+        sim_cfg,
+        eval_cfg,
+        limits: pmm::Limits::from_config(pmm_cfg),
+        pmm_cfg,
+        substeps: eval_cfg.substeps(sim_cfg.dt_s).unwrap(),
+        randomize_dynamics: randomize,
+        seed,
+    }
+}
+
+#[test]
+fn nmpc_hovers_and_flies_a_short_line_in_the_full_simulator() {
+    let sim_cfg = sim::SimConfig::default();
+    let eval_cfg = EvalConfig::default();
+    let pmm_cfg = pmm::PmmConfig::default();
+    let s = setup(&sim_cfg, &eval_cfg, &pmm_cfg, false, 0);
+    let tasks = vec![
+        from_waypoints("line", &[[0.0, 0.0, 0.0], [6.0, 0.0, 0.0]]).unwrap(),
+        from_waypoints("diag", &[[0.0, 0.0, 0.0], [3.0, -2.0, 1.5]]).unwrap(),
+    ];
+    let f = nmpc_factory(&sim_cfg, s.limits);
+    let r = evaluate(&tasks, &f, &s).unwrap();
+    for x in &r {
+        assert!(x.success, "{x:?}");
+    }
+    // The 6 m line: arrival close to the PMM time and a tight track. (The 0.7 s diagonal asks for
+    // 3.5 g from rest in a few tenths of a second, which the 50 ms motors cannot follow as closely.)
+    assert!(r[0].arrival_time_s.unwrap() < r[0].pmm_time_s + 0.3, "{:?}", r[0]);
+    assert!(r[0].rmse_to_reference_m.unwrap() < 0.3, "{:?}", r[0]);
+    assert!(r[1].arrival_time_s.unwrap() < r[1].pmm_time_s + 0.6, "{:?}", r[1]);
+    // Hover: start at the goal (PMM time 0 → 3 s flight).
+    let hover = from_waypoints("hover", &[[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]]).unwrap();
+    let mut c = f().unwrap();
+    let fs = FlightSetup { vehicle: sim_cfg.resolve_vehicle().unwrap(), sim_cfg: &sim_cfg, eval_cfg: &eval_cfg, substeps: 10, pmm_time_s: 0.0 };
+    let (res, log) = fly(&hover, c.as_mut(), &fs, true);
+    assert!(res.success, "{res:?}");
+    let worst = log.iter().map(|l| flight_dist(l.state.pos_world, [1.0, 2.0, 3.0])).fold(0.0, f64::max);
+    assert!(worst < 0.05, "hover drifted {worst} m");
+    assert!(c.solve_stats().unwrap().failures == 0);
+}
+
+fn flight_dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+#[test]
+fn evaluation_is_reproducible_whatever_the_thread_count() {
+    let sim_cfg = sim::SimConfig::default();
+    let eval_cfg = EvalConfig::default();
+    let pmm_cfg = pmm::PmmConfig::default();
+    let tasks = random_tasks(3, 2.0, 11);
+    let go = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let s = setup(&sim_cfg, &eval_cfg, &pmm_cfg, true, 5);
+            let f = nmpc_factory(&sim_cfg, s.limits);
+            evaluate(&tasks, &f, &s).unwrap()
+        })
+    };
+    let (a, b) = (go(1), go(2));
+    // Everything but the wall-clock-free figures must match: all of them are simulated.
+    assert_eq!(a, b);
+    let sm = summarize(&a);
+    assert_eq!(sm.n, 3);
+}
+
+#[test]
+fn summary_and_quantiles() {
+    assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0], 0.5), Some(2.5));
+    assert_eq!(quantile(&[], 0.5), None);
+    let mk = |ok: bool, ratio: Option<f64>| FlightResult {
+        id: "x".into(),
+        success: ok,
+        arrival_time_s: ratio,
+        pmm_time_s: 1.0,
+        time_ratio: ratio,
+        max_speed_mps: 0.0,
+        final_position_error_m: 0.0,
+        out_of_bounds: !ok,
+        rmse_to_reference_m: None,
+        duration_s: 1.0,
+        error: None,
+    };
+    let s = summarize(&[mk(true, Some(1.2)), mk(false, None), mk(true, Some(1.4)), mk(true, Some(1.0))]);
+    assert_eq!(s.success_rate, 0.75);
+    assert_eq!(s.median_time_ratio, Some(1.2));
+    assert_eq!(s.arrived_rate, 0.75);
+}
+
+#[test]
+fn config_validation_names_fields() {
+    let e = EvalConfig { arrival_radius_m: 0.0, ..Default::default() }.validate().unwrap_err();
+    assert!(e.to_string().contains("arrival_radius_m"));
+    let e = EvalConfig { control_period_s: 0.0105, ..Default::default() }.substeps(0.001).unwrap_err();
+    assert!(e.to_string().contains("control_period_s"));
+}
