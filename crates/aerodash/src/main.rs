@@ -50,6 +50,10 @@ enum Command {
     Plan(cmd::plan::PlanArgs),
     /// Train a PPO policy on the environment the config names.
     Train(cmd::train::TrainArgs),
+    /// Fly one flight with a controller (NMPC or policy) and print its figures.
+    Fly(cmd::fly::FlyArgs),
+    /// Evaluate a controller on many tasks (a tasks file or random ones).
+    Eval(cmd::eval::EvalArgs),
     /// Measure throughput figures (sim, pmm, ppo, ...).
     Bench(bench::BenchArgs),
 }
@@ -73,6 +77,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Sim(a) => cmd::sim::run(a, &cli.global),
         Command::Plan(a) => cmd::plan::run(a, &cli.global),
         Command::Train(a) => cmd::train::run(a, &cli.global),
+        Command::Fly(a) => cmd::fly::run(a, &cli.global),
+        Command::Eval(a) => cmd::eval::run(a, &cli.global),
         Command::Bench(a) => bench::run(a, &cli.global),
     }
 }

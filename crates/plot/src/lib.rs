@@ -448,3 +448,22 @@ mod tests {
         assert!(matches!(line_chart(&tmp("e.gif"), &c), Err(PlotError::Format(_))));
     }
 }
+
+/// Path views (top, side, 3-D) in the upper part of the image and a line chart (e.g. speed over
+/// time) below, in one figure (1800×1100 px).
+pub fn paths_and_chart(path: &Path, paths: &PathPlot, chart: &LineChart) -> Result<(), PlotError> {
+    if paths.paths.iter().all(|q| q.points.is_empty()) {
+        return Err(PlotError::Empty(path.display().to_string()));
+    }
+    check_nonempty(path, std::slice::from_ref(chart))?;
+    fn body<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, p: &PathPlot, c: &LineChart) -> Result<(), String> {
+        let root = root.titled(&p.title, (FONT_NAME, 20)).map_err(|e| e.to_string())?;
+        let (top, bottom) = root.split_vertically(600);
+        let panels = top.split_evenly((1, 3));
+        draw_projection(&panels[0], p, "top view", (0, 1), ("x [m]", "y [m]"))?;
+        draw_projection(&panels[1], p, "side view", (0, 2), ("x [m]", "z [m]"))?;
+        draw_3d(&panels[2], p)?;
+        draw_line_chart(&bottom, c)
+    }
+    with_area(path, (1800, 1100), &|r| body(r, paths, chart), &|r| body(r, paths, chart))
+}

@@ -1,0 +1,99 @@
+//! What `fly` and `eval` share: choosing and building a controller, loading a policy directory.
+
+use crate::config::Config;
+use crate::Global;
+use anyhow::{bail, Context, Result};
+use eval::{Controller, EvalError};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Which controller flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerKind {
+    /// NMPC tracking a PMM minimum-time plan (the paper's baseline).
+    Nmpc,
+    /// The learned policy (needs --policy DIR).
+    Policy,
+}
+
+/// Controller options shared by `fly` and `eval`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ControllerArgs {
+    /// The controller to fly.
+    #[arg(long, value_enum)]
+    pub controller: ControllerKind,
+    /// Policy directory (policy.safetensors + config.resolved.toml), for --controller policy.
+    #[arg(long, value_name = "DIR")]
+    pub policy: Option<PathBuf>,
+    /// Per-axis velocity limit of the PMM plan the NMPC tracks [m/s] (the paper's "reduced
+    /// velocity" variant); default: `pmm.max_vel_mps`. The time ratio is always against the
+    /// unreduced PMM time.
+    #[arg(long, value_name = "V")]
+    pub pmm_max_vel: Option<f64>,
+}
+
+/// The config of a run: for a policy without an explicit `--config`, the policy's own training
+/// config (same vehicle, step, action scaling), with `--set` overrides on top.
+pub fn resolve_config(global: &Global, args: &ControllerArgs) -> Result<Config> {
+    if args.controller == ControllerKind::Policy && global.config.is_none() {
+        let dir = policy_dir(args)?;
+        let path = dir.join("config.resolved.toml");
+        if path.exists() {
+            return Config::load(Some(&path), &global.set);
+        }
+    }
+    global.config()
+}
+
+fn policy_dir(args: &ControllerArgs) -> Result<&Path> {
+    match &args.policy {
+        Some(p) => Ok(p.as_path()),
+        None => bail!("--controller policy needs --policy DIR"),
+    }
+}
+
+/// Simulator steps per control step, and a factory of fresh controllers.
+pub type Factory = Box<dyn Fn() -> Result<Box<dyn Controller>, EvalError> + Sync>;
+
+pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> {
+    cfg.eval.validate()?;
+    let nominal = cfg.sim.resolve_vehicle().context("sim.vehicle")?;
+    match args.controller {
+        ControllerKind::Nmpc => {
+            let mut limits = pmm::Limits::from_config(&cfg.pmm);
+            if let Some(v) = args.pmm_max_vel {
+                if !(v.is_finite() && v > 0.0) {
+                    bail!("--pmm-max-vel must be a positive speed in m/s, got {v}");
+                }
+                limits.max_vel_mps = v;
+            }
+            limits.validate().context("PMM limits")?;
+            cfg.mpc.validate().context("[mpc]")?;
+            let model = eval::mpc_model_for(&nominal, &cfg.mpc.model, cfg.sim.gravity_mps2);
+            // Fail early on a bad model rather than once per task.
+            mpc::Nmpc::new(&cfg.mpc, model.clone()).context("[mpc]")?;
+            let (mcfg, pcfg) = (cfg.mpc.clone(), cfg.pmm.clone());
+            let substeps = cfg.eval.substeps(cfg.sim.dt_s)?;
+            Ok((
+                substeps,
+                Box::new(move || {
+                    Ok(Box::new(eval::NmpcController::new(&mcfg, model.clone(), limits, pcfg.clone())?) as Box<dyn Controller>)
+                }),
+            ))
+        }
+        ControllerKind::Policy => {
+            let dir = policy_dir(args)?;
+            let file = if dir.is_file() { dir.to_path_buf() } else { dir.join("policy.safetensors") };
+            let policy = nn::GaussianPolicy::load(&file).with_context(|| format!("cannot load the policy {}", file.display()))?;
+            let policy = Arc::new(policy);
+            let (_, f_max) = nominal.motor_thrust_range_n();
+            let map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / nominal.mass_kg, cfg.sim.gravity_mps2)?;
+            let radius = cfg.eval.waypoint_switch_radius_m;
+            eval::PolicyController::new(policy.clone(), map, radius)?;
+            Ok((
+                cfg.task.substeps,
+                Box::new(move || Ok(Box::new(eval::PolicyController::new(policy.clone(), map, radius)?) as Box<dyn Controller>)),
+            ))
+        }
+    }
+}

@@ -1,0 +1,85 @@
+//! `aerodash eval`: many tasks flown in parallel by one controller, judged the same way for all.
+
+use super::common::{factory, resolve_config, ControllerArgs};
+use crate::Global;
+use anyhow::{bail, Context, Result};
+use std::path::PathBuf;
+
+/// Arguments of `aerodash eval`.
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub ctl: ControllerArgs,
+    /// Tasks file ({"tasks": [{"id", "start": {"position", "velocity"?, "heading"?}, "waypoints"?, "goal": {"position", "heading"?}}]}).
+    #[arg(long, value_name = "FILE", conflicts_with = "random")]
+    pub tasks: Option<PathBuf>,
+    /// Generate N random state-to-state tasks instead (start in ±range per axis, goal hover at the origin).
+    #[arg(long, value_name = "N")]
+    pub random: Option<usize>,
+    /// Half-range per axis of the random starts [m].
+    #[arg(long, default_value_t = 20.0)]
+    pub range: f64,
+    /// Sample each task's vehicle from sim.randomization.
+    #[arg(long)]
+    pub randomize_dynamics: bool,
+    /// Seed of the random tasks and vehicles.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Results JSON.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+}
+
+pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
+    let cfg = resolve_config(global, &args.ctl)?;
+    let tasks = match (&args.tasks, args.random) {
+        (Some(path), _) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the tasks file {}", path.display()))?;
+            eval::parse_tasks(&text).with_context(|| format!("{}", path.display()))?
+        }
+        (None, Some(n)) => {
+            if n == 0 {
+                bail!("--random needs at least one task");
+            }
+            if !(args.range.is_finite() && args.range >= 0.0) {
+                bail!("--range must be a finite distance ≥ 0 in metres, got {}", args.range);
+            }
+            eval::random_tasks(n, args.range, args.seed)
+        }
+        (None, None) => bail!("give --tasks FILE or --random N"),
+    };
+    let (substeps, make) = factory(&cfg, &args.ctl)?;
+    let setup = eval::EvalSetup {
+        sim_cfg: &cfg.sim,
+        eval_cfg: &cfg.eval,
+        limits: pmm::Limits::from_config(&cfg.pmm),
+        pmm_cfg: &cfg.pmm,
+        substeps,
+        randomize_dynamics: args.randomize_dynamics,
+        seed: args.seed,
+    };
+    let t0 = std::time::Instant::now();
+    let results = eval::evaluate(&tasks, make.as_ref(), &setup)?;
+    let summary = eval::summarize(&results);
+    let name = match args.ctl.controller {
+        super::common::ControllerKind::Nmpc => "nmpc",
+        super::common::ControllerKind::Policy => "policy",
+    };
+    let doc = serde_json::json!({"controller": name, "results": results, "summary": summary});
+    if let Some(dir) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(&args.out, serde_json::to_string_pretty(&doc)?).with_context(|| format!("cannot write {}", args.out.display()))?;
+    let f = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into());
+    println!(
+        "{name}: {} tasks, success {:.1} %, arrived {:.1} %, out of bounds {:.1} %, time ratio median {} p90 {} ({:.1} s)",
+        summary.n,
+        100.0 * summary.success_rate,
+        100.0 * summary.arrived_rate,
+        100.0 * summary.out_of_bounds_rate,
+        f(summary.median_time_ratio),
+        f(summary.p90_time_ratio),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,137 @@
+//! `aerodash fly`: one flight in the simulator with a chosen controller; prints its figures and
+//! optionally writes the flown state with the reference (CSV) and a plot.
+
+use super::common::{factory, resolve_config, ControllerArgs};
+use crate::Global;
+use anyhow::{bail, Context, Result};
+use std::path::PathBuf;
+
+/// Arguments of `aerodash fly`.
+#[derive(Debug, clap::Args)]
+pub struct FlyArgs {
+    #[command(flatten)]
+    pub ctl: ControllerArgs,
+    /// The flight's points "x,y,z;x,y,z;..." in metres: start first, goal last.
+    #[arg(long, value_name = "POINTS", conflicts_with = "scenario")]
+    pub waypoints: Option<String>,
+    /// A scenario id from --scenarios (e.g. line, zigzag, semicircle).
+    #[arg(long, value_name = "ID")]
+    pub scenario: Option<String>,
+    /// Scenario file ({"scenarios": [{"id", "waypoints"}]}).
+    #[arg(long, value_name = "FILE", default_value = "../shared/scenarios/paper_shapes.json")]
+    pub scenarios: PathBuf,
+    /// Fly a vehicle sampled from sim.randomization instead of the nominal one.
+    #[arg(long)]
+    pub randomize_dynamics: bool,
+    /// Seed of the randomised vehicle.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// CSV of the flight (state, reference, command) at the control rate.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Plot of the flight (.png or .svg): path against the reference, speed over time.
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+}
+
+/// Parses "x,y,z;x,y,z;..." into points.
+pub fn parse_points(s: &str) -> Result<Vec<[f64; 3]>> {
+    let mut out = Vec::new();
+    for (i, part) in s.split(';').map(str::trim).filter(|p| !p.is_empty()).enumerate() {
+        let v: Vec<f64> = part
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("--waypoints: point {i} `{part}` is not three numbers"))?;
+        if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+            bail!("--waypoints: point {i} `{part}` must be three finite numbers x,y,z");
+        }
+        out.push([v[0], v[1], v[2]]);
+    }
+    if out.len() < 2 {
+        bail!("--waypoints needs at least a start and a goal, e.g. \"0,0,0;10,0,0\"");
+    }
+    Ok(out)
+}
+
+pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
+    let cfg = resolve_config(global, &args.ctl)?;
+    let task = match (&args.waypoints, &args.scenario) {
+        (Some(w), _) => eval::from_waypoints("flight", &parse_points(w)?)?,
+        (None, Some(id)) => {
+            let text = std::fs::read_to_string(&args.scenarios)
+                .with_context(|| format!("cannot read the scenarios file {}", args.scenarios.display()))?;
+            let all = eval::parse_scenarios(&text).with_context(|| format!("{}", args.scenarios.display()))?;
+            let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
+            all.into_iter()
+                .find(|t| &t.id == id)
+                .with_context(|| format!("--scenario `{id}` is not in {} (it has {ids:?})", args.scenarios.display()))?
+        }
+        (None, None) => bail!("give --waypoints \"x,y,z;...\" or --scenario ID"),
+    };
+    let (substeps, make) = factory(&cfg, &args.ctl)?;
+    let nominal = cfg.sim.resolve_vehicle()?;
+    let vehicle = if args.randomize_dynamics {
+        use rand::SeedableRng;
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
+        cfg.sim.randomization.sample(&nominal, &mut rng)
+    } else {
+        nominal
+    };
+    let limits = pmm::Limits::from_config(&cfg.pmm);
+    let pmm_time_s = eval::pmm_time(&task, &limits, &cfg.pmm)?;
+    let mut controller = make()?;
+    let setup = eval::FlightSetup { vehicle, sim_cfg: &cfg.sim, eval_cfg: &cfg.eval, substeps, pmm_time_s };
+    let (res, log) = eval::fly(&task, controller.as_mut(), &setup, args.out.is_some() || args.plot.is_some());
+    let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into());
+    println!("controller            {}", controller.name());
+    println!("pmm time              {:.3} s", res.pmm_time_s);
+    println!("arrival time          {} s", fmt(res.arrival_time_s));
+    println!("time ratio            {}", fmt(res.time_ratio));
+    println!("top speed             {:.2} m/s", res.max_speed_mps);
+    println!("rmse to reference     {} m", fmt(res.rmse_to_reference_m));
+    println!("final position error  {:.3} m", res.final_position_error_m);
+    println!("out of bounds         {}", res.out_of_bounds);
+    println!("success               {}", res.success);
+    if let Some(st) = controller.solve_stats() {
+        println!(
+            "solve time            median {:.3} ms, p99 {:.3} ms, max {:.3} ms, failed {} of {}",
+            st.median_s * 1e3,
+            st.p99_s * 1e3,
+            st.max_s * 1e3,
+            st.failures,
+            st.steps
+        );
+    }
+    if let Some(e) = &res.error {
+        println!("error                 {e}");
+    }
+    if let Some(path) = &args.out {
+        eval::flight::write_log_csv(path, &log).with_context(|| format!("cannot write {}", path.display()))?;
+        cfg.write_resolved(path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new(".")))?;
+    }
+    if let Some(path) = &args.plot {
+        let flown = plot::Path3 { name: format!("{} (flown)", controller.name()), points: log.iter().map(|l| l.state.pos_world).collect() };
+        let mut paths = vec![flown];
+        let refs: Vec<[f64; 3]> = log.iter().map(|l| l.ref_pos_world).filter(|p| p[0].is_finite()).collect();
+        if !refs.is_empty() {
+            paths.push(plot::Path3 { name: "PMM reference".into(), points: refs });
+        }
+        let speed = plot::Series::new(controller.name(), log.iter().map(|l| (l.t_s, norm(l.state.vel_world))).collect());
+        let mut series = vec![speed];
+        let ref_speed: Vec<(f64, f64)> = log.iter().filter(|l| l.ref_vel_world[0].is_finite()).map(|l| (l.t_s, norm(l.ref_vel_world))).collect();
+        if !ref_speed.is_empty() {
+            series.push(plot::Series::new("PMM reference", ref_speed));
+        }
+        plot::paths_and_chart(
+            path,
+            &plot::PathPlot { title: format!("{}: {}", task.id, controller.name()), paths, markers: task.points() },
+            &plot::LineChart { title: "speed".into(), x_label: "t [s]".into(), y_label: "speed [m/s]".into(), series },
+        )?;
+    }
+    Ok(())
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
