@@ -22,7 +22,10 @@ pub trait Controller: Send {
 }
 
 /// The NMPC's model of a vehicle: mass and drag from its parameters, thrust limits from its
-/// motors (90 % of the maximum, leaving room for attitude control), rate limits and the rate
+/// motors (90 % of the maximum, leaving room for attitude control) but never above
+/// `base.thrust_max_mps2` (45 m/s² by default: the PMM plans up to 34.32 m/s²; commanding the
+/// a300's 61 m/s² saturates the motors, the mixer then cuts the collective to keep the roll/pitch
+/// torque, and the zigzag start lagged 2.4 m behind its reference), rate limits and the rate
 /// loop's time constant from `[mpc.model]`.
 pub fn mpc_model_for(vehicle: &VehicleParams, base: &mpc::MpcModel, gravity_mps2: f64) -> mpc::MpcModel {
     let (f_min, f_max) = vehicle.motor_thrust_range_n();
@@ -30,7 +33,7 @@ pub fn mpc_model_for(vehicle: &VehicleParams, base: &mpc::MpcModel, gravity_mps2
         mass_kg: vehicle.mass_kg,
         drag_body_n_per_mps: vehicle.drag_coeff_body_n_per_mps,
         thrust_min_mps2: (4.0 * f_min / vehicle.mass_kg).max(base.thrust_min_mps2),
-        thrust_max_mps2: 0.9 * 4.0 * f_max / vehicle.mass_kg,
+        thrust_max_mps2: (0.9 * 4.0 * f_max / vehicle.mass_kg).min(base.thrust_max_mps2),
         gravity_mps2,
         ..base.clone()
     }

@@ -290,8 +290,12 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &PathPlot) -> R
     else {
         return Err("empty".into());
     };
+    // Equal scale on all three axes (a cube around the centre), so heights are not exaggerated.
+    let half = 0.5 * (x.1 - x.0).max(y.1 - y.0).max(z.1 - z.0);
+    let c = [0.5 * (x.0 + x.1), 0.5 * (y.0 + y.1), 0.5 * (z.0 + z.1)];
+    let (x, y, z) = ((c[0] - half, c[0] + half), (c[1] - half, c[1] + half), (c[2] - half, c[2] + half));
     let mut chart = ChartBuilder::on(area)
-        .caption("3-D view", (FONT_NAME, 16))
+        .caption("3-D view (x right, y depth, z up)", (FONT_NAME, 16))
         .margin(8)
         .build_cartesian_3d(x.0..x.1, z.0..z.1, y.0..y.1)
         .map_err(|e| e.to_string())?;

@@ -216,6 +216,17 @@ fn descend(
                 let (g_out, _) = segs[j].gradient(limits, ltd);
                 [g_in[0] + g_out[0], g_in[1] + g_out[1], g_in[2] + g_out[2]]
             };
+            // An axis at rest on which neither neighbouring leg moves stays at rest: moving it can
+            // only cost thrust, and any "gain" would come from the LTD tolerance (this keeps
+            // planar problems planar).
+            let mut idle = [false; 3];
+            for (i, flag) in idle.iter_mut().enumerate() {
+                let (a, b) = (&segs[j - 1].seg.axes[i], &segs[j].seg.axes[i]);
+                *flag = a.p0 == a.p1 && b.p0 == b.p1 && a.v0 == 0.0 && b.v1 == 0.0 && vel[j][i] == 0.0;
+                if *flag {
+                    grad[i] = 0.0;
+                }
+            }
             if grad.iter().all(|&x| x == 0.0) {
                 alpha[j] = 0.0;
                 continue;
@@ -257,7 +268,7 @@ fn descend(
                         trial[j][i] += step;
                         let a = solve(j - 1, &trial, &segs[j - 1].boxu)?;
                         let b = solve(j, &trial, &segs[j].boxu)?;
-                        grad[i] = (a.seg.duration_s() + b.seg.duration_s() - old) / step;
+                        grad[i] = if idle[i] { 0.0 } else { (a.seg.duration_s() + b.seg.duration_s() - old) / step };
                     }
                     continue;
                 }

@@ -263,10 +263,17 @@ impl Learner {
         }
     }
 
-    /// Clips the gradients' global norm to `max_grad_norm` (0 = off) and takes one Adam step with
-    /// learning rate `lr`. Returns the norm before clipping.
+    /// Clips the gradient norm to `max_grad_norm` (0 = off) separately for the policy (actor and
+    /// log-std) and for the critic, then takes one Adam step with learning rate `lr`. Returns the
+    /// global norm of all gradients before clipping.
+    ///
+    /// Separate clipping: with one global norm, a critic far from its targets (returns in the
+    /// thousands early in the quadrotor task) has gradients orders of magnitude larger than the
+    /// actor's, and the shared clip then shrinks every actor step to nothing.
     pub fn apply_gradients(&mut self, lr: f32, max_grad_norm: f64) -> f64 {
-        let norm = clip_global_norm(&mut [&mut self.grad_actor, &mut self.grad_critic, &mut self.grad_log_std], max_grad_norm);
+        let pn = clip_global_norm(&mut [&mut self.grad_actor, &mut self.grad_log_std], max_grad_norm);
+        let cn = clip_global_norm(&mut [&mut self.grad_critic], max_grad_norm);
+        let norm = (pn * pn + cn * cn).sqrt();
         self.adam_actor.step(&mut self.actor.params, &self.grad_actor, lr);
         self.adam_critic.step(&mut self.critic.params, &self.grad_critic, lr);
         self.adam_log_std.step(&mut self.log_std, &self.grad_log_std, lr);

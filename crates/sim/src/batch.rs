@@ -1,6 +1,7 @@
 //! Many vehicles stepped in parallel.
 
 use crate::controller::Ctbr;
+use crate::quadrotor::step_ctbr_lanes;
 use crate::{Quadrotor, SimError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -17,6 +18,10 @@ pub struct Batch {
 
 /// Vehicles per rayon task: keeps scheduling overhead small against ~0.3 µs per vehicle-step.
 const MIN_CHUNK: usize = 8;
+
+/// Vehicles stepped together by [`Batch::step_ctbr`] (the lane count of its SIMD kernel): 8
+/// f64 lanes are one AVX-512 or two AVX2 registers.
+pub const LANES: usize = 8;
 
 fn check(field: &'static str, expected: usize, got: usize) -> Result<(), SimError> {
     if expected == got { Ok(()) } else { Err(SimError::BatchSize { field, expected, got }) }
@@ -51,11 +56,10 @@ impl Batch {
         check("cmds", n, cmds.len())?;
         check("status", n, status.len())?;
         self.vehicles
-            .par_iter_mut()
-            .zip(cmds.par_iter())
-            .zip(status.par_iter_mut())
-            .with_min_len(MIN_CHUNK)
-            .for_each(|((q, c), s)| *s = q.step_ctbr_n(c, n_substeps, dt_s));
+            .par_chunks_mut(LANES)
+            .zip(cmds.par_chunks(LANES))
+            .zip(status.par_chunks_mut(LANES))
+            .for_each(|((q, c), s)| step_ctbr_lanes::<LANES>(q, c, n_substeps, dt_s, s));
         Ok(())
     }
 

@@ -30,6 +30,7 @@
 //! a 2 rad/s roll step settles within 5 % in 53 ms with 1.7 % overshoot (test
 //! `rate_step_settles_within_100_ms`, example `rate_step`, docs/SIM.md).
 
+use crate::lanes::{M, V};
 use crate::{invalid, SimError, State, VehicleParams};
 use serde::{Deserialize, Serialize};
 
@@ -143,49 +144,225 @@ const SZ: [f64; 4] = [1.0, -1.0, 1.0, -1.0];
 pub fn allocate(thrust_n: f64, torque_nm: &[f64; 3], arm_m: f64, kappa_m: f64, f_min: f64, f_max: f64) -> [f64; 4] {
     let inv4a = std::f64::consts::SQRT_2 / (4.0 * arm_m);
     let inv4k = 1.0 / (4.0 * kappa_m);
-    let range = f_max - f_min;
+    let v = |x: f64| V([x]);
+    let f = allocate_lanes(v(thrust_n), &torque_nm.map(v), v(inv4a), v(inv4k), v(f_min), v(f_max), v(f_max - f_min));
+    f.map(|x| x.0[0])
+}
+
+/// [`allocate`] for `L` vehicles, with `inv4a = √2/(4l)`, `inv4k = 1/(4κ)` and
+/// `range = f_max − f_min` precomputed. Branches are lane selects; each lane does exactly the
+/// scalar arithmetic. Only the motor pairs of opposite yaw sign are visited in the yaw-scale
+/// search: for a same-sign pair `z_i − z_j` is `0` (or NaN for infinite yaw), never `> 0`, so
+/// those pairs never changed `k`.
+#[inline(always)]
+pub(crate) fn allocate_lanes<const L: usize>(
+    thrust_n: V<L>, torque_nm: &[V<L>; 3], inv4a: V<L>, inv4k: V<L>, f_min: V<L>, f_max: V<L>, range: V<L>,
+) -> [V<L>; 4] {
     let (tx, ty) = (torque_nm[0] * inv4a, torque_nm[1] * inv4a);
-    let mut d = [0.0; 4];
+    let mut d = [V::default(); 4];
     for i in 0..4 {
         d[i] = SX[i] * tx + SY[i] * ty;
     }
-    let spread = |v: &[f64; 4]| {
+    let spread = |v: &[V<L>; 4]| {
         let hi = v[0].max(v[1]).max(v[2].max(v[3]));
         let lo = v[0].min(v[1]).min(v[2].min(v[3]));
         (lo, hi)
     };
     let (lo, hi) = spread(&d);
-    if hi - lo > range {
-        let s = range / (hi - lo);
-        for v in &mut d {
-            *v *= s;
-        }
+    let wide = (hi - lo).gt(range);
+    let s = range / (hi - lo);
+    for v in &mut d {
+        *v = V::select(wide, *v * s, *v);
     }
     let tz = torque_nm[2] * inv4k;
     let z = [SZ[0] * tz, SZ[1] * tz, SZ[2] * tz, SZ[3] * tz];
-    // Largest yaw scale k ∈ [0, 1] with (d_i + k z_i) − (d_j + k z_j) ≤ range for every pair.
-    let mut k: f64 = 1.0;
+    // Largest yaw scale k ∈ [0, 1] with (d_i + k z_i) − (d_j + k z_j) ≤ range for every pair
+    // (same order of pairs as a full i, j double loop).
+    let mut k = V::splat(1.0);
     for i in 0..4 {
         for j in 0..4 {
-            let dz = z[i] - z[j];
-            if dz > 0.0 {
-                k = k.min((range - (d[i] - d[j])) / dz);
+            if SZ[i] == SZ[j] {
+                continue;
             }
+            let dz = z[i] - z[j];
+            k = V::select(dz.gt(V::splat(0.0)), k.min((range - (d[i] - d[j])) / dz), k);
         }
     }
-    let k = k.max(0.0);
-    let mut m = [0.0; 4];
+    let k = k.max(V::splat(0.0));
+    let mut m = [V::default(); 4];
     for i in 0..4 {
         m[i] = d[i] + k * z[i];
     }
     let (lo, hi) = spread(&m);
     // Collective per motor, shifted into what the differentials leave.
     let c = (0.25 * thrust_n).min(f_max - hi).max(f_min - lo);
-    let mut f = [0.0; 4];
+    let mut f = [V::default(); 4];
     for i in 0..4 {
         f[i] = (c + m[i]).max(f_min).min(f_max);
     }
     f
+}
+
+/// What [`RateController::motor_commands`] needs of the gains and the model, precomputed once
+/// per call for `L` controllers (lane `l` = vehicle `l`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CtrlConsts<const L: usize> {
+    kp: [V<L>; 3],
+    ki: [V<L>; 3],
+    kd: [V<L>; 3],
+    integral_limit: [V<L>; 3],
+    gyro_ff: M<L>,
+    inertia: [V<L>; 3],
+    mass: V<L>,
+    inv4a: V<L>,
+    inv4k: V<L>,
+    f_min: V<L>,
+    f_max: V<L>,
+    range: V<L>,
+    inv_cf: V<L>,
+    lead: V<L>,
+    lo: V<L>,
+    hi: V<L>,
+}
+
+impl<const L: usize> Default for CtrlConsts<L> {
+    fn default() -> Self {
+        let z = V::default();
+        Self {
+            kp: [z; 3], ki: [z; 3], kd: [z; 3], integral_limit: [z; 3], gyro_ff: [false; L], inertia: [z; 3],
+            mass: z, inv4a: z, inv4k: z, f_min: z, f_max: z, range: z, inv_cf: z, lead: z, lo: z, hi: z,
+        }
+    }
+}
+
+impl<const L: usize> CtrlConsts<L> {
+    /// Fills lane `l` from controller `c` (the arithmetic of the original per-call code).
+    #[inline(always)]
+    pub(crate) fn set_lane(&mut self, l: usize, c: &RateController) {
+        let g = &c.config;
+        let m = &c.model;
+        for i in 0..3 {
+            self.kp[i].0[l] = g.kp_per_s[i];
+            self.ki[i].0[l] = g.ki_per_s2[i];
+            self.kd[i].0[l] = g.kd[i];
+            self.integral_limit[i].0[l] = g.integral_limit_rad[i];
+            self.inertia[i].0[l] = m.inertia_kg_m2[i];
+        }
+        self.gyro_ff[l] = g.gyro_feedforward;
+        self.mass.0[l] = m.mass_kg;
+        self.inv4a.0[l] = std::f64::consts::SQRT_2 / (4.0 * m.arm_length_m);
+        self.inv4k.0[l] = 1.0 / (4.0 * m.torque_coeff_m);
+        let cf = m.thrust_coeff_n_per_rad_s2;
+        let (lo, hi) = (m.motor_speed_min_rad_s, m.motor_speed_max_rad_s);
+        let (f_min, f_max) = (cf * lo * lo, cf * hi * hi);
+        self.f_min.0[l] = f_min;
+        self.f_max.0[l] = f_max;
+        self.range.0[l] = f_max - f_min;
+        self.inv_cf.0[l] = 1.0 / cf;
+        let t = g.motor_lag_target_s;
+        self.lead.0[l] = if t > 0.0 && t < m.motor_time_constant_s { m.motor_time_constant_s / t } else { 1.0 };
+        self.lo.0[l] = lo;
+        self.hi.0[l] = hi;
+    }
+}
+
+/// The controller memory of `L` vehicles.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CtrlMemory<const L: usize> {
+    pub(crate) integral: [V<L>; 3],
+    pub(crate) prev_omega: [V<L>; 3],
+    pub(crate) has_prev: M<L>,
+}
+
+impl<const L: usize> Default for CtrlMemory<L> {
+    fn default() -> Self {
+        Self { integral: [V::default(); 3], prev_omega: [V::default(); 3], has_prev: [false; L] }
+    }
+}
+
+impl<const L: usize> CtrlMemory<L> {
+    #[inline(always)]
+    pub(crate) fn set_lane(&mut self, l: usize, s: &RateControllerState) {
+        for i in 0..3 {
+            self.integral[i].0[l] = s.integral_rad[i];
+            self.prev_omega[i].0[l] = s.prev_omega_body[i];
+        }
+        self.has_prev[l] = s.has_prev;
+    }
+
+    #[inline(always)]
+    pub(crate) fn lane(&self, l: usize) -> RateControllerState {
+        RateControllerState {
+            integral_rad: [0, 1, 2].map(|i| self.integral[i].0[l]),
+            prev_omega_body: [0, 1, 2].map(|i| self.prev_omega[i].0[l]),
+            has_prev: self.has_prev[l],
+        }
+    }
+
+    /// Lane-wise `if m { a } else { b }`.
+    #[inline(always)]
+    pub(crate) fn select(m: M<L>, a: &Self, b: &Self) -> Self {
+        let mut h = [false; L];
+        for l in 0..L {
+            h[l] = if m[l] { a.has_prev[l] } else { b.has_prev[l] };
+        }
+        let mut r = Self { integral: b.integral, prev_omega: b.prev_omega, has_prev: h };
+        for i in 0..3 {
+            r.integral[i] = V::select(m, a.integral[i], b.integral[i]);
+            r.prev_omega[i] = V::select(m, a.prev_omega[i], b.prev_omega[i]);
+        }
+        r
+    }
+}
+
+/// The controller for `L` vehicles: motor speed commands [rad/s] and the memory after the step,
+/// from commands `thrust_mps2`, `rates` (already checked finite), body rates `omega` and motor
+/// speeds `motor` [rad/s]. `inv_dt = 1/dt_s`. Each lane does exactly the arithmetic of
+/// [`RateController::motor_commands`].
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn motor_commands_lanes<const L: usize>(
+    k: &CtrlConsts<L>, mem: &CtrlMemory<L>, thrust_mps2: V<L>, rates: &[V<L>; 3], omega: &[V<L>; 3], motor: &[V<L>; 4],
+    dt_s: f64, inv_dt: f64,
+) -> ([V<L>; 4], CtrlMemory<L>) {
+    let w = omega;
+    let j = &k.inertia;
+    let mut integral = [V::default(); 3];
+    let mut tau = [V::default(); 3];
+    for i in 0..3 {
+        let e = rates[i] - w[i];
+        let lim = k.integral_limit[i];
+        integral[i] = (mem.integral[i] + e * dt_s).max(-lim).min(lim);
+        let dw = V::select(mem.has_prev, (w[i] - mem.prev_omega[i]) * inv_dt, V::splat(0.0));
+        let alpha = k.kp[i] * e + k.ki[i] * integral[i] - k.kd[i] * dw;
+        tau[i] = j[i] * alpha;
+    }
+    let h = [j[0] * w[0], j[1] * w[1], j[2] * w[2]];
+    let tau = [
+        V::select(k.gyro_ff, tau[0] + (w[1] * h[2] - w[2] * h[1]), tau[0]),
+        V::select(k.gyro_ff, tau[1] + (w[2] * h[0] - w[0] * h[2]), tau[1]),
+        V::select(k.gyro_ff, tau[2] + (w[0] * h[1] - w[1] * h[0]), tau[2]),
+    ];
+    let f = allocate_lanes(k.mass * thrust_mps2, &tau, k.inv4a, k.inv4k, k.f_min, k.f_max, k.range);
+    let mut out = [V::default(); 4];
+    for i in 0..4 {
+        let des = (f[i] * k.inv_cf).sqrt();
+        let o = motor[i];
+        out[i] = (o + (des - o) * k.lead).max(k.lo).min(k.hi);
+    }
+    (out, CtrlMemory { integral, prev_omega: *w, has_prev: [true; L] })
+}
+
+/// The checks of a CTBR command that precede any arithmetic.
+#[inline(always)]
+pub(crate) fn check_ctbr(cmd: &Ctbr) -> Result<(), SimError> {
+    if !cmd.thrust_mps2.is_finite() {
+        return Err(SimError::NonFinite { field: "ctbr.thrust_mps2" });
+    }
+    if !cmd.rates_body_rad_s.iter().all(|r| r.is_finite()) {
+        return Err(SimError::NonFinite { field: "ctbr.rates_body_rad_s" });
+    }
+    Ok(())
 }
 
 impl RateController {
@@ -203,48 +380,18 @@ impl RateController {
     /// A non-finite command gives an error and leaves the memory unchanged.
     #[inline]
     pub fn motor_commands(&mut self, cmd: &Ctbr, s: &State, dt_s: f64) -> Result<[f64; 4], SimError> {
-        if !cmd.thrust_mps2.is_finite() {
-            return Err(SimError::NonFinite { field: "ctbr.thrust_mps2" });
-        }
-        if !cmd.rates_body_rad_s.iter().all(|r| r.is_finite()) {
-            return Err(SimError::NonFinite { field: "ctbr.rates_body_rad_s" });
-        }
-        let g = &self.config;
-        let m = &self.model;
-        let st = &mut self.state;
-        let w = s.omega_body;
-        let j = m.inertia_kg_m2;
-        let inv_dt = 1.0 / dt_s;
-        let mut tau = [0.0; 3];
-        for i in 0..3 {
-            let e = cmd.rates_body_rad_s[i] - w[i];
-            let lim = g.integral_limit_rad[i];
-            st.integral_rad[i] = (st.integral_rad[i] + e * dt_s).max(-lim).min(lim);
-            let dw = if st.has_prev { (w[i] - st.prev_omega_body[i]) * inv_dt } else { 0.0 };
-            let alpha = g.kp_per_s[i] * e + g.ki_per_s2[i] * st.integral_rad[i] - g.kd[i] * dw;
-            tau[i] = j[i] * alpha;
-        }
-        st.prev_omega_body = w;
-        st.has_prev = true;
-        if g.gyro_feedforward {
-            let h = [j[0] * w[0], j[1] * w[1], j[2] * w[2]];
-            tau[0] += w[1] * h[2] - w[2] * h[1];
-            tau[1] += w[2] * h[0] - w[0] * h[2];
-            tau[2] += w[0] * h[1] - w[1] * h[0];
-        }
-        let cf = m.thrust_coeff_n_per_rad_s2;
-        let (lo, hi) = (m.motor_speed_min_rad_s, m.motor_speed_max_rad_s);
-        let f = allocate(m.mass_kg * cmd.thrust_mps2, &tau, m.arm_length_m, m.torque_coeff_m, cf * lo * lo, cf * hi * hi);
-        let inv_cf = 1.0 / cf;
-        let t = g.motor_lag_target_s;
-        let lead = if t > 0.0 && t < m.motor_time_constant_s { m.motor_time_constant_s / t } else { 1.0 };
-        let mut out = [0.0; 4];
-        for i in 0..4 {
-            let des = (f[i] * inv_cf).sqrt();
-            let o = s.motor_speed_rad_s[i];
-            out[i] = (o + (des - o) * lead).max(lo).min(hi);
-        }
-        Ok(out)
+        check_ctbr(cmd)?;
+        let mut k = CtrlConsts::<1>::default();
+        k.set_lane(0, self);
+        let mut mem = CtrlMemory::<1>::default();
+        mem.set_lane(0, &self.state);
+        let v = |x: f64| V([x]);
+        let (out, mem) = motor_commands_lanes(
+            &k, &mem, v(cmd.thrust_mps2), &cmd.rates_body_rad_s.map(v), &s.omega_body.map(v), &s.motor_speed_rad_s.map(v),
+            dt_s, 1.0 / dt_s,
+        );
+        self.state = mem.lane(0);
+        Ok(out.map(|x| x.0[0]))
     }
 }
 

@@ -20,40 +20,59 @@
 //! arrays let the compiler keep everything in registers and vectorise the stage updates, and the
 //! derivative avoids building full 3×3 products it does not need.
 
+use crate::lanes::{and, M, V};
 use crate::{SimError, State, VehicleParams};
 
 /// Number of scalars in the integrated state.
 pub const N_X: usize = 17;
 
-/// Quantities of [`VehicleParams`] the derivative needs, precomputed once per step.
-#[derive(Debug, Clone, Copy)]
-pub struct Consts {
-    inv_mass: f64,
-    inertia: [f64; 3],
-    inv_inertia: [f64; 3],
-    arm_over_sqrt2: f64,
-    kappa: f64,
-    cf: f64,
-    inv_kmot: f64,
-    drag: [f64; 3],
-    gravity: f64,
+/// Quantities of [`VehicleParams`] the derivative needs, precomputed once per call, for `L`
+/// vehicles at once (lane `l` = vehicle `l`). [`Consts`] is the one-vehicle form.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ConstsN<const L: usize> {
+    inv_mass: V<L>,
+    inertia: [V<L>; 3],
+    inv_inertia: [V<L>; 3],
+    arm_over_sqrt2: V<L>,
+    kappa: V<L>,
+    cf: V<L>,
+    inv_kmot: V<L>,
+    drag: [V<L>; 3],
+    gravity: V<L>,
+    pub(crate) omega_lo: V<L>,
+    pub(crate) omega_hi: V<L>,
+}
+
+/// The derivative's constants for one vehicle.
+pub type Consts = ConstsN<1>;
+
+impl<const L: usize> ConstsN<L> {
+    /// Fills lane `l` from `p` (the same arithmetic as the scalar [`Consts::new`]).
+    #[inline(always)]
+    pub fn set_lane(&mut self, l: usize, p: &VehicleParams) {
+        self.inv_mass.0[l] = 1.0 / p.mass_kg;
+        for i in 0..3 {
+            self.inertia[i].0[l] = p.inertia_kg_m2[i];
+            self.inv_inertia[i].0[l] = 1.0 / p.inertia_kg_m2[i];
+            self.drag[i].0[l] = p.drag_coeff_body_n_per_mps[i];
+        }
+        self.arm_over_sqrt2.0[l] = p.arm_length_m * std::f64::consts::FRAC_1_SQRT_2;
+        self.kappa.0[l] = p.torque_coeff_m;
+        self.cf.0[l] = p.thrust_coeff_n_per_rad_s2;
+        self.inv_kmot.0[l] = 1.0 / p.motor_time_constant_s;
+        self.gravity.0[l] = p.gravity_mps2;
+        self.omega_lo.0[l] = p.motor_speed_min_rad_s;
+        self.omega_hi.0[l] = p.motor_speed_max_rad_s;
+    }
 }
 
 impl Consts {
     /// Precomputes the derivative's constants.
     #[inline(always)]
     pub fn new(p: &VehicleParams) -> Self {
-        Self {
-            inv_mass: 1.0 / p.mass_kg,
-            inertia: p.inertia_kg_m2,
-            inv_inertia: [1.0 / p.inertia_kg_m2[0], 1.0 / p.inertia_kg_m2[1], 1.0 / p.inertia_kg_m2[2]],
-            arm_over_sqrt2: p.arm_length_m * std::f64::consts::FRAC_1_SQRT_2,
-            kappa: p.torque_coeff_m,
-            cf: p.thrust_coeff_n_per_rad_s2,
-            inv_kmot: 1.0 / p.motor_time_constant_s,
-            drag: p.drag_coeff_body_n_per_mps,
-            gravity: p.gravity_mps2,
-        }
+        let mut c = Self::default();
+        c.set_lane(0, p);
+        c
     }
 }
 
@@ -92,9 +111,25 @@ pub fn unpack(x: &[f64; N_X]) -> State {
     }
 }
 
+/// Lane `l` of a packed multi-vehicle state.
+#[inline(always)]
+pub(crate) fn lane_of<const L: usize>(x: &[V<L>; N_X], l: usize) -> [f64; N_X] {
+    let mut y = [0.0; N_X];
+    for i in 0..N_X {
+        y[i] = x[i].0[l];
+    }
+    y
+}
+
 /// Time derivative of the packed state with motor commands `omega_cmd` [rad/s] (already clamped).
 #[inline(always)]
 pub fn derivative(c: &Consts, x: &[f64; N_X], omega_cmd: &[f64; 4]) -> [f64; N_X] {
+    derivative_lanes(c, &x.map(|v| V([v])), &omega_cmd.map(|v| V([v]))).map(|v| v.0[0])
+}
+
+/// [`derivative`] for `L` vehicles at once (each lane does exactly the scalar arithmetic).
+#[inline(always)]
+pub fn derivative_lanes<const L: usize>(c: &ConstsN<L>, x: &[V<L>; N_X], omega_cmd: &[V<L>; 4]) -> [V<L>; N_X] {
     let [vx, vy, vz] = [x[7], x[8], x[9]];
     let [qw, qx, qy, qz] = [x[3], x[4], x[5], x[6]];
     let [wx, wy, wz] = [x[10], x[11], x[12]];
@@ -154,8 +189,8 @@ pub fn derivative(c: &Consts, x: &[f64; N_X], omega_cmd: &[f64; 4]) -> [f64; N_X
 }
 
 #[inline(always)]
-fn axpy(x: &[f64; N_X], h: f64, k: &[f64; N_X]) -> [f64; N_X] {
-    let mut y = [0.0; N_X];
+fn axpy<const L: usize>(x: &[V<L>; N_X], h: f64, k: &[V<L>; N_X]) -> [V<L>; N_X] {
+    let mut y = [V::default(); N_X];
     for i in 0..N_X {
         y[i] = x[i] + h * k[i];
     }
@@ -175,43 +210,64 @@ fn field_of(i: usize) -> &'static str {
     }
 }
 
-/// One RK4 step of `dt_s` [s] of the packed state with motor commands `omega_cmd` [rad/s]
-/// (clamped here to the vehicle's `[Ω_min, Ω_max]`), quaternion renormalised.
-///
-/// On a non-finite result `x` is left unchanged and the error names the first bad component.
-#[inline(always)]
-pub fn rk4_step(c: &Consts, p: &VehicleParams, x: &mut [f64; N_X], omega_cmd: &[f64; 4], dt_s: f64) -> Result<(), SimError> {
-    let (lo, hi) = (p.motor_speed_min_rad_s, p.motor_speed_max_rad_s);
-    let mut u = [0.0; 4];
-    for i in 0..4 {
-        if !omega_cmd[i].is_finite() {
-            return Err(SimError::NonFinite { field: "omega_cmd" });
-        }
-        u[i] = omega_cmd[i].max(lo).min(hi); // max∘min, not clamp: no panic on unvalidated limits
+/// The error of a failed lane of [`rk4_lanes`]: `u_ok` false → the command, else the first
+/// non-finite component of the candidate state `y` (the quaternion if all are finite: zero norm).
+#[cold]
+pub(crate) fn lane_error(u_ok: bool, y: &[f64; N_X]) -> SimError {
+    if !u_ok {
+        return SimError::NonFinite { field: "omega_cmd" };
     }
-    let k1 = derivative(c, x, &u);
-    let k2 = derivative(c, &axpy(x, 0.5 * dt_s, &k1), &u);
-    let k3 = derivative(c, &axpy(x, 0.5 * dt_s, &k2), &u);
-    let k4 = derivative(c, &axpy(x, dt_s, &k3), &u);
+    let bad = y.iter().position(|v| !v.is_finite()).unwrap_or(3);
+    SimError::NonFinite { field: field_of(bad) }
+}
+
+/// One RK4 step of `dt_s` [s] for `L` vehicles: motor commands clamped to each vehicle's
+/// `[Ω_min, Ω_max]`, quaternion renormalised. Returns the candidate state and, per lane, whether
+/// the (clamped) command was finite and whether the result is finite with a non-zero quaternion.
+/// The caller commits a lane only when both hold. Each lane's arithmetic is exactly that of the
+/// one-vehicle [`rk4_step`].
+#[inline(always)]
+pub(crate) fn rk4_lanes<const L: usize>(c: &ConstsN<L>, x: &[V<L>; N_X], omega_cmd: &[V<L>; 4], dt_s: f64) -> ([V<L>; N_X], M<L>, M<L>) {
+    let mut u = [V::default(); 4];
+    let mut u_ok = [true; L];
+    for i in 0..4 {
+        u_ok = and(u_ok, omega_cmd[i].finite());
+        u[i] = omega_cmd[i].max(c.omega_lo).min(c.omega_hi); // max∘min, not clamp: no panic on unvalidated limits
+    }
+    let k1 = derivative_lanes(c, x, &u);
+    let k2 = derivative_lanes(c, &axpy(x, 0.5 * dt_s, &k1), &u);
+    let k3 = derivative_lanes(c, &axpy(x, 0.5 * dt_s, &k2), &u);
+    let k4 = derivative_lanes(c, &axpy(x, dt_s, &k3), &u);
     let h6 = dt_s / 6.0;
-    let mut y = [0.0; N_X];
+    let mut y = [V::default(); N_X];
     for i in 0..N_X {
         y[i] = x[i] + h6 * ((k1[i] + k4[i]) + 2.0 * (k2[i] + k3[i]));
     }
     let n2 = y[3] * y[3] + y[4] * y[4] + y[5] * y[5] + y[6] * y[6];
     let inv_n = 1.0 / n2.sqrt();
     for v in &mut y[3..7] {
-        *v *= inv_n;
+        *v = *v * inv_n;
     }
-    // Branch-free finiteness test over all 17 components (vectorises; `|v| <= MAX` is false for
-    // NaN and ±inf); the component is located only on failure.
-    let mut ok = n2 > 0.0;
+    // Branch-free finiteness test over all 17 components (vectorises); the component is located
+    // only on failure.
+    let mut ok = n2.gt(V::splat(0.0));
     for v in &y {
-        ok &= v.abs() <= f64::MAX;
+        ok = and(ok, v.finite());
     }
-    if !ok {
-        let bad = y.iter().position(|v| !v.is_finite()).unwrap_or(3);
-        return Err(SimError::NonFinite { field: field_of(bad) });
+    (y, u_ok, ok)
+}
+
+/// One RK4 step of `dt_s` [s] of the packed state with motor commands `omega_cmd` [rad/s]
+/// (clamped here to the vehicle's `[Ω_min, Ω_max]`), quaternion renormalised.
+///
+/// `p` must be the parameters `c` was made from (kept in the signature for callers' clarity).
+/// On a non-finite result `x` is left unchanged and the error names the first bad component.
+#[inline(always)]
+pub fn rk4_step(c: &Consts, _p: &VehicleParams, x: &mut [f64; N_X], omega_cmd: &[f64; 4], dt_s: f64) -> Result<(), SimError> {
+    let (y, u_ok, ok) = rk4_lanes(c, &x.map(|v| V([v])), &omega_cmd.map(|v| V([v])), dt_s);
+    let y = lane_of(&y, 0);
+    if !(u_ok[0] && ok[0]) {
+        return Err(lane_error(u_ok[0], &y));
     }
     *x = y;
     Ok(())

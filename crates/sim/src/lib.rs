@@ -11,6 +11,8 @@
 //!   ([`Ctbr`]) in, four motor speed commands out (inertia-scaled PID, gyroscopic feed-forward,
 //!   inverse mixing, attitude-first saturation, motor-lag lead).
 //! - [`quadrotor`]: [`Quadrotor`], one vehicle: parameters + state + controller memory.
+//! - [`lanes`]: `V<L>`, L f64 lanes with lane-wise arithmetic: the controller and RK4 step are
+//!   written once over it and run for one vehicle (`L = 1`) or several at once (batched, SIMD).
 //! - [`batch`]: [`Batch`], many vehicles stepped in parallel with rayon; results do not depend on
 //!   the thread count (vehicles are independent, nothing is reduced across them).
 //! - [`randomization`]: [`Randomization`], per-episode parameter sampling from a seeded RNG.
@@ -23,6 +25,7 @@
 pub mod batch;
 pub mod controller;
 pub mod dynamics;
+pub mod lanes;
 pub mod params;
 pub mod quadrotor;
 pub mod randomization;

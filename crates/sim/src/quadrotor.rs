@@ -1,7 +1,8 @@
 //! One vehicle: true parameters, state, rate controller.
 
-use crate::controller::{Ctbr, RateController, RateControllerConfig};
-use crate::dynamics::{pack, rk4_step, unpack, Consts};
+use crate::controller::{check_ctbr, motor_commands_lanes, Ctbr, CtrlConsts, CtrlMemory, RateController, RateControllerConfig};
+use crate::dynamics::{lane_error, lane_of, pack, rk4_lanes, rk4_step, unpack, Consts, ConstsN, N_X};
+use crate::lanes::{and, V};
 use crate::{SimError, State, VehicleParams};
 use serde::{Deserialize, Serialize};
 
@@ -79,24 +80,100 @@ impl Quadrotor {
     /// The rate controller for one step, then one RK4 step of `dt_s` [s].
     #[inline]
     pub fn step_ctbr(&mut self, cmd: &Ctbr, dt_s: f64) -> Result<(), SimError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(SimError::NonFinite { field: "dt_s" });
-        }
-        let saved = self.controller.state;
-        let u = self.controller.motor_commands(cmd, &self.state, dt_s)?;
-        let r = self.step_motor_cmd(u, dt_s);
-        if r.is_err() {
-            self.controller.state = saved;
-        }
-        r
+        self.step_ctbr_n(cmd, 1, dt_s)
     }
 
     /// `n` steps with the same command; stops at the first error.
     #[inline]
     pub fn step_ctbr_n(&mut self, cmd: &Ctbr, n: usize, dt_s: f64) -> Result<(), SimError> {
-        for _ in 0..n {
-            self.step_ctbr(cmd, dt_s)?;
+        let mut status = [Ok(())];
+        step_ctbr_lanes::<1>(std::slice::from_mut(self), std::slice::from_ref(cmd), n, dt_s, &mut status);
+        let [r] = status;
+        r
+    }
+}
+
+/// `n` controller + RK4 steps of `dt_s` [s] for up to `L` vehicles at once, vehicle `l` in lane
+/// `l` of [`V`] (structure of arrays; unused lanes repeat vehicle 0 and are discarded).
+/// `status[l]` gets vehicle `l`'s result: as [`Quadrotor::step_ctbr_n`], a vehicle stops at its
+/// first error with its state, controller memory and last acceleration as after its last good
+/// step. Every lane does exactly the arithmetic of the one-vehicle path (`L = 1`), so results are
+/// bit-identical whatever `L` and whichever lane a vehicle lands in.
+///
+/// The constants of the true parameters and of the controller's model (inverse inertia, mixer
+/// inverse, `1/c_f`, lead gain, thrust limits, ...) are computed once per call here rather than
+/// once per step.
+#[inline(always)]
+pub(crate) fn step_ctbr_lanes<const L: usize>(qs: &mut [Quadrotor], cmds: &[Ctbr], n: usize, dt_s: f64, status: &mut [Result<(), SimError>]) {
+    let nv = qs.len();
+    debug_assert!(nv >= 1 && nv <= L && cmds.len() == nv && status.len() == nv);
+    if n == 0 {
+        status.iter_mut().for_each(|s| *s = Ok(()));
+        return;
+    }
+    if !(dt_s.is_finite() && dt_s > 0.0) {
+        status.iter_mut().for_each(|s| *s = Err(SimError::NonFinite { field: "dt_s" }));
+        return;
+    }
+    let mut c = ConstsN::<L>::default();
+    let mut k = CtrlConsts::<L>::default();
+    let mut mem = CtrlMemory::<L>::default();
+    let mut x = [V::<L>::default(); N_X];
+    let mut accel = [V::<L>::default(); 3];
+    let mut thrust = V::<L>::default();
+    let mut rates = [V::<L>::default(); 3];
+    let mut alive = [true; L];
+    for l in 0..L {
+        let src = if l < nv { l } else { 0 };
+        let q = &qs[src];
+        c.set_lane(l, &q.params);
+        k.set_lane(l, &q.controller);
+        mem.set_lane(l, &q.controller.state);
+        let xs = pack(&q.state);
+        for i in 0..N_X {
+            x[i].0[l] = xs[i];
         }
-        Ok(())
+        for i in 0..3 {
+            accel[i].0[l] = q.last_accel_world[i];
+            rates[i].0[l] = cmds[src].rates_body_rad_s[i];
+        }
+        thrust.0[l] = cmds[src].thrust_mps2;
+        if l < nv {
+            status[l] = check_ctbr(&cmds[l]);
+            alive[l] = status[l].is_ok();
+        } else {
+            alive[l] = false;
+        }
+    }
+    let inv_dt = 1.0 / dt_s;
+    for _ in 0..n {
+        if !alive.iter().any(|a| *a) {
+            break;
+        }
+        let omega = [x[10], x[11], x[12]];
+        let motor = [x[13], x[14], x[15], x[16]];
+        let (u, mem_new) = motor_commands_lanes(&k, &mem, thrust, &rates, &omega, &motor, dt_s, inv_dt);
+        let (y, u_ok, y_ok) = rk4_lanes(&c, &x, &u, dt_s);
+        let good = and(alive, and(u_ok, y_ok));
+        if good != alive {
+            for l in 0..nv {
+                if alive[l] && !good[l] {
+                    status[l] = Err(lane_error(u_ok[l], &lane_of(&y, l)));
+                }
+            }
+            alive = good;
+        }
+        for i in 0..3 {
+            accel[i] = V::select(good, (y[7 + i] - x[7 + i]) * inv_dt, accel[i]);
+        }
+        for i in 0..N_X {
+            x[i] = V::select(good, y[i], x[i]);
+        }
+        mem = CtrlMemory::select(good, &mem_new, &mem);
+    }
+    for (l, q) in qs.iter_mut().enumerate() {
+        q.state = unpack(&lane_of(&x, l));
+        q.controller.state = mem.lane(l);
+        q.last_accel_world = [0, 1, 2].map(|i| accel[i].0[l]);
     }
 }

@@ -415,7 +415,7 @@ impl VecEnv for QuadEnv {
         m.push(("stage".into(), self.curriculum.stage as f64));
         m.push(("start_range_m".into(), self.curriculum.range_m()));
         m.push(("curriculum_rmse_m".into(), self.curriculum.rmse_m()));
-        m.push(("episodes".into(), a.episodes as f64));
+        m.push(("episodes_ended".into(), a.episodes as f64));
         m.push(("terminated_frac".into(), per_ep(a.terminated as f64)));
         m.push(("final_err_rmse_m".into(), per_ep(a.final_err_sq).sqrt()));
         m.push(("final_within_1m_frac".into(), per_ep(a.final_within_1m as f64)));
@@ -580,7 +580,7 @@ mod tests {
         }
         // Truncated episodes of a hover command from ±1 m starts end where they started (≤ √3 m).
         let m: std::collections::HashMap<_, _> = e.take_metrics().into_iter().collect();
-        assert_eq!(m["episodes"], 4.0);
+        assert_eq!(m["episodes_ended"], 4.0);
         assert!(m["final_err_rmse_m"] < 1.8, "{m:?}");
     }
 

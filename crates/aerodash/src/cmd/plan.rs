@@ -26,10 +26,10 @@ pub struct PlanArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub waypoints: Option<String>,
     /// Thrust-acceleration norm limit (m/s²; default: pmm.max_acc_norm_mps2).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_acc_norm: Option<f64>,
     /// Per-axis speed limit (m/s; default: pmm.max_vel_mps).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_vel: Option<f64>,
     /// Single mode: write t,px,py,pz,vx,vy,vz,ax,ay,az at 1 ms.
     #[arg(long, value_name = "FILE")]

@@ -31,7 +31,19 @@ pub fn build_env(cfg: &Config) -> Result<Box<dyn ppo::VecEnv>> {
             ppo::envs::PointMassEnv::new(cfg.ppo.pointmass.clone(), cfg.ppo.num_envs, cfg.ppo.seed)
                 .context("building the point-mass environment")?,
         )),
-        other => bail!("train.env: unknown environment `{other}` (known: pointmass)"),
+        "quadrotor" => {
+            // The environments' random streams derive from both seeds, so `--set ppo.seed=N`
+            // alone gives an independent run.
+            let mut task_cfg = cfg.task.clone();
+            task_cfg.seed = task_cfg.seed ^ cfg.ppo.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            let limits = pmm::Limits::from_config(&cfg.pmm);
+            limits.validate().context("[pmm] limits of the PMM reference")?;
+            Ok(Box::new(
+                task::QuadEnv::new(cfg.ppo.num_envs, &task_cfg, &cfg.sim, limits)
+                    .context("building the quadrotor environment")?,
+            ))
+        }
+        other => bail!("train.env: unknown environment `{other}` (known: pointmass, quadrotor)"),
     }
 }
 
