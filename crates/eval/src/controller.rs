@@ -22,18 +22,18 @@ pub trait Controller: Send {
 }
 
 /// The NMPC's model of a vehicle: mass and drag from its parameters, thrust limits from its
-/// motors (90 % of the maximum, leaving room for attitude control) but never above
-/// `base.thrust_max_mps2` (45 m/s² by default: the PMM plans up to 34.32 m/s²; commanding the
-/// a300's 61 m/s² saturates the motors, the mixer then cuts the collective to keep the roll/pitch
-/// torque, and the zigzag start lagged 2.4 m behind its reference), rate limits and the rate
-/// loop's time constant from `[mpc.model]`.
+/// motors (90 % of the maximum, leaving room for attitude control), rate limits and the rate
+/// loop's time constant from `[mpc.model]`. The thrust limit is deliberately *not* capped at
+/// `base.thrust_max_mps2`: the PMM reference jumps to full acceleration at t = 0, the vehicle
+/// lags while it tilts, and the catch-up needs the thrust above the PMM's 34.32 m/s² (measured:
+/// a 45 m/s² cap raised the line's RMSE from 0.14 m to 1.7 m, the zigzag's to 2.3 m).
 pub fn mpc_model_for(vehicle: &VehicleParams, base: &mpc::MpcModel, gravity_mps2: f64) -> mpc::MpcModel {
     let (f_min, f_max) = vehicle.motor_thrust_range_n();
     mpc::MpcModel {
         mass_kg: vehicle.mass_kg,
         drag_body_n_per_mps: vehicle.drag_coeff_body_n_per_mps,
         thrust_min_mps2: (4.0 * f_min / vehicle.mass_kg).max(base.thrust_min_mps2),
-        thrust_max_mps2: (0.9 * 4.0 * f_max / vehicle.mass_kg).min(base.thrust_max_mps2),
+        thrust_max_mps2: 0.9 * 4.0 * f_max / vehicle.mass_kg,
         gravity_mps2,
         ..base.clone()
     }

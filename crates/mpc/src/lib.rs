@@ -66,7 +66,10 @@ pub enum MpcError {
 /// PMM reference carries no attitude of its own (it is derived from `a_ref − g`, which jumps where
 /// the PMM acceleration switches), the heading kept at 50 (the reference does fix yaw), and the
 /// rate and input weights lowered to 0.03–0.05 (closer to lol_nmpc's 0.01–0.1), which cut the
-/// closed-loop RMSE on the 28.8 m/s line reference from 0.115 m to 0.035 m (docs/MPC.md).
+/// closed-loop RMSE on the 28.8 m/s line reference from 0.115 m to 0.035 m (docs/MPC.md) on the
+/// model plant. On the full simulator (motor lag + rate controller) commanded-rate weights of
+/// 0.03 gave a bang-bang ±10 rad/s limit cycle at ~10 Hz on the zigzag start (RMSE 0.58 m);
+/// `rate_cmd` = 1 (0.3: 0.20 m, 1: 0.12 m, 3: 0.14 m) damps it, see docs/EVALUATION.md.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MpcWeights {
@@ -95,7 +98,7 @@ impl Default for MpcWeights {
             att: [1.0, 1.0, 50.0],
             rate: [0.05, 0.05, 0.05],
             thrust: 0.03,
-            rate_cmd: [0.03, 0.03, 0.03],
+            rate_cmd: [1.0, 1.0, 1.0],
             terminal_factor: 2.0,
         }
     }

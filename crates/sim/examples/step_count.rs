@@ -9,12 +9,20 @@ use sim::{Batch, Ctbr, Quadrotor, Randomization, SimConfig, State};
 const N: usize = 500;
 
 #[inline(never)]
-fn run_steps(b: &mut Batch, cmds: &[Ctbr], n: usize, status: &mut [Result<(), sim::SimError>]) {
-    b.step_ctbr(cmds, n, 0.001, status).unwrap();
+fn run_steps(b: &mut Batch, cmds: &[Ctbr], n: usize, status: &mut [Result<(), sim::SimError>], single: bool) {
+    if single {
+        for (q, c) in b.vehicles.iter_mut().zip(cmds) {
+            q.step_ctbr_n(c, n, 0.001).unwrap();
+        }
+    } else {
+        b.step_ctbr(cmds, n, 0.001, status).unwrap();
+    }
 }
 
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(10);
+    // `single` as the second argument: `Quadrotor::step_ctbr_n` one vehicle at a time.
+    let single = std::env::args().nth(2).is_some_and(|a| a == "single");
     let cfg = SimConfig::default();
     let nom = cfg.resolve_vehicle().unwrap();
     let r = Randomization { drag_rel: 0.2, motor_time_constant_rel: 0.2, ..Randomization::default() };
@@ -35,7 +43,7 @@ fn main() {
     let mut b = Batch::new(vehicles);
     let mut status = vec![Ok(()); N];
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    pool.install(|| run_steps(&mut b, &cmds, n, &mut status));
+    pool.install(|| run_steps(&mut b, &cmds, n, &mut status, single));
     // A checksum of the final states so the work cannot be optimised away, and to compare runs.
     let mut h: u64 = 0;
     for q in &b.vehicles {

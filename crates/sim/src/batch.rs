@@ -21,7 +21,7 @@ const MIN_CHUNK: usize = 8;
 
 /// Vehicles stepped together by [`Batch::step_ctbr`] (the lane count of its SIMD kernel): 8
 /// f64 lanes are one AVX-512 or two AVX2 registers.
-pub const LANES: usize = 8;
+pub const LANES: usize = 4;
 
 fn check(field: &'static str, expected: usize, got: usize) -> Result<(), SimError> {
     if expected == got { Ok(()) } else { Err(SimError::BatchSize { field, expected, got }) }

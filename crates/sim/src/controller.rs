@@ -30,7 +30,7 @@
 //! a 2 rad/s roll step settles within 5 % in 53 ms with 1.7 % overshoot (test
 //! `rate_step_settles_within_100_ms`, example `rate_step`, docs/SIM.md).
 
-use crate::lanes::{M, V};
+use crate::lanes::{is_set, M, V};
 use crate::{invalid, SimError, State, VehicleParams};
 use serde::{Deserialize, Serialize};
 
@@ -229,7 +229,7 @@ impl<const L: usize> Default for CtrlConsts<L> {
     fn default() -> Self {
         let z = V::default();
         Self {
-            kp: [z; 3], ki: [z; 3], kd: [z; 3], integral_limit: [z; 3], gyro_ff: [false; L], inertia: [z; 3],
+            kp: [z; 3], ki: [z; 3], kd: [z; 3], integral_limit: [z; 3], gyro_ff: [0; L], inertia: [z; 3],
             mass: z, inv4a: z, inv4k: z, f_min: z, f_max: z, range: z, inv_cf: z, lead: z, lo: z, hi: z,
         }
     }
@@ -248,7 +248,7 @@ impl<const L: usize> CtrlConsts<L> {
             self.integral_limit[i].0[l] = g.integral_limit_rad[i];
             self.inertia[i].0[l] = m.inertia_kg_m2[i];
         }
-        self.gyro_ff[l] = g.gyro_feedforward;
+        self.gyro_ff[l] = if g.gyro_feedforward { !0 } else { 0 };
         self.mass.0[l] = m.mass_kg;
         self.inv4a.0[l] = std::f64::consts::SQRT_2 / (4.0 * m.arm_length_m);
         self.inv4k.0[l] = 1.0 / (4.0 * m.torque_coeff_m);
@@ -276,7 +276,7 @@ pub(crate) struct CtrlMemory<const L: usize> {
 
 impl<const L: usize> Default for CtrlMemory<L> {
     fn default() -> Self {
-        Self { integral: [V::default(); 3], prev_omega: [V::default(); 3], has_prev: [false; L] }
+        Self { integral: [V::default(); 3], prev_omega: [V::default(); 3], has_prev: [0; L] }
     }
 }
 
@@ -287,7 +287,7 @@ impl<const L: usize> CtrlMemory<L> {
             self.integral[i].0[l] = s.integral_rad[i];
             self.prev_omega[i].0[l] = s.prev_omega_body[i];
         }
-        self.has_prev[l] = s.has_prev;
+        self.has_prev[l] = if s.has_prev { !0 } else { 0 };
     }
 
     #[inline(always)]
@@ -295,16 +295,16 @@ impl<const L: usize> CtrlMemory<L> {
         RateControllerState {
             integral_rad: [0, 1, 2].map(|i| self.integral[i].0[l]),
             prev_omega_body: [0, 1, 2].map(|i| self.prev_omega[i].0[l]),
-            has_prev: self.has_prev[l],
+            has_prev: is_set(&self.has_prev, l),
         }
     }
 
     /// Lane-wise `if m { a } else { b }`.
     #[inline(always)]
     pub(crate) fn select(m: M<L>, a: &Self, b: &Self) -> Self {
-        let mut h = [false; L];
+        let mut h = [0; L];
         for l in 0..L {
-            h[l] = if m[l] { a.has_prev[l] } else { b.has_prev[l] };
+            h[l] = (a.has_prev[l] & m[l]) | (b.has_prev[l] & !m[l]);
         }
         let mut r = Self { integral: b.integral, prev_omega: b.prev_omega, has_prev: h };
         for i in 0..3 {
@@ -350,7 +350,7 @@ pub(crate) fn motor_commands_lanes<const L: usize>(
         let o = motor[i];
         out[i] = (o + (des - o) * k.lead).max(k.lo).min(k.hi);
     }
-    (out, CtrlMemory { integral, prev_omega: *w, has_prev: [true; L] })
+    (out, CtrlMemory { integral, prev_omega: *w, has_prev: [!0; L] })
 }
 
 /// The checks of a CTBR command that precede any arithmetic.

@@ -20,7 +20,7 @@
 //! arrays let the compiler keep everything in registers and vectorise the stage updates, and the
 //! derivative avoids building full 3×3 products it does not need.
 
-use crate::lanes::{and, M, V};
+use crate::lanes::{and, is_set, M, V};
 use crate::{SimError, State, VehicleParams};
 
 /// Number of scalars in the integrated state.
@@ -229,7 +229,7 @@ pub(crate) fn lane_error(u_ok: bool, y: &[f64; N_X]) -> SimError {
 #[inline(always)]
 pub(crate) fn rk4_lanes<const L: usize>(c: &ConstsN<L>, x: &[V<L>; N_X], omega_cmd: &[V<L>; 4], dt_s: f64) -> ([V<L>; N_X], M<L>, M<L>) {
     let mut u = [V::default(); 4];
-    let mut u_ok = [true; L];
+    let mut u_ok = [!0; L];
     for i in 0..4 {
         u_ok = and(u_ok, omega_cmd[i].finite());
         u[i] = omega_cmd[i].max(c.omega_lo).min(c.omega_hi); // max∘min, not clamp: no panic on unvalidated limits
@@ -266,8 +266,8 @@ pub(crate) fn rk4_lanes<const L: usize>(c: &ConstsN<L>, x: &[V<L>; N_X], omega_c
 pub fn rk4_step(c: &Consts, _p: &VehicleParams, x: &mut [f64; N_X], omega_cmd: &[f64; 4], dt_s: f64) -> Result<(), SimError> {
     let (y, u_ok, ok) = rk4_lanes(c, &x.map(|v| V([v])), &omega_cmd.map(|v| V([v])), dt_s);
     let y = lane_of(&y, 0);
-    if !(u_ok[0] && ok[0]) {
-        return Err(lane_error(u_ok[0], &y));
+    if !(is_set(&u_ok, 0) && is_set(&ok, 0)) {
+        return Err(lane_error(is_set(&u_ok, 0), &y));
     }
     *x = y;
     Ok(())

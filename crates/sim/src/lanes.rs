@@ -13,8 +13,22 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct V<const L: usize>(pub [f64; L]);
 
-/// `L` lane flags (the result of a lane-wise comparison).
-pub type M<const L: usize> = [bool; L];
+/// `L` lane flags (the result of a lane-wise comparison): all ones for true, zero for false
+/// (the layout of a SIMD compare, so comparisons and selects stay in vector registers; `bool`
+/// arrays cost byte shuffles).
+pub type M<const L: usize> = [u64; L];
+
+/// Lane flags from `bool`s.
+#[inline(always)]
+pub fn mask<const L: usize>(b: [bool; L]) -> M<L> {
+    b.map(|x| if x { !0 } else { 0 })
+}
+
+/// Whether lane `l` of `m` is set.
+#[inline(always)]
+pub fn is_set<const L: usize>(m: &M<L>, l: usize) -> bool {
+    m[l] != 0
+}
 
 impl<const L: usize> Default for V<L> {
     #[inline(always)]
@@ -69,9 +83,9 @@ impl<const L: usize> V<L> {
     /// Lane-wise `self > o`.
     #[inline(always)]
     pub fn gt(self, o: Self) -> M<L> {
-        let mut m = [false; L];
+        let mut m = [0; L];
         for l in 0..L {
-            m[l] = self.0[l] > o.0[l];
+            m[l] = (self.0[l] > o.0[l]) as u64 * !0;
         }
         m
     }
@@ -79,19 +93,19 @@ impl<const L: usize> V<L> {
     /// Lane-wise "finite" (`|x| <= f64::MAX` is false for NaN and ±inf).
     #[inline(always)]
     pub fn finite(self) -> M<L> {
-        let mut m = [false; L];
+        let mut m = [0; L];
         for l in 0..L {
-            m[l] = self.0[l].abs() <= f64::MAX;
+            m[l] = (self.0[l].abs() <= f64::MAX) as u64 * !0;
         }
         m
     }
 
-    /// Lane-wise `if m { a } else { b }`.
+    /// Lane-wise `if m { a } else { b }` (on the bits: exact whatever the values).
     #[inline(always)]
     pub fn select(m: M<L>, a: Self, b: Self) -> Self {
         let mut r = [0.0; L];
         for l in 0..L {
-            r[l] = if m[l] { a.0[l] } else { b.0[l] };
+            r[l] = f64::from_bits((a.0[l].to_bits() & m[l]) | (b.0[l].to_bits() & !m[l]));
         }
         Self(r)
     }
@@ -100,7 +114,7 @@ impl<const L: usize> V<L> {
 /// Lane-wise `a && b`.
 #[inline(always)]
 pub fn and<const L: usize>(a: M<L>, b: M<L>) -> M<L> {
-    let mut m = [false; L];
+    let mut m = [0; L];
     for l in 0..L {
         m[l] = a[l] & b[l];
     }
@@ -166,8 +180,13 @@ mod tests {
             assert_eq!(bits(b.sqrt())[l], y.sqrt().to_bits());
             assert_eq!(bits(-a)[l], (-x).to_bits());
         }
-        assert_eq!(a.gt(b), [true, false, false, true]);
-        assert_eq!(a.finite(), [true, true, false, true]);
-        assert_eq!(V::select([true, false, true, false], a, b).0[1], 0.0);
+        assert_eq!(a.gt(b), mask([true, false, false, true]));
+        assert_eq!(a.finite(), mask([true, true, false, true]));
+        let s = V::select(mask([true, false, true, false]), a, b);
+        assert_eq!(s.0[0], 1.5);
+        assert_eq!(s.0[1].to_bits(), 0.0f64.to_bits());
+        assert!(s.0[2].is_nan());
+        assert_eq!(s.0[3], -7.0);
+        assert!(is_set(&mask([false, true]), 1) && !is_set(&mask([false, true]), 0));
     }
 }

@@ -2,7 +2,7 @@
 
 use crate::controller::{check_ctbr, motor_commands_lanes, Ctbr, CtrlConsts, CtrlMemory, RateController, RateControllerConfig};
 use crate::dynamics::{lane_error, lane_of, pack, rk4_lanes, rk4_step, unpack, Consts, ConstsN, N_X};
-use crate::lanes::{and, V};
+use crate::lanes::{and, is_set, V};
 use crate::{SimError, State, VehicleParams};
 use serde::{Deserialize, Serialize};
 
@@ -122,7 +122,7 @@ pub(crate) fn step_ctbr_lanes<const L: usize>(qs: &mut [Quadrotor], cmds: &[Ctbr
     let mut accel = [V::<L>::default(); 3];
     let mut thrust = V::<L>::default();
     let mut rates = [V::<L>::default(); 3];
-    let mut alive = [true; L];
+    let mut alive = [!0u64; L];
     for l in 0..L {
         let src = if l < nv { l } else { 0 };
         let q = &qs[src];
@@ -140,14 +140,53 @@ pub(crate) fn step_ctbr_lanes<const L: usize>(qs: &mut [Quadrotor], cmds: &[Ctbr
         thrust.0[l] = cmds[src].thrust_mps2;
         if l < nv {
             status[l] = check_ctbr(&cmds[l]);
-            alive[l] = status[l].is_ok();
-        } else {
-            alive[l] = false;
+            if status[l].is_err() {
+                alive[l] = 0;
+            }
         }
     }
     let inv_dt = 1.0 / dt_s;
+    let write_back = |qs: &mut [Quadrotor], x: &[V<L>; N_X], mem: &CtrlMemory<L>, accel: &[V<L>; 3]| {
+        for (l, q) in qs.iter_mut().enumerate() {
+            q.state = unpack(&lane_of(x, l));
+            q.controller.state = mem.lane(l);
+            q.last_accel_world = [accel[0].0[l], accel[1].0[l], accel[2].0[l]];
+        }
+    };
+
+    // Fast path: all `n` steps without per-step checks or selects, then one check. It is exact:
+    // a component that turns non-finite stays non-finite (every update is `x + h·(…)`, and the
+    // quaternion's rescaling maps inf or NaN to inf or NaN), so a finite final state with finite
+    // commands throughout means no step failed and the checked loop below would have produced the
+    // same bits. Otherwise (rare) the chunk is redone from its start with per-step checks.
+    if alive.iter().all(|a| *a != 0) {
+        let (mut xf, mut memf, mut accelf) = (x, mem, accel);
+        let mut u_all = [!0u64; L];
+        for _ in 0..n {
+            let omega = [xf[10], xf[11], xf[12]];
+            let motor = [xf[13], xf[14], xf[15], xf[16]];
+            let (u, mem_new) = motor_commands_lanes(&k, &memf, thrust, &rates, &omega, &motor, dt_s, inv_dt);
+            let (y, u_ok, _) = rk4_lanes(&c, &xf, &u, dt_s);
+            u_all = and(u_all, u_ok);
+            for i in 0..3 {
+                accelf[i] = (y[7 + i] - xf[7 + i]) * inv_dt;
+            }
+            xf = y;
+            memf = mem_new;
+        }
+        let mut fin = u_all;
+        for v in &xf {
+            fin = and(fin, v.finite());
+        }
+        if fin.iter().all(|f| *f != 0) {
+            write_back(qs, &xf, &memf, &accelf);
+            return;
+        }
+    }
+
+    // Checked path: each lane commits a step only if it succeeded, and stops at its first error.
     for _ in 0..n {
-        if !alive.iter().any(|a| *a) {
+        if alive.iter().all(|a| *a == 0) {
             break;
         }
         let omega = [x[10], x[11], x[12]];
@@ -157,8 +196,8 @@ pub(crate) fn step_ctbr_lanes<const L: usize>(qs: &mut [Quadrotor], cmds: &[Ctbr
         let good = and(alive, and(u_ok, y_ok));
         if good != alive {
             for l in 0..nv {
-                if alive[l] && !good[l] {
-                    status[l] = Err(lane_error(u_ok[l], &lane_of(&y, l)));
+                if is_set(&alive, l) && !is_set(&good, l) {
+                    status[l] = Err(lane_error(is_set(&u_ok, l), &lane_of(&y, l)));
                 }
             }
             alive = good;
@@ -171,9 +210,5 @@ pub(crate) fn step_ctbr_lanes<const L: usize>(qs: &mut [Quadrotor], cmds: &[Ctbr
         }
         mem = CtrlMemory::select(good, &mem_new, &mem);
     }
-    for (l, q) in qs.iter_mut().enumerate() {
-        q.state = unpack(&lane_of(&x, l));
-        q.controller.state = mem.lane(l);
-        q.last_accel_world = [0, 1, 2].map(|i| accel[i].0[l]);
-    }
+    write_back(qs, &x, &mem, &accel);
 }

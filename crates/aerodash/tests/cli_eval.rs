@@ -1,0 +1,179 @@
+//! Smoke tests of `aerodash fly` and `aerodash eval`: bad input is refused with a message naming
+//! what is wrong; tiny flights and evaluations succeed and write the documented keys.
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn aerodash() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_aerodash"))
+}
+
+/// A fresh, empty temp dir unique to this test and process.
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("aerodash_cli_eval_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Runs `eval --controller nmpc --tasks FILE` on `json` and expects a failure whose stderr
+/// contains every string of `needles`.
+fn eval_tasks_fails(name: &str, json: &str, needles: &[&str]) {
+    let dir = temp_dir(name);
+    let tasks = dir.join("tasks.json");
+    std::fs::write(&tasks, json).unwrap();
+    let out_json = dir.join("r.json");
+    let out = aerodash()
+        .args(["eval", "--controller", "nmpc", "--tasks"])
+        .arg(&tasks)
+        .arg("--out")
+        .arg(&out_json)
+        .output()
+        .expect("runs");
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{name}: should fail, stderr: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{name}: stderr lacks `{n}`: {err}");
+    }
+    assert!(!out_json.exists(), "{name}: no results file on a refused tasks file");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn malformed_tasks_files_are_refused_with_a_clear_message() {
+    eval_tasks_fails("truncated", "{\"tasks\": [", &["tasks file", "EOF"]);
+    eval_tasks_fails("empty", "{\"tasks\": []}", &["empty"]);
+    eval_tasks_fails("no_start", r#"{"tasks":[{"id":"a","goal":{"position":[0,0,0]}}]}"#, &["id a", "start"]);
+    eval_tasks_fails(
+        "nan_literal",
+        r#"{"tasks":[{"id":"a","start":{"position":[NaN,0,0]},"goal":{"position":[0,0,0]}}]}"#,
+        &["tasks file", "line 1"],
+    );
+    eval_tasks_fails(
+        "overflow",
+        r#"{"tasks":[{"id":"a","start":{"position":[1e999,0,0]},"goal":{"position":[0,0,0]}}]}"#,
+        &["out of range"],
+    );
+    eval_tasks_fails(
+        "string_number",
+        r#"{"tasks":[{"id":"a","start":{"position":["x",0,0]},"goal":{"position":[0,0,0]}}]}"#,
+        &["start.position[0]"],
+    );
+    eval_tasks_fails(
+        "short_goal",
+        r#"{"tasks":[{"id":"a","start":{"position":[1,0,0]},"goal":{"position":[0,0]}}]}"#,
+        &["goal.position"],
+    );
+    eval_tasks_fails(
+        "duplicate_id",
+        r#"{"tasks":[{"id":"a","start":{"position":[1,0,0]},"goal":{"position":[0,0,0]}},
+                     {"id":"a","start":{"position":[2,0,0]},"goal":{"position":[0,0,0]}}]}"#,
+        &["duplicate id"],
+    );
+}
+
+#[test]
+fn bad_flags_are_refused_naming_the_flag() {
+    let dir = temp_dir("flags");
+    let out_json = dir.join("r.json");
+    let out_s = out_json.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["eval", "--controller", "nmpc", "--random", "0", "--out", out_s], "--random"),
+        (vec!["eval", "--controller", "nmpc", "--random", "2", "--range", "NaN", "--out", out_s], "--range"),
+        (vec!["eval", "--controller", "nmpc", "--out", out_s], "--tasks FILE or --random N"),
+        (vec!["eval", "--controller", "policy", "--random", "2", "--out", out_s], "--policy"),
+        (vec!["fly", "--controller", "policy", "--waypoints", "0,0,0;1,0,0"], "--policy"),
+        (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;1,2"], "--waypoints"),
+        (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;a,b,c"], "--waypoints"),
+        (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0"], "--waypoints"),
+        (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;inf,0,0"], "--waypoints"),
+        (vec!["fly", "--controller", "nmpc", "--scenario", "no_such_shape"], "--scenario `no_such_shape`"),
+        (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--pmm-max-vel=0"], "--pmm-max-vel"),
+        (vec!["fly", "--controller", "nmpc"], "--waypoints"),
+        (vec!["--set", "eval.arrival_radius_m=-1", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"], "arrival_radius_m"),
+        (vec!["--set", "mpc.step_s=0", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"], "step_s"),
+    ];
+    for (args, needle) in cases {
+        let out = aerodash().args(&args).output().expect("runs");
+        let err = stderr(&out);
+        assert!(!out.status.success(), "{args:?} should fail; stderr: {err}");
+        assert!(err.contains(needle), "{args:?}: stderr lacks `{needle}`: {err}");
+    }
+    assert!(!out_json.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn fly_a_short_line_writes_the_log_and_succeeds() {
+    let dir = temp_dir("fly");
+    let csv = dir.join("flight.csv");
+    let out = aerodash()
+        .args(["fly", "--controller", "nmpc", "--waypoints", "0,0,0;2,0,0", "--out"])
+        .arg(&csv)
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "exit {:?}: {}", out.status, stderr(&out));
+    assert!(stdout.lines().any(|l| l.starts_with("success") && l.trim_end().ends_with("true")), "{stdout}");
+    assert!(stdout.contains("failed 0 of"), "{stdout}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 24, "{header:?}");
+    for k in ["t", "px", "ref_px", "cmd_thrust", "cmd_wz"] {
+        assert!(header.contains(&k), "{k} missing in {header:?}");
+    }
+    // The last logged row is near the goal (2, 0, 0).
+    let last: Vec<f64> = text.lines().last().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    assert_eq!(last.len(), 24);
+    assert!((last[1] - 2.0).abs() < 0.2 && last[2].abs() < 0.2 && last[3].abs() < 0.2, "{last:?}");
+    assert!(lines.count() > 100);
+    assert!(dir.join("config.resolved.toml").exists(), "the resolved config sits beside the log");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn eval_two_random_tasks_writes_results_and_summary() {
+    let dir = temp_dir("eval");
+    let out_json = dir.join("sub").join("r.json");
+    let out = aerodash()
+        .args(["eval", "--controller", "nmpc", "--random", "2", "--range", "2", "--seed", "3", "--out"])
+        .arg(&out_json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "exit {:?}: {}", out.status, stderr(&out));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out_json).unwrap()).unwrap();
+    assert_eq!(v["controller"], "nmpc");
+    let results = v["results"].as_array().expect("results array");
+    assert_eq!(results.len(), 2);
+    for r in results {
+        for k in [
+            "id",
+            "success",
+            "arrival_time_s",
+            "pmm_time_s",
+            "time_ratio",
+            "max_speed_mps",
+            "final_position_error_m",
+            "out_of_bounds",
+            "error",
+        ] {
+            assert!(r.get(k).is_some(), "result lacks `{k}`: {r}");
+        }
+        assert_eq!(r["success"], true, "{r}");
+        assert!(r["error"].is_null(), "{r}");
+        let ratio = r["time_ratio"].as_f64().unwrap();
+        assert!(ratio > 0.3 && ratio < 3.0, "{r}");
+        assert!(r["final_position_error_m"].as_f64().unwrap() < 0.2, "{r}");
+    }
+    let s = &v["summary"];
+    assert_eq!(s["n"], 2);
+    assert_eq!(s["success_rate"].as_f64(), Some(1.0));
+    for k in ["median_time_ratio", "p90_time_ratio"] {
+        assert!(s[k].as_f64().is_some_and(|x| x.is_finite() && x > 0.0), "summary.{k}: {s}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
