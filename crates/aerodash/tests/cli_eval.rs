@@ -80,6 +80,9 @@ fn bad_flags_are_refused_naming_the_flag() {
     let dir = temp_dir("flags");
     let out_json = dir.join("r.json");
     let out_s = out_json.to_str().unwrap();
+    let scen = dir.join("shapes.json");
+    std::fs::write(&scen, r#"{"scenarios": [{"id": "line", "waypoints": [[0,0,0],[3,0,0]]}]}"#).unwrap();
+    let scen_s = scen.to_str().unwrap();
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["eval", "--controller", "nmpc", "--random", "0", "--out", out_s], "--random"),
         (vec!["eval", "--controller", "nmpc", "--random", "2", "--range", "NaN", "--out", out_s], "--range"),
@@ -90,7 +93,8 @@ fn bad_flags_are_refused_naming_the_flag() {
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;a,b,c"], "--waypoints"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0"], "--waypoints"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;inf,0,0"], "--waypoints"),
-        (vec!["fly", "--controller", "nmpc", "--scenario", "no_such_shape"], "--scenario `no_such_shape`"),
+        (vec!["fly", "--controller", "nmpc", "--scenario", "no_such_shape", "--scenarios", scen_s], "--scenario `no_such_shape`"),
+        (vec!["fly", "--controller", "nmpc", "--scenario", "line", "--scenarios", "/no/such/file.json"], "scenarios file"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--pmm-max-vel=0"], "--pmm-max-vel"),
         (vec!["fly", "--controller", "nmpc"], "--waypoints"),
         (vec!["--set", "eval.arrival_radius_m=-1", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"], "arrival_radius_m"),

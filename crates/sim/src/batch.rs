@@ -16,11 +16,13 @@ pub struct Batch {
     pub vehicles: Vec<Quadrotor>,
 }
 
-/// Vehicles per rayon task: keeps scheduling overhead small against ~0.3 µs per vehicle-step.
+/// Vehicles per rayon task in [`Batch::step_motor_cmd`]: keeps scheduling overhead small against
+/// ~0.3 µs per vehicle-step.
 const MIN_CHUNK: usize = 8;
 
-/// Vehicles stepped together by [`Batch::step_ctbr`] (the lane count of its SIMD kernel): 8
-/// f64 lanes are one AVX-512 or two AVX2 registers.
+/// Vehicles stepped together by [`Batch::step_ctbr`] (the lane count of its SIMD kernel, one
+/// rayon task per chunk): 4 f64 lanes are one AVX2 register. On AVX2 (callgrind), 4 lanes took
+/// fewer instructions per vehicle-step than 8; docs/SIM.md has the figures.
 pub const LANES: usize = 4;
 
 fn check(field: &'static str, expected: usize, got: usize) -> Result<(), SimError> {
@@ -77,5 +79,49 @@ impl Batch {
                 *s = (0..n_substeps).try_for_each(|_| q.step_motor_cmd(*c, dt_s));
             });
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{RateControllerConfig, State, VehicleParams};
+
+    /// A vehicle that diverges inside a chunk (its rates overflow the gyroscopic terms) takes the
+    /// checked fallback: it must stop with the same error and bits as when stepped alone, and its
+    /// chunk neighbours must be unaffected (equal to their one-at-a-time results).
+    #[test]
+    fn diverging_vehicle_in_a_chunk_matches_one_at_a_time() {
+        let p = VehicleParams::a300();
+        let n = LANES + 3; // one full chunk and a partial one
+        let mut vehicles = Vec::new();
+        let mut cmds = Vec::new();
+        for i in 0..n {
+            let mut s = State::hover_at([i as f64, 0.0, 1.0], &p);
+            if i == 2 || i == LANES + 1 {
+                s.omega_body = [1e200, 0.0, 1e200];
+            }
+            vehicles.push(Quadrotor::new(p, RateControllerConfig::default(), s));
+            cmds.push(Ctbr { thrust_mps2: 9.0 + 0.1 * i as f64, rates_body_rad_s: [0.3, -0.2, 0.1 * i as f64] });
+        }
+        let mut b = Batch::new(vehicles.clone());
+        let mut status = vec![Ok(()); n];
+        b.step_ctbr(&cmds, 7, 0.001, &mut status).unwrap();
+        for i in 0..n {
+            let mut q = vehicles[i];
+            let mut r = Ok(());
+            for _ in 0..7 {
+                r = q.step_ctbr(&cmds[i], 0.001);
+                if r.is_err() {
+                    break;
+                }
+            }
+            assert_eq!(status[i], r, "vehicle {i}");
+            let bits = |q: &Quadrotor| format!("{:?}", q.state.pos_world.map(f64::to_bits)) + &format!("{q:?}");
+            assert_eq!(bits(&b.vehicles[i]), bits(&q), "vehicle {i}");
+        }
+        assert!(status[2].is_err() && status[LANES + 1].is_err());
+        assert_eq!(b.vehicles[2].state, vehicles[2].state, "failed vehicle keeps its state");
+        assert!(status[0].is_ok() && b.vehicles[0].state != vehicles[0].state);
     }
 }

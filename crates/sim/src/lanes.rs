@@ -4,8 +4,8 @@
 //! operation the scalar code would (no fused multiply–add, no reassociation: Rust never
 //! contracts or reorders float arithmetic), and `V<1>` *is* the scalar code. LLVM turns the loops
 //! for `L = 4` or `8` into packed AVX instructions, which is where the batched speed comes from
-//! (hand-written kernel: measured ≈ 2.7× fewer instructions per vehicle-step than the scalar
-//! path, see docs/SIM.md "Speed"). `max`/`min` keep `f64::max`/`f64::min` semantics lane by lane.
+//! (hand-written kernel: measured 1245 → 393 instructions per vehicle-step in `Batch::step_ctbr`,
+//! see docs/SIM.md "Throughput"). `max`/`min` keep `f64::max`/`f64::min` semantics lane by lane.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
