@@ -25,6 +25,16 @@ const MIN_CHUNK: usize = 8;
 /// fewer instructions per vehicle-step than 8; docs/SIM.md has the figures.
 pub const LANES: usize = 4;
 
+/// Steps a chunk of at most [`LANES`] vehicles together (the same lane code [`Batch::step_ctbr`]
+/// runs per chunk, so results are bit-identical to it and to one-at-a-time stepping). For callers
+/// that keep their vehicles in their own parallel loop (the RL environment).
+///
+/// Panics if the slices differ in length or exceed `LANES` (a programming error, not bad input).
+pub fn step_ctbr_chunk(quads: &mut [Quadrotor], cmds: &[Ctbr], n_substeps: usize, dt_s: f64, status: &mut [Result<(), SimError>]) {
+    assert!(quads.len() <= LANES && cmds.len() == quads.len() && status.len() == quads.len(), "step_ctbr_chunk: slice lengths");
+    step_ctbr_lanes::<LANES>(quads, cmds, n_substeps, dt_s, status);
+}
+
 fn check(field: &'static str, expected: usize, got: usize) -> Result<(), SimError> {
     if expected == got { Ok(()) } else { Err(SimError::BatchSize { field, expected, got }) }
 }

@@ -20,7 +20,6 @@ use sim::{Ctbr, Quadrotor, State, VehicleParams};
 /// One environment: vehicle, random stream, reference and episode state.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Slot {
-    quad: Quadrotor,
     rng: Pcg64Mcg,
     /// The episode's start position and velocity (the PMM reference is re-planned from these when a
     /// checkpoint is loaded, which gives the same segment bit for bit).
@@ -67,6 +66,7 @@ struct Accum {
 /// The state saved into checkpoints.
 #[derive(Serialize, Deserialize)]
 struct Saved {
+    quads: Vec<Quadrotor>,
     slots: Vec<Slot>,
     curriculum: Curriculum,
     total_steps: u64,
@@ -81,6 +81,8 @@ pub struct QuadEnv {
     limits: pmm::Limits,
     action_map: ActionMap,
     max_steps: u32,
+    /// The vehicles, contiguous so that chunks of `sim::batch::LANES` are stepped together.
+    quads: Vec<Quadrotor>,
     slots: Vec<Slot>,
     outcomes: Vec<Outcome>,
     curriculum: Curriculum,
@@ -121,7 +123,6 @@ impl QuadEnv {
         let quad = sim_cfg.make_quadrotor(cfg.goal_world)?;
         let slots = (0..num_envs)
             .map(|i| Slot {
-                quad: quad.clone(),
                 rng: Pcg64Mcg::seed_from_u64(slot_seed(cfg.seed, i)),
                 start_pos_world: cfg.goal_world,
                 start_vel_world: [0.0; 3],
@@ -139,6 +140,7 @@ impl QuadEnv {
             limits,
             action_map,
             max_steps,
+            quads: vec![quad; num_envs],
             slots,
             outcomes: vec![Outcome::default(); num_envs],
             curriculum: Curriculum::new(cfg.curriculum.clone()),
@@ -164,7 +166,7 @@ impl QuadEnv {
 
     /// The state of slot `i`'s vehicle.
     pub fn vehicle_state(&self, i: usize) -> &State {
-        &self.slots[i].quad.state
+        &self.quads[i].state
     }
 }
 
@@ -181,7 +183,7 @@ struct Shared<'a> {
 }
 
 impl Slot {
-    fn reset(&mut self, sh: &Shared) {
+    fn reset(&mut self, quad: &mut Quadrotor, sh: &Shared) {
         let cfg = sh.cfg;
         let r = sh.range_m;
         let at_goal = cfg.start.at_goal_share > 0.0 && self.rng.random_range(0.0..1.0) < cfg.start.at_goal_share;
@@ -220,7 +222,7 @@ impl Slot {
             state.quat_body_to_world = quat_from_yaw(yaw);
         }
         state.vel_world = v;
-        self.quad.reset(state, params);
+        quad.reset(state, params);
         self.start_pos_world = p;
         self.start_vel_world = v;
         self.replan(sh.limits, cfg.goal_world);
@@ -238,8 +240,8 @@ impl Slot {
             .unwrap_or_default();
     }
 
-    fn observe(&self, cfg: &TaskConfig, out: &mut [f32]) {
-        let s = &self.quad.state;
+    fn observe(&self, quad: &Quadrotor, cfg: &TaskConfig, out: &mut [f32]) {
+        let s = &quad.state;
         observe(
             &ObsInputs {
                 vel_world: s.vel_world,
@@ -261,28 +263,36 @@ impl Slot {
         }
     }
 
-    /// One control step. Writes the next observation (after an auto-reset) and, when the episode
-    /// ended, the final observation.
-    fn step(&mut self, sh: &Shared, raw_action: &[f32], obs: &mut [f32], final_obs: &mut [f32]) -> Outcome {
-        let cfg = sh.cfg;
+    /// The command for a raw action (and the sanitised action it applies).
+    fn command(sh: &Shared, raw_action: &[f32]) -> (Ctbr, [f64; 4]) {
         let raw = [raw_action[0] as f64, raw_action[1] as f64, raw_action[2] as f64, raw_action[3] as f64];
         let (thrust, rates, action) = sh.action_map.map(raw);
-        let cmd = Ctbr { thrust_mps2: thrust, rates_body_rad_s: rates };
-        let prev_pos = self.quad.state.pos_world;
+        (Ctbr { thrust_mps2: thrust, rates_body_rad_s: rates }, action)
+    }
+
+    /// The rest of one control step once the vehicle has been stepped (`stepped`: the simulator's
+    /// verdict). Writes the next observation (after an auto-reset) and, when the episode ended, the
+    /// final observation.
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        &mut self,
+        quad: &mut Quadrotor,
+        sh: &Shared,
+        stepped: &Result<(), sim::SimError>,
+        action: [f64; 4],
+        prev_pos: [f64; 3],
+        obs: &mut [f32],
+        final_obs: &mut [f32],
+    ) -> Outcome {
+        let cfg = sh.cfg;
+        let crashed = stepped.is_err();
         let dt = sh.sim_cfg.dt_s;
-        let mut crashed = false;
-        for _ in 0..cfg.substeps {
-            if self.quad.step_ctbr(&cmd, dt).is_err() {
-                crashed = true;
-                break;
-            }
-        }
         self.steps += 1;
         let t = self.steps as f64 * dt * cfg.substeps as f64;
-        let s = &self.quad.state;
+        let s = &quad.state;
         let rel = [s.pos_world[0] - cfg.goal_world[0], s.pos_world[1] - cfg.goal_world[1], s.pos_world[2] - cfg.goal_world[2]];
         let finite = s.is_finite();
-        crashed |= !finite;
+        let crashed = crashed || !finite;
         let out_of_bounds = finite && rel.iter().any(|d| d.abs() > cfg.bounds_half_extent_m);
         let terminated = crashed || out_of_bounds;
         let reference = self.reference.sample(t);
@@ -292,7 +302,7 @@ impl Slot {
                     pos_world: s.pos_world,
                     prev_pos_world: prev_pos,
                     vel_world: s.vel_world,
-                    acc_world: self.quad.last_accel_world(),
+                    acc_world: quad.last_accel_world(),
                     omega_body: s.omega_body,
                     yaw_rad: s.yaw_rad(),
                     goal_world: cfg.goal_world,
@@ -319,14 +329,14 @@ impl Slot {
         let done = terminated || truncated;
         let mut out = Outcome { terms, done, terminated, ..Default::default() };
         if done {
-            self.observe(cfg, final_obs);
+            self.observe(quad, cfg, final_obs);
             out.final_error_m = if finite { norm3(rel) } else { f64::INFINITY };
             out.ep_return = self.ep_return;
             out.ep_steps = self.steps;
             out.stage = self.stage;
-            self.reset(sh);
+            self.reset(quad, sh);
         }
-        self.observe(cfg, obs);
+        self.observe(quad, cfg, obs);
         out
     }
 }
@@ -364,9 +374,9 @@ impl VecEnv for QuadEnv {
     fn reset_all(&mut self, obs: &mut [f32]) {
         let sh = shared!(self);
         let cfg = &self.cfg;
-        self.slots.par_iter_mut().zip(obs.par_chunks_mut(OBS_DIM)).for_each(|(slot, o)| {
-            slot.reset(&sh);
-            slot.observe(cfg, o);
+        self.slots.par_iter_mut().zip(self.quads.par_iter_mut()).zip(obs.par_chunks_mut(OBS_DIM)).for_each(|((slot, quad), o)| {
+            slot.reset(quad, &sh);
+            slot.observe(quad, cfg, o);
         });
     }
 
@@ -375,15 +385,41 @@ impl VecEnv for QuadEnv {
         assert_eq!(actions.len(), n * ACT_DIM, "actions: expected {} values", n * ACT_DIM);
         {
             let sh = shared!(self);
-            self.slots
-                .par_iter_mut()
-                .zip(actions.par_chunks(ACT_DIM))
-                .zip(out.obs.par_chunks_mut(OBS_DIM))
-                .zip(out.final_obs.par_chunks_mut(OBS_DIM))
-                .zip(self.outcomes.par_iter_mut())
-                .with_min_len(8)
-                .for_each(|((((slot, a), o), fo), oc)| {
-                    *oc = slot.step(&sh, a, o, fo);
+            // Chunks of LANES vehicles are stepped together by the simulator's lane code (bit-identical
+            // to stepping them one by one); everything else is per slot.
+            const L: usize = sim::batch::LANES;
+            let substeps = self.cfg.substeps;
+            let dt = self.sim_cfg.dt_s;
+            self.quads
+                .par_chunks_mut(L)
+                .zip(self.slots.par_chunks_mut(L))
+                .zip(actions.par_chunks(L * ACT_DIM))
+                .zip(out.obs.par_chunks_mut(L * OBS_DIM))
+                .zip(out.final_obs.par_chunks_mut(L * OBS_DIM))
+                .zip(self.outcomes.par_chunks_mut(L))
+                .with_min_len(2)
+                .for_each(|(((((quads, slots), a), o), fo), oc)| {
+                    let m = quads.len();
+                    let mut cmds = [Ctbr { thrust_mps2: 0.0, rates_body_rad_s: [0.0; 3] }; L];
+                    let mut applied = [[0.0; 4]; L];
+                    let mut prev_pos = [[0.0; 3]; L];
+                    for j in 0..m {
+                        (cmds[j], applied[j]) = Slot::command(&sh, &a[j * ACT_DIM..(j + 1) * ACT_DIM]);
+                        prev_pos[j] = quads[j].state.pos_world;
+                    }
+                    let mut status: [Result<(), sim::SimError>; L] = std::array::from_fn(|_| Ok(()));
+                    sim::batch::step_ctbr_chunk(quads, &cmds[..m], substeps, dt, &mut status[..m]);
+                    for j in 0..m {
+                        oc[j] = slots[j].finish(
+                            &mut quads[j],
+                            &sh,
+                            &status[j],
+                            applied[j],
+                            prev_pos[j],
+                            &mut o[j * OBS_DIM..(j + 1) * OBS_DIM],
+                            &mut fo[j * OBS_DIM..(j + 1) * OBS_DIM],
+                        );
+                    }
                 });
         }
         self.total_steps += n as u64;
@@ -424,6 +460,7 @@ impl VecEnv for QuadEnv {
 
     fn save_state(&self) -> Vec<u8> {
         let saved = Saved {
+            quads: self.quads.clone(),
             slots: self.slots.clone(),
             curriculum: self.curriculum.clone(),
             total_steps: self.total_steps,
@@ -441,6 +478,10 @@ impl VecEnv for QuadEnv {
                 self.slots.len()
             ));
         }
+        if saved.quads.len() != saved.slots.len() {
+            return Err("environment state: vehicle and slot counts differ".into());
+        }
+        self.quads = saved.quads;
         self.slots = saved.slots;
         let goal = self.cfg.goal_world;
         let limits = self.limits;
@@ -504,11 +545,11 @@ mod tests {
         let mut obs = vec![0f32; 8 * OBS_DIM];
         e.curriculum.stage = 3; // ±20 m starts
         e.reset_all(&mut obs);
-        for s in &e.slots {
+        for (s, q) in e.slots.iter().zip(&e.quads) {
             let r0 = s.reference.sample(0.0);
             for k in 0..3 {
                 assert!((r0.p[k] - s.start_pos_world[k]).abs() < 1e-9);
-                assert!((r0.p[k] - s.quad.state.pos_world[k]).abs() < 1e-9);
+                assert!((r0.p[k] - q.state.pos_world[k]).abs() < 1e-9);
             }
             let d = s.reference.duration_s();
             assert!(d > 0.0 && d.is_finite());
