@@ -164,19 +164,12 @@ impl Trainer {
     pub fn new(
         cfg: PpoConfig,
         nn_cfg: NnConfig,
-        mut env: Box<dyn VecEnv>,
+        env: Box<dyn VecEnv>,
         run_dir: &Path,
         config_toml: &str,
     ) -> Result<Self, PpoError> {
-        cfg.validate()?;
-        nn_cfg.validate()?;
-        if env.num_envs() != cfg.num_envs {
-            return Err(PpoError::Config(format!(
-                "ppo.num_envs is {} but the environment has {} envs",
-                cfg.num_envs,
-                env.num_envs()
-            )));
-        }
+        // Validation, the learner's initialisation and the buffers are shared with `resume`.
+        let mut t = Self::skeleton(cfg, nn_cfg, env, run_dir, config_toml)?;
         if run_dir.join(CHECKPOINT_FILE).exists() {
             return Err(PpoError::Config(format!(
                 "{} already holds a run (use --resume to continue it, or another --out)",
@@ -187,41 +180,8 @@ impl Trainer {
         let cfg_path = run_dir.join(CONFIG_FILE);
         std::fs::write(&cfg_path, config_toml).map_err(|e| io_err(&cfg_path, e))?;
         let _ = std::fs::remove_file(run_dir.join(METRICS_FILE));
-        let mut rng = Pcg64Mcg::seed_from_u64(cfg.seed);
-        let (od, ad) = (env.obs_dim(), env.act_dim());
-        let learner = Learner::new(
-            od,
-            ad,
-            &nn_cfg.actor_hidden,
-            &nn_cfg.critic_hidden,
-            nn_cfg.activation,
-            cfg.log_std_init as f32,
-            nn_cfg.obs_clip,
-            &mut rng,
-        )?;
-        let n = cfg.num_envs;
-        let mut obs = vec![0.0; n * od];
-        env.reset_all(&mut obs);
-        Ok(Self {
-            buf: Rollout::new(n, cfg.rollout_steps, od, ad, cfg.minibatch_size),
-            step: StepBuffers::new(n, od),
-            cfg,
-            nn_cfg,
-            config_toml: config_toml.to_string(),
-            env,
-            run_dir: run_dir.to_path_buf(),
-            learner,
-            rng,
-            iteration: 0,
-            env_steps: 0,
-            wall_time_s: 0.0,
-            obs,
-            ep_return: vec![0.0; n],
-            ep_length: vec![0; n],
-            stop: None,
-            quiet: false,
-            env_metric_names: None,
-        })
+        t.env.reset_all(&mut t.obs);
+        Ok(t)
     }
 
     /// The resolved configuration text stored in `run_dir`'s checkpoint (to rebuild the
