@@ -1,8 +1,16 @@
 //! The action: four values in [−1, 1] mapped to a CTBR command for the rate controller.
 //!
-//! `a[0]` is the collective thrust, mapped piecewise-linearly so that 0 is hover:
-//! `a0 ∈ [−1, 0] → [thrust_min, g]`, `a0 ∈ [0, 1] → [g, thrust_max]` (mass-normalised, m/s²). A
-//! centred map makes the untrained policy (mean action ≈ 0) hover instead of climbing at half the
+//! `a[0]` is the collective thrust (mass-normalised, m/s²), mapped so that 0 is hover. Two maps
+//! (`task.action.thrust_map`):
+//! - `"linear"` (default): `T = clamp(g + a0 (thrust_max − g), thrust_min, thrust_max)`, one slope
+//!   everywhere, so that a symmetric exploration noise on `a0` is a symmetric thrust noise and the
+//!   mean thrust under noise is the thrust of the mean action (until the clamp at `thrust_min`,
+//!   reached at `a0 = −(g − thrust_min)/(thrust_max − g)` ≈ −0.22 on `a300`).
+//! - `"piecewise"`: `a0 ∈ [−1, 0] → [thrust_min, g]`, `a0 ∈ [0, 1] → [g, thrust_max]`: the whole
+//!   action range is used, but the slope above hover is ~4.5× the slope below, so a symmetric noise
+//!   raises the mean thrust (σ = 0.6 adds ~2.5 m/s²) and the noiseless policy that compensates for it
+//!   sinks. Training with it was measured to stall (docs/TASK.md).
+//! A centred map makes the untrained policy (mean action ≈ 0) hover instead of climbing at half the
 //! vehicle's thrust, which is what a plain linear map over [thrust_min, thrust_max] would do.
 //! `a[1..4]` are body rates, `ω_i = a_i · rate_max_i` (rad/s). Non-finite actions (NaN from a
 //! diverged policy) are replaced by 0 (hover, no rotation) and values outside [−1, 1] are clamped;
@@ -21,11 +29,29 @@ pub struct ActionConfig {
     pub thrust_max_mps2: f64,
     /// Body-rate command at action ±1 per axis [rad/s] (x, y, z of the body frame).
     pub rate_max_body_rad_s: [f64; 3],
+    /// How the thrust action maps to thrust: `"linear"` or `"piecewise"` (see the module docs).
+    pub thrust_map: ThrustMap,
+}
+
+/// The thrust action's map (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ThrustMap {
+    /// `clamp(g + a0 (thrust_max − g), thrust_min, thrust_max)`.
+    #[default]
+    Linear,
+    /// `g + a0 (thrust_max − g)` above 0, `g + a0 (g − thrust_min)` below.
+    Piecewise,
 }
 
 impl Default for ActionConfig {
     fn default() -> Self {
-        Self { thrust_min_mps2: 0.0, thrust_max_mps2: 0.0, rate_max_body_rad_s: [8.0, 8.0, 3.0] }
+        Self {
+            thrust_min_mps2: 0.0,
+            thrust_max_mps2: 0.0,
+            rate_max_body_rad_s: [8.0, 8.0, 3.0],
+            thrust_map: ThrustMap::Linear,
+        }
     }
 }
 
@@ -36,6 +62,7 @@ pub struct ActionMap {
     pub thrust_hover_mps2: f64,
     pub thrust_max_mps2: f64,
     pub rate_max_body_rad_s: [f64; 3],
+    pub thrust_map: ThrustMap,
 }
 
 /// Replaces a non-finite action component by 0 and clamps to [−1, 1].
@@ -77,11 +104,16 @@ impl ActionMap {
             thrust_hover_mps2: gravity_mps2,
             thrust_max_mps2: tmax,
             rate_max_body_rad_s: cfg.rate_max_body_rad_s,
+            thrust_map: cfg.thrust_map,
         })
     }
 
     /// Mass-normalised thrust [m/s²] for a sanitised thrust action.
     pub fn thrust_mps2(&self, a0: f64) -> f64 {
+        if self.thrust_map == ThrustMap::Linear {
+            let t = self.thrust_hover_mps2 + a0 * (self.thrust_max_mps2 - self.thrust_hover_mps2);
+            return t.clamp(self.thrust_min_mps2, self.thrust_max_mps2);
+        }
         if a0 >= 0.0 {
             self.thrust_hover_mps2 + a0 * (self.thrust_max_mps2 - self.thrust_hover_mps2)
         } else {
@@ -102,7 +134,20 @@ mod tests {
     use super::*;
 
     fn map() -> ActionMap {
-        ActionMap::new(&ActionConfig { thrust_max_mps2: 30.0, ..Default::default() }, 60.0, 9.8).unwrap()
+        ActionMap::new(&ActionConfig { thrust_max_mps2: 30.0, thrust_map: ThrustMap::Piecewise, ..Default::default() }, 60.0, 9.8)
+            .unwrap()
+    }
+
+    #[test]
+    fn linear_map_has_one_slope_and_clamps() {
+        let m = ActionMap::new(&ActionConfig { thrust_max_mps2: 30.0, ..Default::default() }, 60.0, 9.8).unwrap();
+        assert_eq!(m.map([0.0; 4]).0, 9.8);
+        assert_eq!(m.map([1.0, 0.0, 0.0, 0.0]).0, 30.0);
+        assert!((m.map([0.25, 0.0, 0.0, 0.0]).0 - (9.8 + 0.25 * 20.2)).abs() < 1e-12);
+        assert!((m.map([-0.25, 0.0, 0.0, 0.0]).0 - (9.8 - 0.25 * 20.2)).abs() < 1e-12);
+        // Below −g/(T_max − g) the clamp at thrust_min = 0 holds.
+        assert_eq!(m.map([-0.6, 0.0, 0.0, 0.0]).0, 0.0);
+        assert_eq!(m.map([-1.0, 0.0, 0.0, 0.0]).0, 0.0);
     }
 
     #[test]

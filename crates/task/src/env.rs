@@ -312,6 +312,7 @@ impl Slot {
                     pmm_pos_world: reference.p,
                     pmm_vel_world: reference.v,
                     crashed: terminated,
+                    steps_left: sh.max_steps.saturating_sub(self.steps),
                 })
                 .as_array()
         } else {

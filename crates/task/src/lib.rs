@@ -18,7 +18,7 @@ pub mod env;
 pub mod obs;
 pub mod reward;
 
-pub use action::{ActionConfig, ActionMap};
+pub use action::{ActionConfig, ActionMap, ThrustMap};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use env::QuadEnv;
 pub use obs::{ACT_DIM, OBS_DIM, OBS_LAYOUT};

@@ -39,6 +39,14 @@ pub struct RewardConfig {
     /// [reward units]; applied as `−|value|`. Not in the paper: without it, a policy whose step
     /// rewards are mostly negative learns to leave the box early. See docs/TASK.md.
     pub crash_penalty: f64,
+    /// Discount of the *continuation* part of the crash penalty [dimensionless, in [0, 1)]; 0 turns
+    /// it off. When an episode terminates early with `k` control steps left before its time limit,
+    /// it also receives `min(r_t, 0) · (1 − γ_c^k) / (1 − γ_c)`, where `r_t` is the sum of this step's
+    /// other terms: the discounted return of staying where it crashed until the time limit. Leaving
+    /// the box is then never cheaper than staying at its edge, whatever the size of the step
+    /// penalties (a fixed penalty is not enough: far from the PMM reference a step costs −100).
+    /// Default 0.99 = the trainer's γ. Not in the paper; see docs/TASK.md.
+    pub crash_continuation_discount: f64,
     /// Multiplies the whole step reward (after summing the terms) [dimensionless]. 1 = the paper.
     pub scale: f64,
 }
@@ -57,6 +65,7 @@ impl Default for RewardConfig {
             k_pmm_pos: -3.0,
             k_pmm_vel: -0.3,
             crash_penalty: 500.0,
+            crash_continuation_discount: 0.99,
             scale: 1.0,
         }
     }
@@ -108,6 +117,15 @@ impl RewardTerms {
     /// Sum of all terms.
     pub fn total(&self) -> f64 {
         self.as_array().iter().sum()
+    }
+
+    /// Sets the crash term (see [`RewardConfig::crash_term`]) when `crashed`.
+    fn with_crash(mut self, cfg: &RewardConfig, crashed: bool, steps_left: u32) -> Self {
+        if crashed {
+            self.crash = 0.0;
+            self.crash = cfg.crash_term(self.total(), steps_left);
+        }
+        self
     }
 }
 
@@ -207,6 +225,8 @@ pub struct StepInputs {
     pub pmm_vel_world: [f64; 3],
     /// The episode ended early this step (out of bounds or non-finite).
     pub crashed: bool,
+    /// Control steps left before the episode's time limit (for the crash continuation).
+    pub steps_left: u32,
 }
 
 impl RewardConfig {
@@ -225,8 +245,17 @@ impl RewardConfig {
                 [s.prev_action[1], s.prev_action[2], s.prev_action[3]],
             ),
             pmm: pmm_proxy(self.k_pmm_pos, self.k_pmm_vel, s.pos_world, s.vel_world, s.pmm_pos_world, s.pmm_vel_world),
-            crash: if s.crashed { -self.crash_penalty.abs() } else { 0.0 },
+            crash: 0.0,
         }
+        .with_crash(self, s.crashed, s.steps_left)
+    }
+
+    /// The crash term for an early termination with `steps_left` control steps to the time limit,
+    /// given the sum `other` of the step's other terms: `−|P| + min(other, 0)·(1 − γ_c^k)/(1 − γ_c)`.
+    pub fn crash_term(&self, other: f64, steps_left: u32) -> f64 {
+        let g = self.crash_continuation_discount;
+        let horizon = if g > 0.0 { (1.0 - g.powi(steps_left as i32)) / (1.0 - g) } else { 0.0 };
+        -self.crash_penalty.abs() + other.min(0.0) * horizon
     }
 
     /// Checks every value is finite and the radius positive.
@@ -243,12 +272,19 @@ impl RewardConfig {
             ("task.reward.k_pmm_pos", self.k_pmm_pos),
             ("task.reward.k_pmm_vel", self.k_pmm_vel),
             ("task.reward.crash_penalty", self.crash_penalty),
+            ("task.reward.crash_continuation_discount", self.crash_continuation_discount),
             ("task.reward.scale", self.scale),
         ];
         for (name, v) in fields {
             if !v.is_finite() {
                 return Err(crate::TaskError::Invalid { field: name, reason: format!("must be finite, got {v}") });
             }
+        }
+        if !(0.0..1.0).contains(&self.crash_continuation_discount) {
+            return Err(crate::TaskError::Invalid {
+                field: "task.reward.crash_continuation_discount",
+                reason: format!("must be in [0, 1), got {}", self.crash_continuation_discount),
+            });
         }
         if self.goal_radius_m <= 0.0 {
             return Err(crate::TaskError::Invalid {
@@ -324,12 +360,30 @@ mod tests {
             pmm_pos_world: [0.0; 3],
             pmm_vel_world: [0.0; 3],
             crashed: false,
+            steps_left: 0,
         };
         let t = cfg.terms(&s);
         // Hovering at the goal, at rest, aligned: only the distance term, = K_g.
         assert!((t.total() - 0.2).abs() < EPS, "{t:?}");
         let t2 = cfg.terms(&StepInputs { crashed: true, ..s });
         assert!((t2.crash + 500.0).abs() < EPS);
+        // A positive step reward adds no continuation.
+        let t3 = cfg.terms(&StepInputs { crashed: true, steps_left: 300, ..s });
+        assert!((t3.crash + 500.0).abs() < EPS);
+        // 10 m from the PMM reference: the step costs −30 (+ the distance term); crashing with k
+        // steps left costs that step's reward for the discounted remainder as well.
+        let far = StepInputs { crashed: true, steps_left: 300, pos_world: [10.0, 0.0, 0.0], prev_pos_world: [10.0, 0.0, 0.0], ..s };
+        let t4 = cfg.terms(&far);
+        let other = t4.total() - t4.crash;
+        assert!(other < -29.0);
+        let want = -500.0 + other * (1.0 - 0.99f64.powi(300)) / 0.01;
+        assert!((t4.crash - want).abs() < 1e-9, "{} vs {want}", t4.crash);
+        // Crashing is never better than staying at the same reward until the time limit.
+        let stay: f64 = (0..300).map(|i| other * 0.99f64.powi(i)).sum();
+        assert!(t4.crash + other < stay);
+        // Off: only the fixed part.
+        let off = RewardConfig { crash_continuation_discount: 0.0, ..cfg.clone() };
+        assert!((off.terms(&far).crash + 500.0).abs() < EPS);
         assert_eq!(TERM_NAMES.len(), t.as_array().len());
     }
 
