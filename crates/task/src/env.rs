@@ -32,6 +32,16 @@ struct Slot {
     prev_action: [f64; 4],
     /// Curriculum stage the episode started in.
     stage: usize,
+    /// The current goal minus `task.goal_world` (non-zero after a goal switch) [m, world].
+    #[serde(default)]
+    goal_offset_world: [f64; 3],
+    /// Control step at which the current PMM reference starts (its start state is
+    /// `start_pos_world`/`start_vel_world`: the episode's start, or the state at the last switch).
+    #[serde(default)]
+    ref_start_step: u32,
+    /// Goal switches left in this episode.
+    #[serde(default)]
+    switches_left: u32,
     /// Undiscounted return so far.
     ep_return: f64,
 }
@@ -130,6 +140,9 @@ impl QuadEnv {
                 steps: 0,
                 prev_action: [0.0; 4],
                 stage: 0,
+                goal_offset_world: [0.0; 3],
+                ref_start_step: 0,
+                switches_left: 0,
                 ep_return: 0.0,
             })
             .collect();
@@ -225,6 +238,11 @@ impl Slot {
         quad.reset(state, params);
         self.start_pos_world = p;
         self.start_vel_world = v;
+        self.goal_offset_world = [0.0; 3];
+        self.ref_start_step = 0;
+        // Drawn only when switching is on, so that runs without it keep their random streams.
+        let gs = &cfg.goal_switch;
+        self.switches_left = if gs.share > 0.0 && self.rng.random_range(0.0..1.0) < gs.share { gs.max_switches } else { 0 };
         self.replan(sh.limits, cfg.goal_world);
         self.steps = 0;
         self.prev_action = [0.0; 4];
@@ -240,6 +258,29 @@ impl Slot {
             .unwrap_or_default();
     }
 
+    /// The current goal [m, world].
+    fn goal(&self, cfg: &TaskConfig) -> [f64; 3] {
+        let o = self.goal_offset_world;
+        [cfg.goal_world[0] + o[0], cfg.goal_world[1] + o[1], cfg.goal_world[2] + o[2]]
+    }
+
+    /// Moves the goal on: a new goal uniform in ±`range_m` per axis around the current one, and a
+    /// new PMM reference from the present state to it, timed from this step.
+    fn switch_goal(&mut self, quad: &Quadrotor, sh: &Shared) {
+        let r = sh.range_m;
+        if r > 0.0 {
+            for k in 0..3 {
+                self.goal_offset_world[k] += self.rng.random_range(-r..=r);
+            }
+        }
+        self.start_pos_world = quad.state.pos_world;
+        self.start_vel_world = quad.state.vel_world;
+        self.ref_start_step = self.steps;
+        self.switches_left -= 1;
+        let goal = self.goal(sh.cfg);
+        self.replan(sh.limits, goal);
+    }
+
     fn observe(&self, quad: &Quadrotor, cfg: &TaskConfig, out: &mut [f32]) {
         let s = &quad.state;
         observe(
@@ -247,7 +288,7 @@ impl Slot {
                 vel_world: s.vel_world,
                 quat_body_to_world: s.quat_body_to_world,
                 pos_world: s.pos_world,
-                goal_world: cfg.goal_world,
+                goal_world: self.goal(cfg),
                 goal_yaw_rad: cfg.goal_yaw_rad,
                 omega_body: s.omega_body,
                 prev_action: self.prev_action,
@@ -288,9 +329,11 @@ impl Slot {
         let crashed = stepped.is_err();
         let dt = sh.sim_cfg.dt_s;
         self.steps += 1;
-        let t = self.steps as f64 * dt * cfg.substeps as f64;
+        // Time along the current PMM reference (from the episode start or the last goal switch).
+        let t = (self.steps - self.ref_start_step) as f64 * dt * cfg.substeps as f64;
+        let goal = self.goal(cfg);
         let s = &quad.state;
-        let rel = [s.pos_world[0] - cfg.goal_world[0], s.pos_world[1] - cfg.goal_world[1], s.pos_world[2] - cfg.goal_world[2]];
+        let rel = [s.pos_world[0] - goal[0], s.pos_world[1] - goal[1], s.pos_world[2] - goal[2]];
         let finite = s.is_finite();
         let crashed = crashed || !finite;
         let out_of_bounds = finite && rel.iter().any(|d| d.abs() > cfg.bounds_half_extent_m);
@@ -305,7 +348,7 @@ impl Slot {
                     acc_world: quad.last_accel_world(),
                     omega_body: s.omega_body,
                     yaw_rad: s.yaw_rad(),
-                    goal_world: cfg.goal_world,
+                    goal_world: goal,
                     goal_yaw_rad: cfg.goal_yaw_rad,
                     action,
                     prev_action: self.prev_action,
@@ -336,6 +379,8 @@ impl Slot {
             out.ep_steps = self.steps;
             out.stage = self.stage;
             self.reset(quad, sh);
+        } else if self.switches_left > 0 && norm3(rel) < cfg.goal_switch.radius_m {
+            self.switch_goal(quad, sh);
         }
         self.observe(quad, cfg, obs);
         out
@@ -484,9 +529,9 @@ impl VecEnv for QuadEnv {
         }
         self.quads = saved.quads;
         self.slots = saved.slots;
-        let goal = self.cfg.goal_world;
         let limits = self.limits;
         for s in &mut self.slots {
+            let goal = s.goal(&self.cfg);
             s.replan(&limits, goal);
         }
         self.curriculum = saved.curriculum;
@@ -665,6 +710,58 @@ mod tests {
         assert_eq!(tail_a, tail_b);
         assert!(env(5, 0).load_state(&saved).unwrap_err().contains("12 environments"));
         assert!(env(5, 0).load_state(b"garbage").is_err());
+    }
+
+    #[test]
+    fn goal_switch_moves_the_goal_and_replans_from_the_present_state() {
+        // Every episode switches once, as soon as the vehicle is within 3 m of the goal: with ±1 m
+        // starts that is the first step.
+        let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
+        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let mut cfg = TaskConfig { seed: 6, ..Default::default() };
+        cfg.goal_switch = crate::GoalSwitchConfig { share: 1.0, radius_m: 3.0, max_switches: 1 };
+        let mut e = QuadEnv::new(6, &cfg, &sim_cfg, lim).unwrap();
+        let mut obs = vec![0f32; 6 * OBS_DIM];
+        e.reset_all(&mut obs);
+        assert!(e.slots.iter().all(|s| s.switches_left == 1 && s.goal_offset_world == [0.0; 3]));
+        let mut out = StepBuffers::new(6, OBS_DIM);
+        e.step(&vec![0f32; 6 * ACT_DIM], &mut out);
+        for (i, (s, q)) in e.slots.iter().zip(&e.quads).enumerate() {
+            assert_eq!(s.switches_left, 0, "slot {i} did not switch");
+            assert!(s.goal_offset_world.iter().any(|o| *o != 0.0));
+            assert!(s.goal_offset_world.iter().all(|o| o.abs() <= 1.0));
+            assert_eq!(s.ref_start_step, 1);
+            // The new reference starts at the present state and ends at the new goal at rest.
+            let r0 = s.reference.sample(0.0);
+            let goal = s.goal(&e.cfg);
+            for k in 0..3 {
+                assert!((r0.p[k] - q.state.pos_world[k]).abs() < 1e-9);
+                assert!((r0.v[k] - q.state.vel_world[k]).abs() < 1e-9);
+                assert!((s.reference.sample(1e3).p[k] - goal[k]).abs() < 1e-6);
+            }
+            // The observation is relative to the new goal.
+            for k in 0..3 {
+                let want = (q.state.pos_world[k] - goal[k]) as f32;
+                assert!((out.obs[i * OBS_DIM + 12 + k] - want).abs() < 1e-5);
+            }
+        }
+        // No second switch, and switching is off by default (no extra random draw either).
+        e.step(&vec![0f32; 6 * ACT_DIM], &mut out);
+        assert!(e.slots.iter().all(|s| s.ref_start_step == 1));
+        let mut plain = env(6, 6);
+        plain.reset_all(&mut obs);
+        assert!(plain.slots.iter().all(|s| s.switches_left == 0));
+        // A checkpoint carries the switched goal.
+        let saved = e.save_state();
+        let mut b = QuadEnv::new(6, &cfg, &sim_cfg, lim).unwrap();
+        b.load_state(&saved).unwrap();
+        for (x, y) in e.slots.iter().zip(&b.slots) {
+            assert_eq!(x.goal_offset_world, y.goal_offset_world);
+            assert_eq!(x.reference.sample(0.3).p, y.reference.sample(0.3).p);
+        }
+        let mut bad = cfg.clone();
+        bad.goal_switch.share = 1.5;
+        assert!(QuadEnv::new(2, &bad, &sim_cfg, lim).err().unwrap().to_string().contains("goal_switch.share"));
     }
 
     #[test]

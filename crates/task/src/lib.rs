@@ -60,6 +60,26 @@ impl Default for StartConfig {
     }
 }
 
+/// Goal switches in mid-episode (the `[task.goal_switch]` table), so that flying on from a goal
+/// at speed (a waypoint sequence) is practised. Off by default (the paper trains single goals).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GoalSwitchConfig {
+    /// Share of episodes in which the goal moves on [0, 1]; 0 = off.
+    pub share: f64,
+    /// The goal moves on when the vehicle comes within this distance of it [m] (the same rule as
+    /// `eval.waypoint_switch_radius_m`, default 1 m).
+    pub radius_m: f64,
+    /// At most this many switches per episode [count].
+    pub max_switches: u32,
+}
+
+impl Default for GoalSwitchConfig {
+    fn default() -> Self {
+        Self { share: 0.0, radius_m: 1.0, max_switches: 1 }
+    }
+}
+
 /// Settings of the learning task: the `[task]` table of the config tree.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -85,6 +105,8 @@ pub struct TaskConfig {
     pub reward: RewardConfig,
     /// Start-distance curriculum.
     pub curriculum: CurriculumConfig,
+    /// Goal switches in mid-episode.
+    pub goal_switch: GoalSwitchConfig,
 }
 
 impl Default for TaskConfig {
@@ -100,6 +122,7 @@ impl Default for TaskConfig {
             action: ActionConfig::default(),
             reward: RewardConfig::default(),
             curriculum: CurriculumConfig::default(),
+            goal_switch: GoalSwitchConfig::default(),
         }
     }
 }
@@ -137,6 +160,13 @@ impl TaskConfig {
         }
         if !(0.0..=1.0).contains(&s.at_goal_share) {
             return Err(Invalid { field: "task.start.at_goal_share", reason: format!("must be in [0, 1], got {}", s.at_goal_share) });
+        }
+        let g = &self.goal_switch;
+        if !(0.0..=1.0).contains(&g.share) {
+            return Err(Invalid { field: "task.goal_switch.share", reason: format!("must be in [0, 1], got {}", g.share) });
+        }
+        if !(g.radius_m.is_finite() && g.radius_m > 0.0) {
+            return Err(Invalid { field: "task.goal_switch.radius_m", reason: format!("must be > 0, got {}", g.radius_m) });
         }
         if s.tilt_range_rad >= std::f64::consts::FRAC_PI_2 {
             return Err(Invalid { field: "task.start.tilt_range_rad", reason: "must be below π/2".into() });
