@@ -50,6 +50,10 @@ pub struct PpoConfig {
     pub checkpoint_every_iters: u64,
     /// Initial log standard deviation of the Gaussian policy (ln of action units).
     pub log_std_init: f64,
+    /// Floor of the policy's log standard deviation (ln of action units), applied after every
+    /// gradient step; the default −20 never binds. Keeps PPO exploring: without it the quadrotor
+    /// task's σ collapsed to 0.03 within 20 M steps and learning stalled (docs/PPO.md).
+    pub log_std_min: f64,
     /// Redraw the plots every this many iterations (count; 0 = only at the end).
     pub plot_every_iters: u64,
     /// The built-in point-mass environment (`train.env = "pointmass"`).
@@ -77,6 +81,7 @@ impl Default for PpoConfig {
             seed: 0,
             checkpoint_every_iters: 10,
             log_std_init: 0.0,
+            log_std_min: -20.0,
             plot_every_iters: 10,
             pointmass: PointMassConfig::default(),
         }
@@ -134,6 +139,9 @@ impl PpoConfig {
         }
         if !(self.log_std_init.is_finite() && (-10.0..=5.0).contains(&self.log_std_init)) {
             return bad("log_std_init", format!("must be in [-10, 5], got {}", self.log_std_init));
+        }
+        if !(self.log_std_min.is_finite() && self.log_std_min <= self.log_std_init) {
+            return bad("log_std_min", format!("must be finite and ≤ log_std_init = {}, got {}", self.log_std_init, self.log_std_min));
         }
         self.pointmass.validate()
     }

@@ -280,6 +280,14 @@ impl Learner {
         norm
     }
 
+    /// Raises every log standard deviation below `min` to `min` (the `ppo.log_std_min` floor;
+    /// applied after each gradient step).
+    pub fn floor_log_std(&mut self, min: f32) {
+        for l in &mut self.log_std {
+            *l = l.max(min);
+        }
+    }
+
     /// The current policy as a saveable artefact.
     pub fn policy(&self) -> nn::GaussianPolicy {
         nn::GaussianPolicy { actor: self.actor.clone(), log_std: self.log_std.clone(), obs_norm: self.obs_norm.clone() }
@@ -460,5 +468,14 @@ mod cpu_time_bench {
             let (cpu, wall) = (cpu_s() - c0, t0.elapsed().as_secs_f64());
             eprintln!("forward500: {:.0} calls per CPU-s, {:.0} per wall-s", 200.0 / cpu, 200.0 / wall);
         });
+    }
+
+    #[test]
+    fn log_std_floor_raises_only_what_is_below() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let mut l = Learner::new(3, 4, &[8], &[8], Activation::Tanh, -0.5, 10.0, &mut rng).unwrap();
+        l.log_std = vec![-5.0, -2.3, 0.4, -2.31];
+        l.floor_log_std(-2.3);
+        assert_eq!(l.log_std, vec![-2.3, -2.3, 0.4, -2.3]);
     }
 }

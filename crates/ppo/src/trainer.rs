@@ -515,6 +515,7 @@ impl Trainer {
                     break 'epochs;
                 }
                 norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm);
+                self.learner.floor_log_std(self.cfg.log_std_min as f32);
                 acc.policy_loss += s.policy_loss;
                 acc.value_loss += s.value_loss;
                 acc.entropy += s.entropy;
