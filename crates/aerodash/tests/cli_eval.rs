@@ -143,12 +143,17 @@ fn fly_a_short_line_writes_the_log_and_succeeds() {
 fn eval_two_random_tasks_writes_results_and_summary() {
     let dir = temp_dir("eval");
     let out_json = dir.join("sub").join("r.json");
+    let paths_png = dir.join("paths.png");
     let out = aerodash()
-        .args(["eval", "--controller", "nmpc", "--random", "2", "--range", "2", "--seed", "3", "--out"])
+        .args(["eval", "--controller", "nmpc", "--random", "2", "--range", "2", "--seed", "3", "--plot-n", "1", "--out"])
         .arg(&out_json)
+        .arg("--plot-paths")
+        .arg(&paths_png)
         .output()
         .expect("runs");
     assert!(out.status.success(), "exit {:?}: {}", out.status, stderr(&out));
+    let png = std::fs::read(&paths_png).expect("--plot-paths wrote the figure");
+    assert!(png.len() > 10_000 && png.starts_with(b"\x89PNG"), "not a PNG figure: {} bytes", png.len());
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out_json).unwrap()).unwrap();
     assert_eq!(v["controller"], "nmpc");
     let results = v["results"].as_array().expect("results array");

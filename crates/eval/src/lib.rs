@@ -182,9 +182,20 @@ pub fn evaluate(
     make: &(dyn Fn() -> Result<Box<dyn Controller>, EvalError> + Sync),
     setup: &EvalSetup,
 ) -> Result<Vec<FlightResult>, EvalError> {
+    Ok(evaluate_recorded(tasks, make, setup, 0)?.0)
+}
+
+/// [`evaluate`], also returning the flown paths (position per control step, world frame, m) of
+/// the first `record_first` tasks (for path plots); the results are the same as `evaluate`'s.
+pub fn evaluate_recorded(
+    tasks: &[FlightTask],
+    make: &(dyn Fn() -> Result<Box<dyn Controller>, EvalError> + Sync),
+    setup: &EvalSetup,
+    record_first: usize,
+) -> Result<(Vec<FlightResult>, Vec<Vec<[f64; 3]>>), EvalError> {
     setup.eval_cfg.validate()?;
     let nominal = setup.sim_cfg.resolve_vehicle()?;
-    let results = tasks
+    let flown = tasks
         .par_iter()
         .enumerate()
         .map(|(i, task)| {
@@ -196,14 +207,17 @@ pub fn evaluate(
             };
             let pmm_time_s = match pmm_time(task, &setup.limits, setup.pmm_cfg) {
                 Ok(t) => t,
-                Err(e) => return Ok(failed(task, format!("PMM reference: {e}"))),
+                Err(e) => return Ok((failed(task, format!("PMM reference: {e}")), Vec::new())),
             };
             let mut c = make()?;
             let fs = FlightSetup { vehicle, sim_cfg: setup.sim_cfg, eval_cfg: setup.eval_cfg, substeps: setup.substeps, pmm_time_s };
-            Ok(fly(task, c.as_mut(), &fs, false).0)
+            let (r, log) = fly(task, c.as_mut(), &fs, i < record_first);
+            Ok((r, log.iter().map(|row| row.state.pos_world).collect()))
         })
         .collect::<Result<Vec<_>, EvalError>>()?;
-    Ok(results)
+    let (results, mut paths): (Vec<_>, Vec<_>) = flown.into_iter().unzip();
+    paths.truncate(record_first);
+    Ok((results, paths))
 }
 
 fn failed(task: &FlightTask, error: String) -> FlightResult {

@@ -74,6 +74,19 @@ fn evaluation_is_reproducible_whatever_the_thread_count() {
     assert_eq!(a, b);
     let sm = summarize(&a);
     assert_eq!(sm.n, 3);
+    // Recording the paths of the first two changes no result; each path starts at its task's start
+    // and ends where the judged flight ended.
+    let s = setup(&sim_cfg, &eval_cfg, &pmm_cfg, true, 5);
+    let f = nmpc_factory(&sim_cfg, s.limits);
+    let (c, paths) = evaluate_recorded(&tasks, &f, &s, 2).unwrap();
+    assert_eq!(a, c);
+    assert_eq!(paths.len(), 2);
+    for (p, (t, r)) in paths.iter().zip(tasks.iter().zip(&c)) {
+        assert!(p.len() > 10);
+        assert!(flight_dist(p[0], t.start.position) < 1e-9);
+        let end = *p.last().unwrap();
+        assert!((flight_dist(end, t.goal.position) - r.final_position_error_m).abs() < 0.05, "{end:?} vs {r:?}");
+    }
 }
 
 #[test]

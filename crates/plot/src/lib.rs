@@ -262,24 +262,29 @@ fn draw_projection<DB: DrawingBackend>(
         .label_style((FONT_NAME, 12))
         .draw()
         .map_err(|e| e.to_string())?;
+    // Many paths (e.g. 100 rollouts) are drawn thin; unnamed paths get no legend entry.
+    let width = if p.paths.len() > 12 { 1 } else { 2 };
     for (i, q) in p.paths.iter().enumerate() {
         let col = color(i);
-        chart
-            .draw_series(LineSeries::new(q.points.iter().map(|v| (v[ia], v[ib])), col.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label(q.name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+        let drawn = chart
+            .draw_series(LineSeries::new(q.points.iter().map(|v| (v[ia], v[ib])), col.stroke_width(width)))
+            .map_err(|e| e.to_string())?;
+        if !q.name.is_empty() {
+            drawn.label(q.name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+        }
     }
     chart
         .draw_series(p.markers.iter().map(|v| Circle::new((v[ia], v[ib]), 4, BLACK.filled())))
         .map_err(|e| e.to_string())?;
-    chart
-        .configure_series_labels()
-        .label_font((FONT_NAME, 12))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| e.to_string())?;
+    if p.paths.iter().any(|q| !q.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .label_font((FONT_NAME, 12))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
     Ok(())
 }
 
@@ -310,10 +315,11 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &PathPlot) -> R
         .label_style((FONT_NAME, 11))
         .draw()
         .map_err(|e| e.to_string())?;
+    let width = if p.paths.len() > 12 { 1 } else { 2 };
     for (i, q) in p.paths.iter().enumerate() {
         let col = color(i);
         chart
-            .draw_series(LineSeries::new(q.points.iter().map(|v| (v[0], v[2], v[1])), col.stroke_width(2)))
+            .draw_series(LineSeries::new(q.points.iter().map(|v| (v[0], v[2], v[1])), col.stroke_width(width)))
             .map_err(|e| e.to_string())?;
     }
     chart

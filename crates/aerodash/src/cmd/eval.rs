@@ -28,6 +28,13 @@ pub struct EvalArgs {
     /// Results JSON.
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
+    /// Also draw the flown paths of the first `--plot-n` tasks (top, side and 3-D views; PNG or SVG by
+    /// the extension), with the goal marked: the paper's Fig. 3 for `--random 100 --range 20`.
+    #[arg(long, value_name = "FILE")]
+    pub plot_paths: Option<PathBuf>,
+    /// How many tasks `--plot-paths` draws.
+    #[arg(long, default_value_t = 100)]
+    pub plot_n: usize,
 }
 
 pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
@@ -59,7 +66,8 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
         seed: args.seed,
     };
     let t0 = std::time::Instant::now();
-    let results = eval::evaluate(&tasks, make.as_ref(), &setup)?;
+    let record = if args.plot_paths.is_some() { args.plot_n } else { 0 };
+    let (results, paths) = eval::evaluate_recorded(&tasks, make.as_ref(), &setup, record)?;
     let summary = eval::summarize(&results);
     let name = match args.ctl.controller {
         super::common::ControllerKind::Nmpc => "nmpc",
@@ -70,6 +78,21 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     std::fs::write(&args.out, serde_json::to_string_pretty(&doc)?).with_context(|| format!("cannot write {}", args.out.display()))?;
+    if let Some(plot_path) = &args.plot_paths {
+        let n_ok = results.iter().take(record).filter(|r| r.success).count();
+        let plot = plot::PathPlot {
+            title: format!(
+                "{name}: {} flights from random starts in ±{} m (success {n_ok}/{}), seed {}",
+                paths.len(),
+                args.range,
+                paths.len(),
+                args.seed
+            ),
+            paths: paths.into_iter().map(|points| plot::Path3 { name: String::new(), points }).collect(),
+            markers: tasks.iter().take(record).map(|t| t.goal.position).collect::<Vec<_>>(),
+        };
+        plot::path_views(plot_path, &plot).with_context(|| format!("cannot draw {}", plot_path.display()))?;
+    }
     let f = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into());
     println!(
         "{name}: {} tasks, success {:.1} %, arrived {:.1} %, out of bounds {:.1} %, time ratio median {} p90 {} ({:.1} s)",
