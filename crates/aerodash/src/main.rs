@@ -7,6 +7,7 @@
 mod bench;
 mod cmd;
 mod config;
+mod onnx;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -56,6 +57,12 @@ enum Command {
     Eval(cmd::eval::EvalArgs),
     /// Measure throughput figures (sim, pmm, ppo, ...).
     Bench(bench::BenchArgs),
+    /// Export a trained policy for flight software (ONNX, or the policy crate's safetensors file).
+    Export(cmd::export::ExportArgs),
+    /// Commands for observations from a CSV (policy directory, exported .onnx or deployment file).
+    Act(cmd::act::ActArgs),
+    /// The paper's experiments side by side (Table 2, Figs. 2–6, generalisation, robustness) as a Markdown report.
+    Report(cmd::report::ReportArgs),
 }
 
 fn main() {
@@ -80,5 +87,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Fly(a) => cmd::fly::run(a, &cli.global),
         Command::Eval(a) => cmd::eval::run(a, &cli.global),
         Command::Bench(a) => bench::run(a, &cli.global),
+        Command::Export(a) => cmd::export::run(a, &cli.global),
+        Command::Act(a) => cmd::act::run(a, &cli.global),
+        Command::Report(a) => cmd::report::run(a, &cli.global),
     }
 }

@@ -18,6 +18,24 @@ fn bench_mpc_quick_prints_json_figures() {
     assert!(v["mpc_solve_ms_median"].as_f64().unwrap() > 0.0);
     assert!(v["mpc_solve_ms_p99"].as_f64().unwrap() >= v["mpc_solve_ms_median"].as_f64().unwrap());
     assert_eq!(v["mpc_failures"].as_f64().unwrap(), 0.0);
+    // The other QP solver is flown alongside for comparison.
+    for key in ["mpc_solve_cpu_ms_median", "mpc_cmp_solve_ms_median", "mpc_cmp_speedup_cpu", "mpc_cmp_failures"] {
+        let x = v[key].as_f64().unwrap_or_else(|| panic!("missing {key} in {v}"));
+        assert!(x.is_finite() && x >= 0.0, "{key} = {x}");
+    }
+    assert_eq!(v["mpc_cmp_failures"].as_f64().unwrap(), 0.0);
+}
+
+#[test]
+fn bench_mpc_runs_with_clarabel_and_rejects_an_unknown_solver() {
+    let out = aerodash().args(["--set", "mpc.qp_solver=\"clarabel\"", "bench", "mpc", "--quick", "--json"]).output().expect("runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}: {stderr}", out.status);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    assert_eq!(v["mpc_failures"].as_f64(), Some(0.0), "{v}");
+    let out = aerodash().args(["--set", "mpc.qp_solver=\"fastest\"", "bench", "mpc", "--quick"]).output().expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("qp_solver"), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
 #[test]

@@ -40,25 +40,141 @@ pub fn mpc_model_for(vehicle: &VehicleParams, base: &mpc::MpcModel, gravity_mps2
 }
 
 /// The paper's baseline: a PMM minimum-time plan through the task's points, tracked by the NMPC.
+///
+/// Two things are added to the bare PMM plan before the NMPC sees it (docs/EVALUATION.md):
+/// - **No inverted thrust.** The PMM planner bounds only the norm of the thrust acceleration, so a
+///   descent from rest may ask for a vertical acceleration below −g, i.e. thrust pointing down
+///   (e.g. −36 m/s² on a 20 m drop). The NMPC then flips the vehicle upside down and back, lags the
+///   plan by several metres and overshoots the goal: the two failures of the random-task
+///   evaluation (r0103, r0106 of seed 1) left the bounds box that way. When the plan, sampled every
+///   millisecond, asks for `a_z + g < INVERTED_MARGIN · g`, and the flight starts at rest, the
+///   plan is slowed uniformly in time, `p(λt)` (velocities × λ, accelerations × λ²), with the
+///   largest `λ < 1` that keeps `a_z + g ≥ INVERTED_MARGIN · g` everywhere. Plans that never ask for
+///   it (every horizontal plan, e.g. the paper shapes) are unchanged (λ = 1).
+/// - **A heading profile** (see [`HeadingProfile`]): from the vehicle's heading at the start to the
+///   goal heading, the short way round, instead of the goal heading from t = 0.
 pub struct NmpcController {
     nmpc: mpc::Nmpc,
     limits: pmm::Limits,
     pmm_cfg: pmm::PmmConfig,
     plan: Option<pmm::Trajectory>,
-    yaw_rad: f64,
+    heading: HeadingProfile,
+    /// Time scale of the plan (1 = as planned; < 1 slows it, see the type's docs).
+    time_scale: f64,
+}
+
+/// Lowest vertical thrust acceleration the NMPC's reference may ask for, as a fraction of g
+/// (dimensionless): `a_z + g ≥ INVERTED_MARGIN · g` keeps the reference thrust pointing up.
+pub const INVERTED_MARGIN: f64 = 0.1;
+
+/// The time scale `λ ∈ (0, 1]` that keeps `λ² a_z + g ≥ INVERTED_MARGIN · g` on `plan` (sampled every
+/// millisecond and at each segment's ends), 1 when the plan never asks for less.
+pub fn upright_time_scale(plan: &pmm::Trajectory, g_mps2: f64) -> f64 {
+    let total = plan.total_time_s();
+    if !(total.is_finite() && total > 0.0) {
+        return 1.0;
+    }
+    let steps = ((total / 1e-3).ceil() as usize).clamp(1, 1_000_000);
+    let mut max_down: f64 = 0.0;
+    for i in 0..=steps {
+        let t = total * i as f64 / steps as f64;
+        max_down = max_down.max(-plan.sample(t).a[2]);
+    }
+    let allowed = (1.0 - INVERTED_MARGIN) * g_mps2;
+    if max_down.is_finite() && max_down > allowed {
+        (allowed / max_down).sqrt()
+    } else {
+        1.0
+    }
 }
 
 impl NmpcController {
     /// `limits`: the PMM limits of the plan (lower `max_vel_mps` for the paper's reduced-velocity
     /// variant); `model`: what the NMPC believes (see [`mpc_model_for`]).
     pub fn new(cfg: &mpc::MpcConfig, model: mpc::MpcModel, limits: pmm::Limits, pmm_cfg: pmm::PmmConfig) -> Result<Self, EvalError> {
-        Ok(Self { nmpc: mpc::Nmpc::new(cfg, model)?, limits, pmm_cfg, plan: None, yaw_rad: 0.0 })
+        Ok(Self {
+            nmpc: mpc::Nmpc::new(cfg, model)?,
+            limits,
+            pmm_cfg,
+            plan: None,
+            heading: HeadingProfile::constant(0.0),
+            time_scale: 1.0,
+        })
     }
 
+    /// The time scale applied to the current plan (1 = unchanged; see the type's docs).
+    pub fn time_scale(&self) -> f64 {
+        self.time_scale
+    }
+
+    /// The heading the NMPC is asked for at `t_s` (rad).
+    pub fn reference_yaw_rad(&self, t_s: f64) -> f64 {
+        self.heading.at(t_s)
+    }
 }
 
-fn ref_point(plan: Option<&pmm::Trajectory>, yaw_rad: f64, t: f64) -> mpc::RefPoint {
-    let s = plan.map(|p| p.sample(t)).unwrap_or_default();
+/// The NMPC's reference heading over time: `yaw(t) = yaw_start + Δ·s(t/T)`, with `Δ` the goal
+/// heading minus the start heading wrapped to (−π, π] (the short way round), the smoothstep
+/// `s(τ) = 3τ² − 2τ³` (zero yaw rate at both ends, peak rate `1.5 Δ/T`) and
+/// `T = max(plan duration, 1.5 |Δ| / (½ yaw-rate limit))`: the turn takes the whole plan, and never
+/// asks for more than half the NMPC's yaw-rate limit, leaving the rest for tracking.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingProfile {
+    /// Heading at t = 0 (rad).
+    pub start_rad: f64,
+    /// Signed turn from the start to the goal heading, in (−π, π] (rad).
+    pub turn_rad: f64,
+    /// Duration of the turn (s); the heading is constant after it.
+    pub duration_s: f64,
+}
+
+impl HeadingProfile {
+    /// A constant heading.
+    pub fn constant(yaw_rad: f64) -> Self {
+        Self { start_rad: yaw_rad, turn_rad: 0.0, duration_s: 0.0 }
+    }
+
+    /// From `start_rad` to `goal_rad` over at least `plan_s`, with a peak yaw rate of at most half
+    /// of `yaw_rate_max_rad_s`.
+    pub fn new(start_rad: f64, goal_rad: f64, plan_s: f64, yaw_rate_max_rad_s: f64) -> Self {
+        let tau = std::f64::consts::TAU;
+        let mut turn = (goal_rad - start_rad).rem_euclid(tau);
+        if turn > std::f64::consts::PI {
+            turn -= tau;
+        }
+        if !(turn.is_finite() && start_rad.is_finite()) {
+            return Self::constant(if goal_rad.is_finite() { goal_rad } else { 0.0 });
+        }
+        let rate_budget = 0.5 * yaw_rate_max_rad_s.max(1e-3);
+        let duration_s = plan_s.max(0.0).max(1.5 * turn.abs() / rate_budget);
+        Self { start_rad, turn_rad: turn, duration_s }
+    }
+
+    /// The heading at `t_s` (rad; not wrapped, continuous in time).
+    pub fn at(&self, t_s: f64) -> f64 {
+        if !(self.duration_s > 0.0) || t_s >= self.duration_s {
+            return self.start_rad + self.turn_rad;
+        }
+        let tau = (t_s / self.duration_s).max(0.0);
+        self.start_rad + self.turn_rad * tau * tau * (3.0 - 2.0 * tau)
+    }
+}
+
+/// Heading of the body x axis projected on the world xy plane (rad), from a body→world quaternion
+/// `[w, x, y, z]`.
+fn yaw_of(q: &[f64; 4]) -> f64 {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+/// The plan at time `t` slowed by `scale` (λ): `p(λt)`, `λ v(λt)`, `λ² a(λt)`.
+fn scaled_sample(plan: Option<&pmm::Trajectory>, scale: f64, t: f64) -> pmm::Sample {
+    let s = plan.map(|p| p.sample(scale * t)).unwrap_or_default();
+    pmm::Sample { p: s.p, v: s.v.map(|v| v * scale), a: s.a.map(|a| a * scale * scale) }
+}
+
+fn ref_point(plan: Option<&pmm::Trajectory>, scale: f64, yaw_rad: f64, t: f64) -> mpc::RefPoint {
+    let s = scaled_sample(plan, scale, t);
     mpc::RefPoint { pos_world: s.p, vel_world: s.v, acc_world: s.a, yaw_rad }
 }
 
@@ -67,10 +183,14 @@ impl Controller for NmpcController {
         "nmpc"
     }
 
-    fn reset(&mut self, task: &FlightTask, _state: &State) -> Result<(), EvalError> {
+    fn reset(&mut self, task: &FlightTask, state: &State) -> Result<(), EvalError> {
         let plan = pmm::plan(&task.points(), task.start.velocity, [0.0; 3], &self.limits, &self.pmm_cfg)?;
+        let at_rest = task.start.velocity.iter().all(|v| *v == 0.0);
+        self.time_scale = if at_rest { upright_time_scale(&plan, self.limits.g_mps2) } else { 1.0 };
+        let yaw_rate_max = self.nmpc.model().rate_max_body_rad_s[2];
+        let plan_s = plan.total_time_s() / self.time_scale;
+        self.heading = HeadingProfile::new(yaw_of(&state.quat_body_to_world), task.goal.heading, plan_s, yaw_rate_max);
         self.plan = Some(plan);
-        self.yaw_rad = task.goal.heading;
         self.nmpc.reset();
         Ok(())
     }
@@ -83,14 +203,14 @@ impl Controller for NmpcController {
             omega_body_rad_s: state.omega_body,
         };
         // Disjoint borrows: the reference reads `plan` while `nmpc` is used mutably.
-        let (plan, yaw) = (&self.plan, self.yaw_rad);
-        let f = |t: f64| ref_point(plan.as_ref(), yaw, t);
+        let (plan, heading, scale) = (&self.plan, self.heading, self.time_scale);
+        let f = |t: f64| ref_point(plan.as_ref(), scale, heading.at(t), t);
         let out = self.nmpc.control(&x, &f, t_s);
         Ctbr { thrust_mps2: out.thrust_mps2, rates_body_rad_s: out.rates_body_rad_s }
     }
 
     fn reference(&self, t_s: f64) -> Option<pmm::Sample> {
-        self.plan.as_ref().map(|p| p.sample(t_s))
+        self.plan.as_ref().map(|_| scaled_sample(self.plan.as_ref(), self.time_scale, t_s))
     }
 
     fn solve_stats(&self) -> Option<mpc::SolveStats> {
@@ -183,5 +303,69 @@ impl Controller for PolicyController {
 
     fn reference(&self, _t_s: f64) -> Option<pmm::Sample> {
         None
+    }
+}
+
+#[cfg(test)]
+mod nmpc_heading_tests {
+    use super::{yaw_of, HeadingProfile};
+    use std::f64::consts::PI;
+
+    #[test]
+    fn heading_profile_turns_the_short_way_within_the_rate_budget() {
+        // From 3.0 rad to −3.0 rad is 0.28 rad the short way (through ±π), not 6 rad.
+        let h = HeadingProfile::new(3.0, -3.0, 2.0, 4.0);
+        assert!((h.turn_rad - (2.0 * PI - 6.0)).abs() < 1e-12, "turn {}", h.turn_rad);
+        assert_eq!(h.at(0.0), 3.0);
+        assert!((h.at(2.0) - (3.0 + h.turn_rad)).abs() < 1e-12);
+        assert!((h.at(1.0) - (3.0 + 0.5 * h.turn_rad)).abs() < 1e-12, "smoothstep midpoint");
+        // A half turn on a short plan is stretched so the peak rate stays at half the limit.
+        let h = HeadingProfile::new(-PI + 0.01, 0.0, 0.5, 4.0);
+        let mut peak: f64 = 0.0;
+        let dt = 1e-3;
+        let mut t = 0.0;
+        while t < h.duration_s + 0.1 {
+            peak = peak.max((h.at(t + dt) - h.at(t)).abs() / dt);
+            t += dt;
+        }
+        assert!(peak <= 2.0 + 1e-6 && peak > 1.9, "peak yaw rate {peak} rad/s");
+        assert!((h.at(10.0) - 0.0).abs() < 1e-12, "ends at the goal heading");
+        // No turn: constant.
+        let h = HeadingProfile::new(0.5, 0.5 + 2.0 * PI, 2.0, 4.0);
+        assert!(h.turn_rad.abs() < 1e-12 && (h.at(1.0) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn descents_are_slowed_until_the_thrust_points_up() {
+        use super::{scaled_sample, upright_time_scale, INVERTED_MARGIN};
+        let (limits, cfg) = (pmm::Limits::default(), pmm::PmmConfig::default());
+        let g = limits.g_mps2;
+        // The r0103 drop of seed 1: 20 m down and 19 m sideways from rest.
+        let plan = pmm::plan(&[[3.5, -19.0, 19.8], [0.0; 3]], [0.0; 3], [0.0; 3], &limits, &cfg).unwrap();
+        let raw_min_fz = (0..=2000).map(|i| plan.sample(plan.total_time_s() * i as f64 / 2000.0).a[2] + g).fold(f64::MAX, f64::min);
+        assert!(raw_min_fz < 0.0, "the plan should ask for inverted thrust, min a_z + g = {raw_min_fz}");
+        let lam = upright_time_scale(&plan, g);
+        assert!(lam > 0.3 && lam < 1.0, "λ = {lam}");
+        let dur = plan.total_time_s() / lam;
+        let mut min_fz = f64::MAX;
+        for i in 0..=4000 {
+            let t = dur * i as f64 / 4000.0;
+            min_fz = min_fz.min(scaled_sample(Some(&plan), lam, t).a[2] + g);
+        }
+        assert!(min_fz >= INVERTED_MARGIN * g - 1e-9, "slowed plan still asks a_z + g = {min_fz}");
+        // Still ends at the goal, and at rest.
+        let end = scaled_sample(Some(&plan), lam, dur + 0.01);
+        assert!(end.p.iter().all(|v| v.abs() < 1e-9) && end.v.iter().all(|v| v.abs() < 1e-9), "{end:?}");
+        // A horizontal plan (the paper shapes are horizontal) is not touched.
+        let flat = pmm::plan(&[[0.0; 3], [40.0, 0.0, 0.0]], [0.0; 3], [0.0; 3], &limits, &cfg).unwrap();
+        assert_eq!(upright_time_scale(&flat, g), 1.0);
+    }
+
+    #[test]
+    fn yaw_is_read_from_the_quaternion() {
+        for yaw in [-3.0, -1.0, 0.0, 0.7, 3.1] {
+            let (s, c) = (0.5f64 * yaw).sin_cos();
+            assert!((yaw_of(&[c, 0.0, 0.0, s]) - yaw).abs() < 1e-12, "yaw {yaw}");
+        }
     }
 }

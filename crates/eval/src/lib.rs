@@ -7,17 +7,24 @@
 //!   judging it: arrival time, top speed, RMSE to the reference, success.
 //! - [`evaluate`]: many tasks in parallel (rayon), reproducible from the seed whatever the thread
 //!   count, with optional per-task domain randomisation, and the summary.
+//! - [`perturb`]: robustness — the flown vehicle differs from the nominal one (motor time constant,
+//!   command delay through the [`CommandDelay`] wrapper, rate-controller gains, mass).
+//! - [`report`]: helpers of `aerodash report` (reading a training run's `metrics.csv`).
 //!
 //! Definitions (arrival, duration, success, `pmm_time`) are in docs/EVALUATION.md, their constants
 //! in [`EvalConfig`] (the `[eval]` table).
 
 pub mod controller;
 pub mod flight;
+pub mod perturb;
+pub mod report;
 pub mod tasks;
 
 pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController};
 pub use flight::{fly, pmm_time, FlightResult, FlightSetup, LogRow};
 pub use tasks::{from_waypoints, parse_scenarios, parse_tasks, random_tasks, FlightTask};
+pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
+pub use report::TrainingMetrics;
 
 use rand::SeedableRng;
 use rayon::prelude::*;

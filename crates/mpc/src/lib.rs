@@ -9,8 +9,9 @@
 //! - [`RefPoint`] (module [`reference`]): position/velocity/acceleration/heading of the reference;
 //!   the reference attitude and thrust come from the required specific force `a_ref − g`.
 //!   [`sampled_reference`] turns samples into a function of time that hovers past its end.
-//! - [`Nmpc`] (module [`nmpc`]): the controller. One QP per SQP iteration, solved by `clarabel`
-//!   with its sparsity built once and only values refilled; one iteration per control step (RTI),
+//! - [`Nmpc`] (module [`nmpc`]): the controller. One QP per SQP iteration, solved by the
+//!   Riccati-recursion interior-point method of [`riccati`] (default) or by `clarabel` with its
+//!   sparsity built once and only values refilled ([`QpSolver`]); one iteration per control step (RTI),
 //!   `sqp_iters_first` on a cold start; warm start by shifting the previous solution by the elapsed
 //!   control period; a failed QP (or a non-finite state) falls back to the shifted previous solution
 //!   and is counted; solve-time statistics in [`SolveStats`].
@@ -40,11 +41,13 @@ pub mod model;
 pub mod nmpc;
 pub mod plant;
 pub mod reference;
+pub mod riccati;
 
 pub use model::{MpcModel, MpcState, NU, NX};
-pub use nmpc::{ControlOut, Nmpc, SolveStats};
+pub use nmpc::{thread_cpu_time_s, ControlOut, Nmpc, SolveStats};
 pub use plant::{bang_bang_line, fly_model_plant, ModelPlantRun};
 pub use reference::{sampled_reference, RefPoint};
+pub use riccati::{RiccatiInfo, RiccatiQp, RiccatiStatus};
 
 use serde::{Deserialize, Serialize};
 
@@ -104,6 +107,17 @@ impl Default for MpcWeights {
     }
 }
 
+/// The QP solver of the SQP steps. Both solve the same QP to the same tolerance `qp_tol`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum QpSolver {
+    /// The hand-written Riccati-recursion interior-point method of [`riccati`] (default; several
+    /// times faster than clarabel on this problem, figures in docs/MPC.md).
+    Riccati,
+    /// The general sparse interior-point solver `clarabel` with a fixed sparsity pattern.
+    Clarabel,
+}
+
 /// Settings of the `mpc` crate: the `[mpc]` table of the config tree.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -125,11 +139,13 @@ pub struct MpcConfig {
     pub quat_norm_weight: f64,
     /// Levenberg-style term added to every diagonal of the QP Hessian (units of the weights).
     pub hessian_reg: f64,
+    /// Which QP solver runs the SQP steps (`"riccati"`, the default, or `"clarabel"`).
+    pub qp_solver: QpSolver,
     /// Interior-point iteration limit of one QP solve (count).
     pub qp_max_iter: u32,
     /// Absolute and relative gap and feasibility tolerance of the QP solver (dimensionless).
     pub qp_tol: f64,
-    /// Iterative refinement of the KKT solves inside `clarabel` (off by default: the RTI step needs
+    /// Iterative refinement of the KKT solves inside `clarabel` (`qp_solver = "clarabel"` only; off by default: the RTI step needs
     /// moderate accuracy only, and refinement cost ~30 % of the solve time in our measurements).
     pub qp_iterative_refinement: bool,
     /// Default controller model (used where the caller has no vehicle-derived one).
@@ -147,6 +163,7 @@ impl Default for MpcConfig {
             weights: MpcWeights::default(),
             quat_norm_weight: 10.0,
             hessian_reg: 1e-6,
+            qp_solver: QpSolver::Riccati,
             qp_max_iter: 50,
             qp_tol: 1e-6,
             qp_iterative_refinement: false,

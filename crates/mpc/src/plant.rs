@@ -15,8 +15,14 @@ pub struct ModelPlantRun {
     pub states: Vec<[f64; NX]>,
     /// Wall time of each control step (s).
     pub solve_times_s: Vec<f64>,
-    /// Wall time inside `clarabel` (update + solve) in each control step (s).
+    /// On-CPU time of each control step (s; NaN without a thread CPU clock).
+    pub solve_cpu_times_s: Vec<f64>,
+    /// Wall time inside the QP solver in each control step (s).
     pub qp_times_s: Vec<f64>,
+    /// Wall time of the linearisation and cost blocks in each control step (s).
+    pub linearise_times_s: Vec<f64>,
+    /// Interior-point iterations of the last QP of each control step (count).
+    pub qp_iterations: Vec<u32>,
     /// Control steps that fell back (count).
     pub failures: usize,
     /// Root-mean-square position error against the reference over `times_s` (m).
@@ -45,6 +51,9 @@ pub fn fly_model_plant(
         states: Vec::with_capacity(steps),
         solve_times_s: Vec::with_capacity(steps),
         qp_times_s: Vec::with_capacity(steps),
+        solve_cpu_times_s: Vec::with_capacity(steps),
+        linearise_times_s: Vec::with_capacity(steps),
+        qp_iterations: Vec::with_capacity(steps),
         failures: 0,
         pos_rmse_m: 0.0,
         pos_max_err_m: 0.0,
@@ -58,6 +67,9 @@ pub fn fly_model_plant(
         }
         run.solve_times_s.push(out.solve_time_s);
         run.qp_times_s.push(out.qp_solve_time_s);
+        run.solve_cpu_times_s.push(out.solve_cpu_time_s);
+        run.linearise_times_s.push(out.linearise_time_s);
+        run.qp_iterations.push(out.qp_iterations);
         let u = [out.thrust_mps2, out.rates_body_rad_s[0], out.rates_body_rad_s[1], out.rates_body_rad_s[2]];
         for _ in 0..sub {
             x = model.rk4_step(&x, &u, h);

@@ -173,3 +173,34 @@ fn controller_can_move_between_threads() {
     });
     assert!(handle.join().unwrap());
 }
+
+#[test]
+fn riccati_and_clarabel_fly_the_same_line() {
+    // Both QP solvers solve the same QP to the same tolerance: the closed loops must agree.
+    let reference = mpc::bang_bang_line([0.0; 3], [1.0, 0.6, 0.2], 18.0, 1.6, 0.0);
+    let mut runs = Vec::new();
+    for solver in [mpc::QpSolver::Riccati, mpc::QpSolver::Clarabel] {
+        let cfg = MpcConfig { qp_solver: solver, ..MpcConfig::default() };
+        let mut nmpc = Nmpc::new(&cfg, cfg.model.clone()).unwrap();
+        let run = mpc::fly_model_plant(&mut nmpc, &MpcState::hover_at([0.0; 3]), &reference, 0.0, 2.0, CONTROL_DT_S, PLANT_DT_S);
+        let mut t = run.solve_cpu_times_s.clone();
+        t.sort_by(|a, b| a.total_cmp(b));
+        let mut it = run.qp_iterations.clone();
+        it.sort();
+        eprintln!(
+            "{solver:?}: RMSE {:.4} m, median on-CPU step {:.3} ms, median QP iterations {}",
+            run.pos_rmse_m,
+            1e3 * t[t.len() / 2],
+            it[it.len() / 2]
+        );
+        assert_eq!(run.failures, 0, "{solver:?}");
+        runs.push(run);
+    }
+    let worst = runs[0]
+        .states
+        .iter()
+        .zip(&runs[1].states)
+        .map(|(a, b)| (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.01, "the two solvers' flights differ by up to {worst} m");
+}

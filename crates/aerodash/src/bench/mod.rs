@@ -7,6 +7,7 @@
 mod env;
 mod mpc;
 mod pmm;
+mod policy;
 mod ppo;
 mod sim;
 
@@ -40,6 +41,7 @@ pub enum Section {
     Ppo,
     Mpc,
     Env,
+    Policy,
 }
 
 /// Arguments of `aerodash bench`.
@@ -69,7 +71,7 @@ pub fn median(xs: &mut [f64]) -> f64 {
 pub fn run(args: BenchArgs, global: &Global) -> Result<()> {
     let cfg = global.config()?;
     let sections = if args.sections.is_empty() {
-        vec![Section::Sim, Section::Pmm, Section::Ppo, Section::Env, Section::Mpc]
+        vec![Section::Sim, Section::Pmm, Section::Ppo, Section::Env, Section::Mpc, Section::Policy]
     } else {
         args.sections.clone()
     };
@@ -82,6 +84,7 @@ pub fn run(args: BenchArgs, global: &Global) -> Result<()> {
             Section::Ppo => ppo::run(&cfg, args.quick)?,
             Section::Mpc => mpc::run(&cfg, args.quick)?,
             Section::Env => env::run(&cfg, args.quick)?,
+            Section::Policy => policy::run(&cfg, args.quick)?,
         };
         if !args.json {
             for x in &f {

@@ -97,3 +97,39 @@ pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> 
         }
     }
 }
+
+/// A saved policy with everything needed to turn its output into commands: the action map, the
+/// resolved config and the nominal vehicle it was trained for.
+pub struct LoadedPolicy {
+    pub policy: nn::GaussianPolicy,
+    pub action_map: task::ActionMap,
+    pub config: Config,
+    pub vehicle: sim::VehicleParams,
+    /// The policy.safetensors file read.
+    pub file: PathBuf,
+}
+
+/// Loads a policy directory (policy.safetensors + config.resolved.toml) or a policy.safetensors
+/// file. Without `--config`, the config is the one trained with (config.resolved.toml in the
+/// directory, or beside the file), with `--set` overrides on top; the action map is built from it
+/// as [`factory`] does for `--controller policy`.
+pub fn load_policy(global: &Global, path: &Path) -> Result<LoadedPolicy> {
+    let (file, dir) = if path.is_file() {
+        (path.to_path_buf(), path.parent().map(Path::to_path_buf).unwrap_or_default())
+    } else if path.is_dir() {
+        (path.join("policy.safetensors"), path.to_path_buf())
+    } else {
+        bail!("--policy {}: no such file or directory", path.display());
+    };
+    let resolved = dir.join("config.resolved.toml");
+    let config = if global.config.is_none() && resolved.is_file() {
+        Config::load(Some(&resolved), &global.set)?
+    } else {
+        global.config()?
+    };
+    let policy = nn::GaussianPolicy::load(&file).with_context(|| format!("cannot load the policy {}", file.display()))?;
+    let vehicle = config.sim.resolve_vehicle().context("sim.vehicle")?;
+    let (_, f_max) = vehicle.motor_thrust_range_n();
+    let action_map = task::ActionMap::new(&config.task.action, 4.0 * f_max / vehicle.mass_kg, config.sim.gravity_mps2)?;
+    Ok(LoadedPolicy { policy, action_map, config, vehicle, file })
+}

@@ -1,7 +1,10 @@
 //! One module per subcommand.
+pub mod act;
 pub mod common;
 pub mod eval;
+pub mod export;
 pub mod fly;
 pub mod plan;
+pub mod report;
 pub mod sim;
 pub mod train;

@@ -1,0 +1,366 @@
+//! Tests of `aerodash export`, `aerodash act`, the `policy` crate through the CLI and its C example,
+//! and `aerodash bench policy`. Each test makes its own tiny random policy in a temp dir.
+//!
+//! The exported ONNX file is run through tract here (the independent runtime; onnxruntime is
+//! checked by scripts/check_onnx.py in .ci/run) and compared with our own forward pass computed in
+//! this file from the `nn` and `task` crates: max |Δ| ≤ 1e-5 on random observations.
+use rand::{RngExt, SeedableRng};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn aerodash() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_aerodash"))
+}
+
+/// A fresh, empty temp dir unique to this test and process.
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("aerodash_cli_export_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn run_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("runs");
+    assert!(out.status.success(), "{cmd:?} failed: {}", stderr(&out));
+    out
+}
+
+/// The action settings written into the test policy's config.resolved.toml.
+fn action_config(piecewise: bool) -> task::ActionConfig {
+    task::ActionConfig {
+        thrust_min_mps2: 2.0,
+        thrust_max_mps2: 25.0,
+        rate_max_body_rad_s: [7.0, 6.0, 2.5],
+        thrust_map: if piecewise { task::ThrustMap::Piecewise } else { task::ThrustMap::Linear },
+    }
+}
+
+/// The action map our forward pass uses for that config (default vehicle and gravity).
+fn action_map(piecewise: bool) -> task::ActionMap {
+    let sim = sim::SimConfig::default();
+    let v = sim.resolve_vehicle().unwrap();
+    let (_, f_max) = v.motor_thrust_range_n();
+    task::ActionMap::new(&action_config(piecewise), 4.0 * f_max / v.mass_kg, sim.gravity_mps2).unwrap()
+}
+
+/// A random 23 → h → h → 4 policy with a non-trivial normaliser, saved as a policy directory.
+/// Output weights are scaled so that actions fall both inside (−1, 1) and beyond the clamp.
+fn make_policy(dir: &Path, hidden: usize, activation: nn::Activation, piecewise: bool, seed: u64) -> nn::GaussianPolicy {
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let mut actor = nn::Mlp::new(&[23, hidden, hidden, 4], activation).unwrap();
+    actor.init_orthogonal(2f64.sqrt(), 1.0, &mut rng);
+    for p in actor.params.iter_mut() {
+        *p += rng.random_range(-0.02f32..0.02); // non-zero biases too
+    }
+    let mut obs_norm = nn::RunningNorm::new(23, 5.0);
+    let data: Vec<f32> = (0..23 * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % 23) as f32) + (i % 7) as f32).collect();
+    obs_norm.update(&data, 200);
+    let policy = nn::GaussianPolicy { actor, log_std: vec![-0.5; 4], obs_norm };
+    policy.save(&dir.join("policy.safetensors")).unwrap();
+    let c = action_config(piecewise);
+    let toml = format!(
+        "[nn]\nactivation = \"{}\"\n\n[task.action]\nthrust_min_mps2 = {:?}\nthrust_max_mps2 = {:?}\nrate_max_body_rad_s = {:?}\nthrust_map = \"{}\"\n",
+        if activation == nn::Activation::Relu { "relu" } else { "tanh" },
+        c.thrust_min_mps2,
+        c.thrust_max_mps2,
+        c.rate_max_body_rad_s,
+        if piecewise { "piecewise" } else { "linear" },
+    );
+    std::fs::write(dir.join("config.resolved.toml"), toml).unwrap();
+    policy
+}
+
+/// `rows` observations: most within ±3σ of the normaliser's mean, every 8th far outside (so the
+/// observation clip is exercised), prev_action in [−1, 1].
+fn observations(policy: &nn::GaussianPolicy, rows: usize, seed: u64) -> Vec<f32> {
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let (mean, inv_std) = policy.obs_norm.coefficients();
+    let mut v = Vec::new();
+    for r in 0..rows {
+        let k = if r % 8 == 7 { 12.0 } else { 3.0 };
+        for j in 0..23 {
+            let x = mean[j] + rng.random_range(-k..k) / inv_std[j];
+            v.push(if j >= 19 { x.clamp(-1.0, 1.0) } else { x });
+        }
+    }
+    v
+}
+
+/// Our own forward pass: nn actor + task::ActionMap, rows × 4 physical commands.
+fn reference(policy: &nn::GaussianPolicy, map: &task::ActionMap, obs: &[f32], rows: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut raw = vec![0.0f32; rows * 4];
+    policy.act_deterministic_batch(obs, rows, &mut raw);
+    let mut phys = Vec::new();
+    let mut norm = Vec::new();
+    for a in raw.chunks_exact(4) {
+        let (t, w, applied) = map.map([a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64]);
+        phys.extend([t as f32, w[0] as f32, w[1] as f32, w[2] as f32]);
+        norm.extend(applied.map(|x| x as f32));
+    }
+    (phys, norm)
+}
+
+fn max_abs_diff(a: &[f32], b: &[f32]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (*x as f64 - *y as f64).abs()).fold(0.0, f64::max)
+}
+
+fn write_obs_csv(path: &Path, obs: &[f32]) {
+    let mut text = String::from("vel_x,vel_y,vel_z,r00,r01,r02,r10,r11,r12,r20,r21,r22,px,py,pz,wx,wy,wz,heading,a0,a1,a2,a3\n");
+    for row in obs.chunks_exact(23) {
+        text.push_str(&row.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","));
+        text.push('\n');
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// Reads an actions CSV (header + 4 numbers per row).
+fn read_actions(text: &str) -> Vec<f32> {
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("thrust_mps2,omega_x_body_rad_s,omega_y_body_rad_s,omega_z_body_rad_s"));
+    lines
+        .flat_map(|l| {
+            let v: Vec<f32> = l.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            assert_eq!(v.len(), 4, "{l}");
+            v
+        })
+        .collect()
+}
+
+fn export(policy_dir: &Path, format: &str, out: &Path) -> Output {
+    run_ok(aerodash().args(["export", "--format", format, "--policy"]).arg(policy_dir).arg("--out").arg(out))
+}
+
+fn act(policy: &Path, obs_csv: &Path, out_csv: &Path) -> Vec<f32> {
+    run_ok(aerodash().arg("act").arg("--policy").arg(policy).arg("--obs").arg(obs_csv).arg("--out").arg(out_csv));
+    read_actions(&std::fs::read_to_string(out_csv).unwrap())
+}
+
+/// The two outputs of the ONNX model through tract, for `rows` observations in one batch.
+fn run_tract(model: &Path, obs: &[f32], rows: usize) -> (Vec<f32>, Vec<f32>) {
+    use tract_onnx::prelude::*;
+    let plan = tract_onnx::onnx().model_for_path(model).unwrap().into_optimized().unwrap().into_runnable().unwrap();
+    let out = plan.run(tvec!(Tensor::from_shape(&[rows, 23], obs).unwrap().into())).unwrap();
+    assert_eq!(out.len(), 2);
+    let v = |i: usize| {
+        let a = out[i].to_plain_array_view::<f32>().unwrap();
+        assert_eq!(a.shape(), [rows, 4]);
+        a.iter().copied().collect::<Vec<f32>>()
+    };
+    (v(0), v(1))
+}
+
+fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piecewise: bool) {
+    let dir = temp_dir(name);
+    let policy = make_policy(&dir, hidden, activation, piecewise, 17);
+    let model = dir.join("policy.onnx");
+    let out = export(&dir, "onnx", &model);
+    assert!(stderr(&out).contains("read back with tract"), "{}", stderr(&out));
+
+    // The model's structure, read back with tract's own protobuf types.
+    use tract_onnx::prelude::Framework;
+    let proto = tract_onnx::onnx().proto_model_for_path(&model).unwrap();
+    assert!(proto.opset_import.iter().any(|o| o.domain.is_empty() && o.version >= 13), "{:?}", proto.opset_import);
+    let graph = proto.graph.as_ref().unwrap();
+    let names = |v: &[tract_onnx::pb::ValueInfoProto]| v.iter().map(|x| x.name.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&graph.input), ["obs"]);
+    assert_eq!(names(&graph.output), ["action", "action_normalised"]);
+    let meta: std::collections::HashMap<String, String> =
+        proto.metadata_props.iter().map(|e| (e.key.clone(), e.value.clone())).collect();
+    for key in ["aerodash.obs_layout", "aerodash.action_layout", "aerodash.vehicle", "aerodash.action_map", "aerodash.network"] {
+        let v: serde_json::Value = serde_json::from_str(meta.get(key).unwrap_or_else(|| panic!("metadata {key} missing"))).unwrap();
+        assert!(!v.is_null(), "{key}");
+    }
+    let layout: serde_json::Value = serde_json::from_str(&meta["aerodash.obs_layout"]).unwrap();
+    assert_eq!(layout[0]["name"], "vel_world");
+    assert_eq!(layout[5]["start"], 19);
+    let vehicle: serde_json::Value = serde_json::from_str(&meta["aerodash.vehicle"]).unwrap();
+    assert_eq!(vehicle["name"], sim::SimConfig::default().vehicle);
+    assert!(vehicle["mass_kg"].as_f64().unwrap() > 0.0);
+    let amap: serde_json::Value = serde_json::from_str(&meta["aerodash.action_map"]).unwrap();
+    assert_eq!(amap["thrust_map"], if piecewise { "piecewise" } else { "linear" });
+    assert!(meta["aerodash.action_layout"].contains("m/s²") && meta["aerodash.action_layout"].contains("rad/s"));
+
+    // Numbers: tract on a batch of random observations vs our forward pass.
+    let rows = 300;
+    let obs = observations(&policy, rows, 3);
+    let (phys, norm) = run_tract(&model, &obs, rows);
+    let (want_phys, want_norm) = reference(&policy, &action_map(piecewise), &obs, rows);
+    let d_phys = max_abs_diff(&phys, &want_phys);
+    let d_norm = max_abs_diff(&norm, &want_norm);
+    assert!(d_phys <= 1e-5 && d_norm <= 1e-5, "{name}: max |Δ| action {d_phys:e}, normalised {d_norm:e}");
+    // The data cover the clamped and the interior part of the action range on every output.
+    for j in 0..4 {
+        let col: Vec<f32> = want_norm.iter().skip(j).step_by(4).copied().collect();
+        assert!(col.iter().any(|v| v.abs() == 1.0) && col.iter().filter(|v| v.abs() < 0.99).count() > 30, "output {j}: {col:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn onnx_export_runs_in_tract_and_matches_our_forward_pass() {
+    // 70 wide: one 64-tile + remainder in the policy crate; relu + linear map, tanh + piecewise map.
+    check_onnx_export("onnx_relu", 70, nn::Activation::Relu, false);
+    check_onnx_export("onnx_tanh", 32, nn::Activation::Tanh, true);
+}
+
+#[test]
+fn act_gives_the_same_commands_through_every_runtime() {
+    let dir = temp_dir("act_runtimes");
+    let policy = make_policy(&dir, 70, nn::Activation::Relu, false, 5);
+    let (model, deploy) = (dir.join("p.onnx"), dir.join("p.safetensors"));
+    export(&dir, "onnx", &model);
+    let out = export(&dir, "safetensors", &deploy);
+    assert!(stderr(&out).contains("read back with the policy crate"), "{}", stderr(&out));
+    let rows = 200;
+    let obs = observations(&policy, rows, 9);
+    let csv = dir.join("obs.csv");
+    write_obs_csv(&csv, &obs);
+
+    let by_dir = act(&dir, &csv, &dir.join("a_dir.csv"));
+    let by_file = act(&dir.join("policy.safetensors"), &csv, &dir.join("a_file.csv"));
+    let by_onnx = act(&model, &csv, &dir.join("a_onnx.csv"));
+    let by_crate = act(&deploy, &csv, &dir.join("a_crate.csv"));
+    // The directory runs our forward pass: exactly the in-test reference (f32 printed round-trip).
+    let (want, _) = reference(&policy, &action_map(false), &obs, rows);
+    assert_eq!(by_dir, want);
+    assert_eq!(by_file, want);
+    let d_onnx = max_abs_diff(&by_onnx, &want);
+    let d_crate = max_abs_diff(&by_crate, &want);
+    assert!(d_onnx <= 1e-5, "tract vs nn: {d_onnx:e}");
+    assert!(d_crate <= 1e-5, "policy crate vs nn: {d_crate:e}");
+    // Standard output when --out is left out.
+    let out = run_ok(aerodash().arg("act").arg("--policy").arg(&deploy).arg("--obs").arg(&csv));
+    assert_eq!(read_actions(&String::from_utf8_lossy(&out.stdout)), by_crate);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_input_is_refused_naming_the_row_column_or_field() {
+    let dir = temp_dir("bad_input");
+    make_policy(&dir, 8, nn::Activation::Relu, false, 1);
+    let row = vec!["0.5"; 23].join(",");
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        ("columns", format!("h1,h2\n{row}\n{}\n", vec!["1"; 22].join(",")), vec!["line 3", "22 columns, expected 23"]),
+        ("number", format!("{row}\n{}\n", row.replacen("0.5", "abc", 5).replacen("abc", "0.5", 4)), vec!["line 2, column 5", "`abc`"]),
+        ("empty", "header\n".to_string(), vec!["no observation rows"]),
+    ];
+    for (name, text, needles) in cases {
+        let csv = dir.join(format!("{name}.csv"));
+        std::fs::write(&csv, text).unwrap();
+        let out = aerodash().arg("act").arg("--policy").arg(&dir).arg("--obs").arg(&csv).output().unwrap();
+        assert!(!out.status.success(), "{name} should fail");
+        for n in needles {
+            assert!(stderr(&out).contains(n), "{name}: stderr lacks `{n}`: {}", stderr(&out));
+        }
+    }
+    let out = aerodash().arg("act").arg("--policy").arg(&dir).arg("--obs").arg(dir.join("missing.csv")).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("cannot read the observations file"), "{}", stderr(&out));
+    let good = dir.join("good.csv");
+    std::fs::write(&good, &row).unwrap();
+    let out = aerodash().arg("act").arg("--policy").arg(dir.join("nope")).arg("--obs").arg(&good).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("--policy"), "{}", stderr(&out));
+    // export: unknown format, missing policy, a policy of the wrong shape, bad config values.
+    let out = aerodash().args(["export", "--format", "tflite", "--out", "x"]).arg("--policy").arg(&dir).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("--format"), "{}", stderr(&out));
+    let out = aerodash().args(["export", "--format", "onnx", "--out"]).arg(dir.join("x.onnx")).arg("--policy").arg(dir.join("nope")).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("no such file"), "{}", stderr(&out));
+    let small = temp_dir("bad_input_shape");
+    let mut actor = nn::Mlp::new(&[5, 4, 4], nn::Activation::Relu).unwrap();
+    actor.params.iter_mut().for_each(|p| *p = 0.1);
+    nn::GaussianPolicy { actor, log_std: vec![0.0; 4], obs_norm: nn::RunningNorm::new(5, 5.0) }
+        .save(&small.join("policy.safetensors"))
+        .unwrap();
+    let out = aerodash().args(["export", "--format", "onnx", "--out"]).arg(small.join("x.onnx")).arg("--policy").arg(&small).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("5 observations"), "{}", stderr(&out));
+    let out = aerodash()
+        .args(["export", "--format", "safetensors", "--set", "task.action.thrust_max_mps2=5", "--out"])
+        .arg(dir.join("x.safetensors"))
+        .arg("--policy")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("task.action.thrust_max_mps2"), "{}", stderr(&out));
+    // A file that is not a deployment file is refused by the policy crate path with a reason.
+    let out = aerodash().arg("act").arg("--policy").arg(&good).arg("--obs").arg(&good).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("neither a directory"), "{}", stderr(&out));
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&small);
+}
+
+/// Where `cc` is, if anywhere on PATH.
+fn which_cc() -> Option<PathBuf> {
+    let out = Command::new("which").arg("cc").output().ok()?;
+    out.status.success().then(|| PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()))
+}
+
+#[test]
+fn the_c_example_prints_what_act_prints() {
+    let Some(cc) = which_cc() else {
+        eprintln!("skipped: no `cc` on this machine");
+        return;
+    };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    // The static library, built by a nested cargo in its own target dir (beside this build's), as
+    // examples/c/Makefile does.
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_aerodash"));
+    let target = bin.parent().and_then(Path::parent).unwrap().join("c-example");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .args(["build", "--offline", "--release", "-p", "policy", "--target-dir"])
+        .arg(&target)
+        .current_dir(&root)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "building the policy library failed: {}", stderr(&out));
+    let lib = target.join("release/libaerodash_policy.a");
+    assert!(lib.is_file(), "{} missing", lib.display());
+
+    let dir = temp_dir("c_example");
+    let demo = dir.join("policy_demo");
+    let out = Command::new(cc)
+        .args(["-O2", "-Wall", "-Wextra", "-Werror", "-std=c99"])
+        .arg("-I")
+        .arg(root.join("crates/policy/include"))
+        .arg(root.join("examples/c/policy_demo.c"))
+        .arg(&lib)
+        .args(["-lpthread", "-ldl", "-lm", "-o"])
+        .arg(&demo)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "cc failed: {}", stderr(&out));
+
+    let policy = make_policy(&dir, 16, nn::Activation::Relu, true, 23);
+    let deploy = dir.join("p.safetensors");
+    export(&dir, "safetensors", &deploy);
+    let obs = observations(&policy, 50, 4);
+    let csv = dir.join("obs.csv");
+    write_obs_csv(&csv, &obs);
+    let out = run_ok(Command::new(&demo).arg(&deploy).arg(&csv));
+    let from_c = read_actions(&String::from_utf8_lossy(&out.stdout));
+    let from_act = act(&deploy, &csv, &dir.join("a.csv"));
+    assert_eq!(from_c.len(), 50 * 4);
+    // %.9g round-trips f32, so the C ABI must give exactly the crate's numbers.
+    assert_eq!(from_c, from_act);
+    let (want, _) = reference(&policy, &action_map(true), &obs, 50);
+    assert!(max_abs_diff(&from_c, &want) <= 1e-5);
+    // Errors come back through aerodash_policy_last_error.
+    let out = Command::new(&demo).arg(&csv).arg(&csv).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("aerodash_policy_new"), "{}", stderr(&out));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_policy_reports_its_figures() {
+    let out = run_ok(aerodash().args(["bench", "policy", "--quick", "--json"]));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for k in ["policy_inference_us", "policy_nn_forward_us", "policy_tract_us"] {
+        let x = v[k].as_f64().unwrap_or_else(|| panic!("{k} missing: {v}"));
+        assert!(x > 0.0 && x.is_finite(), "{k} = {x}");
+    }
+}
