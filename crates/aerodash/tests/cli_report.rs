@@ -78,7 +78,7 @@ fn quick_report_writes_readme_figures_and_is_thread_count_independent() {
     let policy = dir.join("policy");
     make_policy(&policy);
     let abl = dir.join("nocurr");
-    std::fs::create_dir_all(&abl).unwrap();
+    make_policy(&abl);
     write_metrics(&abl, &[(100.0, -6.0, 60.0, 3.0), (200.0, -5.5, 70.0, 3.0)]);
     let d1 = dir.join("t1");
     let d2 = dir.join("t2");
@@ -111,7 +111,7 @@ fn quick_report_writes_readme_figures_and_is_thread_count_independent() {
     assert!(out_dir.join("config.resolved.toml").is_file());
     // Every linked figure exists and is a PNG; the expected ones are linked.
     let links: Vec<&str> = md.split("](").skip(1).filter_map(|s| s.split(')').next()).filter(|l| l.ends_with(".png")).collect();
-    for f in ["fig4_speed.png", "fig5_paths_line.png", "fig5_paths_zigzag.png", "fig5_paths_semicircle.png", "fig2_curriculum_ablation.png"] {
+    for f in ["fig4_speed.png", "fig5_paths_line.png", "fig5_paths_zigzag.png", "fig5_paths_semicircle.png", "fig2_curriculum_ablation.png", "fig3_rollouts_curriculum.png", "fig3_rollouts_no_curriculum.png"] {
         assert!(links.contains(&f), "README does not link {f}: {links:?}");
     }
     for l in &links {
@@ -151,6 +151,7 @@ fn bad_flags_and_a_missing_policy_are_refused_naming_the_problem() {
         (vec!["report", "--policy", &p, "--out", &o, "--tasks", "0"], "--tasks"),
         (vec!["report", "--policy", &p, "--out", &o, "--robust-tasks", "0"], "--robust-tasks"),
         (vec!["report", "--policy", &p, "--out", &o, "--range", "NaN"], "--range"),
+        (vec!["report", "--policy", &p, "--out", &o, "--rollouts", "0"], "--rollouts"),
         (vec!["report", "--policy", &p, "--out", &o, "--scenarios", &s, "--ablation", "/no/such/run"], "--ablation /no/such/run"),
         (vec!["report", "--policy", &p, "--out", &o, "--scenarios", &s, "--main-run", "/no/such/run"], "--main-run"),
         (vec!["report", "--policy", &p, "--out", &o, "--scenarios", "/no/such/shapes.json"], "--scenarios"),

@@ -42,15 +42,17 @@ pub fn mpc_model_for(vehicle: &VehicleParams, base: &mpc::MpcModel, gravity_mps2
 /// The paper's baseline: a PMM minimum-time plan through the task's points, tracked by the NMPC.
 ///
 /// Two things are added to the bare PMM plan before the NMPC sees it (docs/EVALUATION.md):
-/// - **No inverted thrust.** The PMM planner bounds only the norm of the thrust acceleration, so a
-///   descent from rest may ask for a vertical acceleration below −g, i.e. thrust pointing down
-///   (e.g. −36 m/s² on a 20 m drop). The NMPC then flips the vehicle upside down and back, lags the
-///   plan by several metres and overshoots the goal: the two failures of the random-task
-///   evaluation (r0103, r0106 of seed 1) left the bounds box that way. When the plan, sampled every
-///   millisecond, asks for `a_z + g < INVERTED_MARGIN · g`, and the flight starts at rest, the
-///   plan is slowed uniformly in time, `p(λt)` (velocities × λ, accelerations × λ²), with the
-///   largest `λ < 1` that keeps `a_z + g ≥ INVERTED_MARGIN · g` everywhere. Plans that never ask for
-///   it (every horizontal plan, e.g. the paper shapes) are unchanged (λ = 1).
+/// - **No long inverted thrust.** The PMM planner bounds only the norm of the thrust acceleration,
+///   so a descent may ask for a vertical acceleration below −g, i.e. thrust pointing down (−36 m/s²
+///   for 0.6 s on a 20 m drop from rest). The NMPC then flips the vehicle upside down and back,
+///   lags the plan by several metres and overshoots the goal: the two failures of the random-task
+///   evaluation (r0103, r0106 of seed 1) left the bounds box that way. When the plan asks for more
+///   than [`INVERTED_EXCESS_MPS`] of downward speed beyond free fall, and the flight starts at rest,
+///   it is slowed uniformly in time, `p(λt)` (velocities × λ, accelerations × λ²), with the largest
+///   `λ < 1` that keeps `a_z + g ≥ INVERTED_MARGIN · g` everywhere. Other plans (the paper shapes
+///   included) are unchanged (λ = 1). Slowing every plan that asks for any inverted thrust was
+///   tried first: it also slowed the semicircle (arrival 4.37 s for a 2.48 s plan) and most random
+///   tasks (median time ratio 1.68 instead of 0.92).
 /// - **A heading profile** (see [`HeadingProfile`]): from the vehicle's heading at the start to the
 ///   goal heading, the short way round, instead of the goal heading from t = 0.
 pub struct NmpcController {
@@ -67,21 +69,32 @@ pub struct NmpcController {
 /// (dimensionless): `a_z + g ≥ INVERTED_MARGIN · g` keeps the reference thrust pointing up.
 pub const INVERTED_MARGIN: f64 = 0.1;
 
-/// The time scale `λ ∈ (0, 1]` that keeps `λ² a_z + g ≥ INVERTED_MARGIN · g` on `plan` (sampled every
-/// millisecond and at each segment's ends), 1 when the plan never asks for less.
+/// Downward speed (m/s) beyond free fall that a plan may ask for before it is slowed: the integral
+/// `∫ max(0, −(a_z + g)) dt`. Measured on PMM plans: the paper's semicircle (a 5 m climb and descent,
+/// tracked with 0.06 m RMSE as planned) asks for 7.8 m/s; the 20 m drop of task r0103 (seed 1),
+/// which the NMPC could only follow by flipping over and missed by up to 8.8 m, 15.4 m/s.
+pub const INVERTED_EXCESS_MPS: f64 = 10.0;
+
+/// The time scale `λ ∈ (0, 1]` for `plan` (sampled every millisecond): 1 unless the plan asks for
+/// more than [`INVERTED_EXCESS_MPS`] of downward speed beyond free fall; then the `λ` that keeps
+/// `λ² a_z + g ≥ INVERTED_MARGIN · g` everywhere.
 pub fn upright_time_scale(plan: &pmm::Trajectory, g_mps2: f64) -> f64 {
     let total = plan.total_time_s();
     if !(total.is_finite() && total > 0.0) {
         return 1.0;
     }
     let steps = ((total / 1e-3).ceil() as usize).clamp(1, 1_000_000);
-    let mut max_down: f64 = 0.0;
+    let dt = total / steps as f64;
+    let (mut max_down, mut excess): (f64, f64) = (0.0, 0.0);
     for i in 0..=steps {
-        let t = total * i as f64 / steps as f64;
-        max_down = max_down.max(-plan.sample(t).a[2]);
+        let az = plan.sample(dt * i as f64).a[2];
+        max_down = max_down.max(-az);
+        if i < steps {
+            excess += (-(az + g_mps2)).max(0.0) * dt;
+        }
     }
     let allowed = (1.0 - INVERTED_MARGIN) * g_mps2;
-    if max_down.is_finite() && max_down > allowed {
+    if excess > INVERTED_EXCESS_MPS && max_down.is_finite() && max_down > allowed {
         (allowed / max_down).sqrt()
     } else {
         1.0
@@ -356,9 +369,20 @@ mod nmpc_heading_tests {
         // Still ends at the goal, and at rest.
         let end = scaled_sample(Some(&plan), lam, dur + 0.01);
         assert!(end.p.iter().all(|v| v.abs() < 1e-9) && end.v.iter().all(|v| v.abs() < 1e-9), "{end:?}");
-        // A horizontal plan (the paper shapes are horizontal) is not touched.
+        // A horizontal plan is not touched, nor the paper's semicircle (short inverted phases).
         let flat = pmm::plan(&[[0.0; 3], [40.0, 0.0, 0.0]], [0.0; 3], [0.0; 3], &limits, &cfg).unwrap();
         assert_eq!(upright_time_scale(&flat, g), 1.0);
+        let semi = [
+            [10.0, 0.0, 0.0],
+            [8.6602540378, 4.3301270189, 2.5],
+            [5.0, 7.5, 4.3301270189],
+            [0.0, 8.6602540378, 5.0],
+            [-5.0, 7.5, 4.3301270189],
+            [-8.6602540378, 4.3301270189, 2.5],
+            [-10.0, 0.0, 0.0],
+        ];
+        let semi = pmm::plan(&semi, [0.0; 3], [0.0; 3], &limits, &cfg).unwrap();
+        assert_eq!(upright_time_scale(&semi, g), 1.0);
     }
 
     #[test]

@@ -53,6 +53,10 @@ pub struct ReportArgs {
     /// 1 with --quick].
     #[arg(long, value_name = "N")]
     pub robust_tasks: Option<usize>,
+    /// Rollouts per policy in Fig. 3 (random starts to a hover at the origin) [default: 100; 3 with
+    /// --quick].
+    #[arg(long, value_name = "N")]
+    pub rollouts: Option<usize>,
     /// Half-range per axis of the random starts [m] [default: 20; 3 with --quick].
     #[arg(long, value_name = "M")]
     pub range: Option<f64>,
@@ -127,6 +131,7 @@ struct RobustRow {
 struct Sizes {
     gen_tasks: usize,
     robust_tasks: usize,
+    rollouts: usize,
     range_m: f64,
 }
 
@@ -135,6 +140,7 @@ impl Sizes {
         let s = Sizes {
             gen_tasks: a.tasks.unwrap_or(if a.quick { 2 } else { 40 }),
             robust_tasks: a.robust_tasks.unwrap_or(if a.quick { 1 } else { 12 }),
+            rollouts: a.rollouts.unwrap_or(if a.quick { 3 } else { 100 }),
             range_m: a.range.unwrap_or(if a.quick { 3.0 } else { 20.0 }),
         };
         if s.gen_tasks == 0 {
@@ -142,6 +148,9 @@ impl Sizes {
         }
         if s.robust_tasks == 0 {
             bail!("--robust-tasks needs at least one task");
+        }
+        if s.rollouts == 0 {
+            bail!("--rollouts needs at least one rollout");
         }
         if !(s.range_m.is_finite() && s.range_m >= 0.0) {
             bail!("--range must be a finite distance ≥ 0 in metres, got {}", s.range_m);
@@ -155,6 +164,33 @@ struct Run {
     dir: PathBuf,
     metrics: TrainingMetrics,
     curriculum: Option<bool>,
+}
+
+/// Fig. 3: one policy's rollouts from random starts to a hover at the origin.
+struct Rollouts {
+    policy: PathBuf,
+    paths: Vec<Vec<[f64; 3]>>,
+    successes: usize,
+}
+
+/// Flies `n` random tasks (±`range_m`, seed) with the policy in `dir` (its own config unless
+/// `--config`), recording every path.
+fn rollouts(global: &Global, dir: &Path, n: usize, range_m: f64, seed: u64) -> Result<Rollouts> {
+    let args = ControllerArgs { controller: ControllerKind::Policy, policy: Some(dir.to_path_buf()), pmm_max_vel: None };
+    let cfg = resolve_config(global, &args)?;
+    let (substeps, make) = factory(&cfg, &args)?;
+    let tasks = eval::random_tasks(n, range_m, seed);
+    let setup = eval::EvalSetup {
+        sim_cfg: &cfg.sim,
+        eval_cfg: &cfg.eval,
+        limits: pmm::Limits::from_config(&cfg.pmm),
+        pmm_cfg: &cfg.pmm,
+        substeps,
+        randomize_dynamics: false,
+        seed,
+    };
+    let (results, paths) = eval::evaluate_recorded(&tasks, make.as_ref(), &setup, n)?;
+    Ok(Rollouts { policy: dir.to_path_buf(), paths, successes: results.iter().filter(|r| r.success).count() })
 }
 
 fn read_run(dir: &Path, flag: &str) -> Result<Run> {
@@ -197,6 +233,17 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("--out: cannot create {}", args.out.display()))?;
     cfg.write_resolved(&args.out)?;
     let figs = Figures { dir: args.out.clone(), svg: args.svg };
+
+    // --- Fig. 3 first (policy flights are cheap, and a broken ablation policy fails early):
+    // rollouts of the policy and, if the ablation run has one, of its policy.
+    let main_rollouts = rollouts(global, &args.policy, sizes.rollouts, sizes.range_m, args.seed)?;
+    let abl_rollouts = match &ablation {
+        Some(a) if a.dir.join("policy.safetensors").is_file() => {
+            Some(rollouts(global, &a.dir, sizes.rollouts, sizes.range_m, args.seed).context("--ablation: its policy")?)
+        }
+        _ => None,
+    };
+    eprintln!("report: rollouts done ({:.1} s)", t0.elapsed().as_secs_f64());
 
     // --- Table 2, Fig. 4–6: the paper shapes.
     let (rows, logs) = fly_shapes(&shapes, &cfg, (pol_sub, &pol_make), (nmpc_sub, &nmpc_make))?;
@@ -260,6 +307,7 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
     write_table2(&mut md, &rows, &command);
     write_speed_and_paths(&mut md, &figs, &rows, &logs, &shapes, &command)?;
     write_ablation(&mut md, &figs, main_run.as_ref(), ablation.as_ref(), &command)?;
+    write_rollouts(&mut md, &figs, &main_rollouts, abl_rollouts.as_ref(), ablation.is_some(), &sizes, &command)?;
     write_generalisation(&mut md, &figs, &gen, &sizes, args.seed, &command)?;
     write_robustness(&mut md, &robust, &sizes, &command);
     std::fs::write(args.out.join("README.md"), md).with_context(|| format!("cannot write {}", args.out.join("README.md").display()))?;
@@ -656,10 +704,40 @@ fn write_ablation(md: &mut String, figs: &Figures, main: Option<&Run>, ablation:
     let _ = writeln!(
         md,
         "\n![curriculum ablation]({f})\n\nMean episode return (left) and mean episode length (right) against environment \
-         steps, with and without the curriculum, from the two runs' `metrics.csv` (the paper's Fig. 2). The paper's \
-         Fig. 3 (100 rollouts of each policy) is not redrawn here."
+         steps, with and without the curriculum, from the two runs' `metrics.csv` (the paper's Fig. 2)."
     );
     source(md, command, &format!("Fig. 2 (`{f}`, from the runs' metrics.csv)"));
+    Ok(())
+}
+
+fn write_rollouts(md: &mut String, figs: &Figures, main: &Rollouts, abl: Option<&Rollouts>, have_ablation: bool, s: &Sizes, command: &str) -> Result<()> {
+    let _ = writeln!(
+        md,
+        "### Fig. 3: rollouts\n\n{} flights of each policy from random starts in ±{} m per axis (heading in ±π, at rest) to a \
+         hover at the origin (black dot), nominal vehicle, seed as above.\n",
+        s.rollouts, s.range_m
+    );
+    let mut draw = |r: &Rollouts, label: &str, stem: &str| -> Result<()> {
+        let plot_def = plot::PathPlot {
+            title: format!("{label}: {} rollouts from ±{} m (success {}/{})", r.paths.len(), s.range_m, r.successes, r.paths.len()),
+            paths: r.paths.iter().map(|points| plot::Path3 { name: String::new(), points: points.clone() }).collect(),
+            markers: vec![[0.0; 3]],
+        };
+        let f = figs.draw(stem, |p| plot::path_views(p, &plot_def))?;
+        let _ = writeln!(md, "![{label} rollouts]({f})\n\n{label} (`{}`): success {} of {}.", r.policy.display(), r.successes, r.paths.len());
+        source(md, command, &format!("Fig. 3, {label} (`{f}`)"));
+        Ok(())
+    };
+    draw(main, "with curriculum (the --policy)", "fig3_rollouts_curriculum")?;
+    match abl {
+        Some(a) => draw(a, "without curriculum (the --ablation run's policy)", "fig3_rollouts_no_curriculum")?,
+        None if have_ablation => {
+            let _ = writeln!(md, "*The --ablation run has no policy.safetensors: no rollouts without curriculum.*\n");
+        }
+        None => {
+            let _ = writeln!(md, "*No --ablation run: no rollouts without curriculum.*\n");
+        }
+    }
     Ok(())
 }
 
