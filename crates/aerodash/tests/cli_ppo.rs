@@ -45,6 +45,56 @@ fn train_writes_a_run_and_resumes() {
 }
 
 #[test]
+fn resume_with_set_amends_the_config_and_logs_it() {
+    let dir = tmp("amend");
+    let out = bin().arg("train").args(TINY).arg("--out").arg(&dir).arg("--quiet").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Extend the finished run by two iterations with a new σ floor.
+    let out = bin()
+        .args(["train", "--resume"])
+        .arg(&dir)
+        .args(["--set", "ppo.total_env_steps=640", "--set", "ppo.log_std_min=-3.0", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("after 5 iterations"), "{}", String::from_utf8_lossy(&out.stdout));
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 5, "{csv}");
+    let resolved = std::fs::read_to_string(dir.join("config.resolved.toml")).unwrap();
+    assert!(resolved.contains("total_env_steps = 640") && resolved.contains("log_std_min = -3.0"), "{resolved}");
+    let log = std::fs::read_to_string(dir.join("amendments.log")).unwrap();
+    assert!(log.contains("iteration 3, env_steps 384: --set ppo.total_env_steps=640"), "{log}");
+    // A later plain resume keeps the amended config (the checkpoint stores it).
+    let out = bin().arg("train").arg("--resume").arg(&dir).arg("--quiet").output().unwrap();
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains("after 5 iterations"));
+    // Shape changes are refused, naming the key; so is --config.
+    for (set, key) in [("ppo.num_envs=4", "ppo.num_envs"), ("nn.actor_hidden=[8]", "[nn]"), ("ppo.gamma=2", "ppo.gamma")] {
+        let out = bin().args(["train", "--resume"]).arg(&dir).args(["--set", set, "--quiet"]).output().unwrap();
+        assert!(!out.status.success(), "{set}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains(key), "{set}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let out = bin().args(["train", "--resume"]).arg(&dir).args(["--config", "configs/default.toml", "--quiet"]).output().unwrap();
+    assert!(!out.status.success());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn until_steps_pauses_a_run_that_resume_finishes() {
+    let dir = tmp("until");
+    // 128 steps an iteration: paused after the second (256 ≥ 200), with a checkpoint.
+    let out = bin().arg("train").args(TINY).args(["--until-steps", "200", "--quiet", "--out"]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("stopped after 2 iterations"), "{}", String::from_utf8_lossy(&out.stdout));
+    assert_eq!(std::fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().count(), 1 + 2);
+    // Already past the pause point: nothing more is trained.
+    let out = bin().args(["train", "--until-steps", "200", "--quiet", "--resume"]).arg(&dir).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("stopped after 2 iterations"), "{}", String::from_utf8_lossy(&out.stdout));
+    let out = bin().args(["train", "--quiet", "--resume"]).arg(&dir).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("finished after 3 iterations"), "{}", String::from_utf8_lossy(&out.stdout));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn bad_config_names_the_field() {
     let dir = tmp("bad");
     let out = bin().args(["train", "--set", "ppo.gamma=1.5", "--quiet", "--out"]).arg(&dir).output().unwrap();

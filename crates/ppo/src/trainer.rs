@@ -98,6 +98,8 @@ pub struct Trainer {
     step: StepBuffers,
     buf: Rollout,
     stop: Option<Arc<AtomicBool>>,
+    /// Stop (with a checkpoint) once `env_steps` reaches this, whatever `total_env_steps` says.
+    pause_at_env_steps: Option<u64>,
     quiet: bool,
     env_metric_names: Option<Vec<String>>,
 }
@@ -194,13 +196,35 @@ impl Trainer {
     /// Continues the run in `run_dir` from its checkpoint; `env` must be built from the same
     /// configuration (its state is restored from the checkpoint).
     pub fn resume(run_dir: &Path, env: Box<dyn VecEnv>) -> Result<Self, PpoError> {
+        Self::resume_amended(run_dir, env, None)
+    }
+
+    /// [`Trainer::resume`] with an amended configuration: `amended = (ppo config, resolved config
+    /// text)` replaces the stored ones from here on (learning-rate schedule, σ floor, epochs, ...;
+    /// the new text is written to `config.resolved.toml` and stored in later checkpoints). What the
+    /// checkpoint's tensors are shaped by cannot change: `ppo.num_envs` is refused here, and the
+    /// network (the stored `nn` config is kept) is checked by the tensor lengths. Without an
+    /// amendment the run continues bit for bit as if never stopped.
+    pub fn resume_amended(run_dir: &Path, env: Box<dyn VecEnv>, amended: Option<(PpoConfig, String)>) -> Result<Self, PpoError> {
         let path = run_dir.join(CHECKPOINT_FILE);
         let r = TensorReader::open(&path)?;
         let json = |k: &str| -> Result<String, PpoError> { Ok(r.meta(k)?) };
         let bad = |e: serde_json::Error| PpoError::Checkpoint(format!("{}: {e}", path.display()));
-        let cfg: PpoConfig = serde_json::from_str(&json("ppo_config")?).map_err(bad)?;
+        let mut cfg: PpoConfig = serde_json::from_str(&json("ppo_config")?).map_err(bad)?;
         let nn_cfg: NnConfig = serde_json::from_str(&json("nn_config")?).map_err(bad)?;
-        let config_toml = json("config_toml")?;
+        let mut config_toml = json("config_toml")?;
+        let mut amend = false;
+        if let Some((new_cfg, new_toml)) = amended {
+            if new_cfg.num_envs != cfg.num_envs {
+                return Err(PpoError::Config(format!(
+                    "ppo.num_envs cannot change on resume (the checkpoint has {}, the amendment {})",
+                    cfg.num_envs, new_cfg.num_envs
+                )));
+            }
+            cfg = new_cfg;
+            config_toml = new_toml;
+            amend = true;
+        }
         // Build a trainer skeleton without touching the run directory's files.
         let mut t = Self::skeleton(cfg, nn_cfg, env, run_dir, &config_toml)?;
         let len_check = |name: &str, got: usize, want: usize| {
@@ -252,6 +276,11 @@ impl Trainer {
         t.env.load_state(&r.u8("env_state")?).map_err(|e| PpoError::Checkpoint(format!("environment state: {e}")))?;
         // Drop metric rows past the checkpoint (they will be recomputed identically).
         t.truncate_metrics()?;
+        if amend {
+            // Only now that the amended config validated and the checkpoint loaded.
+            let cfg_path = run_dir.join(CONFIG_FILE);
+            std::fs::write(&cfg_path, &t.config_toml).map_err(|e| io_err(&cfg_path, e))?;
+        }
         Ok(t)
     }
 
@@ -281,6 +310,7 @@ impl Trainer {
             ep_return: vec![0.0; n],
             ep_length: vec![0; n],
             stop: None,
+            pause_at_env_steps: None,
             quiet: false,
             env_metric_names: None,
         })
@@ -290,6 +320,14 @@ impl Trainer {
     /// iteration with a checkpoint.
     pub fn set_stop_flag(&mut self, flag: Arc<AtomicBool>) {
         self.stop = Some(flag);
+    }
+
+    /// Ends [`Trainer::run`] with a checkpoint (a resumable stop, as with the stop flag) once the
+    /// run has at least `env_steps` environment steps. The learning-rate schedule still runs to
+    /// `ppo.total_env_steps`, so a run paused at N steps is the first N steps of the full run (e.g. a
+    /// curriculum ablation trained for as many steps as the main run).
+    pub fn set_pause_at(&mut self, env_steps: Option<u64>) {
+        self.pause_at_env_steps = env_steps;
     }
 
     /// Suppresses the progress bar / progress lines.
@@ -333,7 +371,10 @@ impl Trainer {
         };
         let mut last = None;
         let mut stopped = false;
-        while !self.done() {
+        if self.pause_at_env_steps.is_some_and(|n| self.env_steps >= n) && !self.done() {
+            stopped = true;
+        }
+        while !self.done() && !stopped {
             let rec = self.train_iteration()?;
             let line = progress_line(&rec, self.cfg.total_env_steps);
             match &bar {
@@ -345,7 +386,8 @@ impl Trainer {
                 None => {}
             }
             last = Some(rec);
-            let stop_now = self.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
+            let stop_now = self.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
+                || self.pause_at_env_steps.is_some_and(|n| self.env_steps >= n);
             if self.iteration % self.cfg.checkpoint_every_iters == 0 || self.done() || stop_now {
                 self.save_checkpoint()?;
             }
