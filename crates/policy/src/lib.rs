@@ -450,9 +450,6 @@ fn dense(layer: &Layer, x: &[f32], y: &mut [f32], activation: Option<Activation>
         let rest = &mut y[j0..fo];
         rest.fill(0.0);
         for (&xi, row) in x.iter().zip(w.chunks_exact(fo)) {
-            if xi == 0.0 {
-                continue; // as in the tiles (`kernel::SKIP_ZERO_INPUTS`)
-            }
             for (yv, &wv) in rest.iter_mut().zip(&row[j0..fo]) {
                 *yv = kernel::mul_add(xi, wv, *yv);
             }
@@ -478,9 +475,6 @@ mod kernel {
         unsafe {
             let mut a = [_mm256_setzero_ps(); TILE / LANES];
             for (&xi, row) in x.iter().zip(w.chunks_exact(fo)) {
-                if xi == 0.0 {
-                    continue; // see `SKIP_ZERO_INPUTS` below
-                }
                 let tile = &row[j0..j0 + TILE];
                 let xv = _mm256_set1_ps(xi);
                 for (k, ak) in a.iter_mut().enumerate() {
@@ -497,23 +491,12 @@ mod kernel {
     #[cfg(not(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma")))]
     pub fn tile(acc: &mut [f32; TILE], x: &[f32], w: &[f32], fo: usize, j0: usize) {
         for (&xi, row) in x.iter().zip(w.chunks_exact(fo)) {
-            if xi == 0.0 {
-                continue; // see `SKIP_ZERO_INPUTS` below
-            }
             let tile = &row[j0..j0 + TILE];
             for t in 0..TILE {
                 acc[t] += xi * tile[t];
             }
         }
     }
-
-    /// Inputs that are exactly zero are skipped: after a ReLU about half of the hidden units are
-    /// zero (the shipped policy and the bench's random network alike), so the 256 × 256 layer does
-    /// about half of its multiply-adds. The result is the same: with finite weights `0·w + acc` is
-    /// `acc` (up to the sign of a zero sum, which the following bias add and activation erase).
-    /// Measured with `aerodash bench policy` (docs/DEPLOYMENT.md).
-    #[allow(dead_code)]
-    pub const SKIP_ZERO_INPUTS: bool = true;
 
     /// `a·b + c`, fused (one rounding) where the target has FMA.
     #[inline(always)]
