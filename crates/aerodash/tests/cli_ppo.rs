@@ -95,6 +95,39 @@ fn until_steps_pauses_a_run_that_resume_finishes() {
 }
 
 #[test]
+fn snapshots_are_kept_and_evaluate_with_the_run_config() {
+    let dir = tmp("snap");
+    let out = bin()
+        .arg("train")
+        .args(TINY)
+        .args(["--set", "train.env=quadrotor", "--set", "ppo.snapshot_every_iters=2", "--quiet", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // 3 iterations of 128 steps: a snapshot after the second only.
+    let mut names: Vec<String> = std::fs::read_dir(dir.join("snapshots"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, vec!["policy_000000000256.safetensors".to_string()]);
+    // The snapshot flies with the run's config (found one directory up).
+    let snap = dir.join("snapshots").join(&names[0]);
+    let json = dir.join("eval.json");
+    let out = bin()
+        .args(["eval", "--controller", "policy", "--random", "2", "--range", "1", "--policy"])
+        .arg(&snap)
+        .arg("--out")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(&json).unwrap().contains("\"results\""));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn bad_config_names_the_field() {
     let dir = tmp("bad");
     let out = bin().args(["train", "--set", "ppo.gamma=1.5", "--quiet", "--out"]).arg(&dir).output().unwrap();

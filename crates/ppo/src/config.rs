@@ -48,6 +48,11 @@ pub struct PpoConfig {
     pub seed: u64,
     /// Write a checkpoint (and policy.safetensors) every this many iterations (count, ≥ 1).
     pub checkpoint_every_iters: u64,
+    /// Also keep a copy of the policy every this many iterations (count; 0 = off), as
+    /// `snapshots/policy_<env steps, zero-padded to 12 digits>.safetensors` in the run directory:
+    /// the last iterate is not always the best (docs/PPO.md), and `aerodash eval` on the snapshots
+    /// picks the one to ship. Each is ~0.3 MB.
+    pub snapshot_every_iters: u64,
     /// Initial log standard deviation of the Gaussian policy (ln of action units).
     pub log_std_init: f64,
     /// Floor of the policy's log standard deviation (ln of action units), applied after every
@@ -80,6 +85,7 @@ impl Default for PpoConfig {
             normalise_advantages: true,
             seed: 0,
             checkpoint_every_iters: 10,
+            snapshot_every_iters: 0,
             log_std_init: 0.0,
             log_std_min: -20.0,
             plot_every_iters: 10,

@@ -49,6 +49,8 @@ pub const METRIC_COLUMNS: [&str; 17] = [
 /// File names inside a run directory.
 pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
 pub const POLICY_FILE: &str = "policy.safetensors";
+/// Directory of the periodic policy snapshots inside a run directory.
+pub const SNAPSHOT_DIR: &str = "snapshots";
 pub const METRICS_FILE: &str = "metrics.csv";
 pub const CONFIG_FILE: &str = "config.resolved.toml";
 pub const PLOT_FILE: &str = "curves.png";
@@ -391,6 +393,10 @@ impl Trainer {
             if self.iteration % self.cfg.checkpoint_every_iters == 0 || self.done() || stop_now {
                 self.save_checkpoint()?;
             }
+            let snap = self.cfg.snapshot_every_iters;
+            if snap > 0 && self.iteration % snap == 0 {
+                self.save_snapshot()?;
+            }
             if self.cfg.plot_every_iters > 0 && self.iteration % self.cfg.plot_every_iters == 0 {
                 self.plot()?;
             }
@@ -651,6 +657,15 @@ impl Trainer {
         w.write(&self.run_dir.join(CHECKPOINT_FILE))?;
         l.policy().save(&self.run_dir.join(POLICY_FILE))?;
         Ok(())
+    }
+
+    /// Writes `snapshots/policy_<env steps>.safetensors` (see `PpoConfig::snapshot_every_iters`).
+    pub fn save_snapshot(&self) -> Result<std::path::PathBuf, PpoError> {
+        let dir = self.run_dir.join(SNAPSHOT_DIR);
+        std::fs::create_dir_all(&dir).map_err(|e| PpoError::Io(format!("creating {}: {e}", dir.display())))?;
+        let path = dir.join(format!("policy_{:012}.safetensors", self.env_steps));
+        self.learner.policy().save(&path)?;
+        Ok(path)
     }
 
     /// Redraws `curves.png` from `metrics.csv`.

@@ -22,7 +22,8 @@ pub struct ControllerArgs {
     /// The controller to fly.
     #[arg(long, value_enum)]
     pub controller: ControllerKind,
-    /// Policy directory (policy.safetensors + config.resolved.toml), for --controller policy.
+    /// Policy directory (policy.safetensors + config.resolved.toml), or a policy file (a run's
+    /// `snapshots/policy_N.safetensors` finds the run's config), for --controller policy.
     #[arg(long, value_name = "DIR")]
     pub policy: Option<PathBuf>,
     /// Per-axis velocity limit of the PMM plan the NMPC tracks [m/s] (the paper's "reduced
@@ -36,13 +37,24 @@ pub struct ControllerArgs {
 /// config (same vehicle, step, action scaling), with `--set` overrides on top.
 pub fn resolve_config(global: &Global, args: &ControllerArgs) -> Result<Config> {
     if args.controller == ControllerKind::Policy && global.config.is_none() {
-        let dir = policy_dir(args)?;
-        let path = dir.join("config.resolved.toml");
-        if path.exists() {
+        if let Some(path) = training_config_of(policy_dir(args)?) {
             return Config::load(Some(&path), &global.set);
         }
     }
     global.config()
+}
+
+/// The training config of a policy: `DIR/config.resolved.toml` for a policy directory; for a
+/// policy file, the one beside it or, for a snapshot (`RUN/snapshots/policy_N.safetensors`), the
+/// run's.
+pub fn training_config_of(path: &Path) -> Option<PathBuf> {
+    let name = "config.resolved.toml";
+    let candidates: Vec<PathBuf> = if path.is_file() {
+        path.ancestors().skip(1).take(2).map(|d| d.join(name)).collect()
+    } else {
+        vec![path.join(name)]
+    };
+    candidates.into_iter().find(|p| p.is_file())
 }
 
 fn policy_dir(args: &ControllerArgs) -> Result<&Path> {
@@ -121,15 +133,40 @@ pub fn load_policy(global: &Global, path: &Path) -> Result<LoadedPolicy> {
     } else {
         bail!("--policy {}: no such file or directory", path.display());
     };
-    let resolved = dir.join("config.resolved.toml");
-    let config = if global.config.is_none() && resolved.is_file() {
-        Config::load(Some(&resolved), &global.set)?
-    } else {
-        global.config()?
+    let config = match training_config_of(if path.is_file() { path } else { &dir }) {
+        Some(resolved) if global.config.is_none() => Config::load(Some(&resolved), &global.set)?,
+        _ => global.config()?,
     };
     let policy = nn::GaussianPolicy::load(&file).with_context(|| format!("cannot load the policy {}", file.display()))?;
     let vehicle = config.sim.resolve_vehicle().context("sim.vehicle")?;
     let (_, f_max) = vehicle.motor_thrust_range_n();
     let action_map = task::ActionMap::new(&config.task.action, 4.0 * f_max / vehicle.mass_kg, config.sim.gravity_mps2)?;
     Ok(LoadedPolicy { policy, action_map, config, vehicle, file })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::training_config_of;
+
+    #[test]
+    fn training_config_is_found_for_a_directory_a_file_and_a_snapshot() {
+        let run = std::env::temp_dir().join(format!("aerodash_cfg_of_{}", std::process::id()));
+        let snaps = run.join("snapshots");
+        std::fs::create_dir_all(&snaps).unwrap();
+        let cfg = run.join("config.resolved.toml");
+        let (pol, snap) = (run.join("policy.safetensors"), snaps.join("policy_000000000256.safetensors"));
+        for f in [&pol, &snap] {
+            std::fs::write(f, b"x").unwrap();
+        }
+        assert_eq!(training_config_of(&run), None);
+        std::fs::write(&cfg, "").unwrap();
+        assert_eq!(training_config_of(&run).as_deref(), Some(cfg.as_path()));
+        assert_eq!(training_config_of(&pol).as_deref(), Some(cfg.as_path()));
+        assert_eq!(training_config_of(&snap).as_deref(), Some(cfg.as_path()));
+        // A config beside the snapshot wins over the run's.
+        let near = snaps.join("config.resolved.toml");
+        std::fs::write(&near, "").unwrap();
+        assert_eq!(training_config_of(&snap).as_deref(), Some(near.as_path()));
+        std::fs::remove_dir_all(&run).ok();
+    }
 }
