@@ -86,7 +86,10 @@ fn bang_bang_reference_is_tracked() {
 #[test]
 fn non_finite_state_falls_back_and_is_counted() {
     let cfg = MpcConfig::default();
-    let mut nmpc = Nmpc::new(&cfg, cfg.model.clone()).unwrap();
+    // A low thrust floor, so that the first plan's inputs are off their bounds and change from one
+    // shooting step to the next (the shifted-plan check below needs a plan that is not flat).
+    let model = mpc::MpcModel { thrust_min_mps2: 1.0, ..cfg.model.clone() };
+    let mut nmpc = Nmpc::new(&cfg, model).unwrap();
     let reference = |t: f64| bang_bang(t);
     let good = MpcState::hover_at([0.0; 3]);
     let first = nmpc.control(&good, &reference, 0.0);
