@@ -33,13 +33,14 @@ const ND: usize = NX + NU;
 ///
 /// Defaults: mass and linear drag from CTU's `lol_nmpc` (1.2 kg, [0.26, 0.28, 0.42] N/(m/s));
 /// `rate_time_constant_s` = 0.04 s, between the 0.03 s (lol_nmpc) and 0.05 s (MRS `a300`) motor time
-/// constants, which dominate the lag of a well-tuned rate loop; thrust 8–45 m/s² (the public PMM
+/// constants, which dominate the lag of a well-tuned rate loop; thrust 5–45 m/s² (the public PMM
 /// planner plans up to 34.32 m/s², so the tracker keeps ~30 % headroom; the `a300` motors reach
-/// ~68 m/s²; the floor of 8 m/s² keeps motor room for attitude torques, which the simulator's
-/// default thrust-priority allocator never buys with extra collective: with a floor of 1 m/s²
-/// the NMPC pitched at minimum thrust, had no authority there, and its median time ratio on 200
-/// random tasks went from 0.956 (airmode allocator) to 1.730; with 8 m/s², 0.936 on 40 of them;
-/// docs/MPC.md); body-rate limits [10, 10, 4] rad/s (lol_nmpc uses [6, 6, 3]; the faster roll/pitch
+/// ~68 m/s²; the floor of 5 m/s² keeps motor room for attitude torques, which the simulator's
+/// default thrust-priority allocator never buys with extra collective, and stays below what a
+/// vehicle 30 % lighter than the model needs to hover (0.7 g = 6.9 m/s²): with 1 m/s² the NMPC
+/// pitched at minimum thrust without authority (200 random tasks: median time ratio 1.730 instead
+/// of 0.956); with 8 m/s² the lightest randomised vehicles could not come down (report: 75 % success);
+/// with 5 m/s² both are fine (docs/MPC.md)); body-rate limits [10, 10, 4] rad/s (lol_nmpc uses [6, 6, 3]; the faster roll/pitch
 /// limit lets the tracker flip a 2 g thrust vector within ~0.15 s).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -66,7 +67,7 @@ impl Default for MpcModel {
             mass_kg: 1.2,
             drag_body_n_per_mps: [0.26, 0.28, 0.42],
             rate_time_constant_s: 0.04,
-            thrust_min_mps2: 8.0,
+            thrust_min_mps2: 5.0,
             thrust_max_mps2: 45.0,
             rate_max_body_rad_s: [10.0, 10.0, 4.0],
             gravity_mps2: 9.8066,
