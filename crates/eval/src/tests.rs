@@ -38,7 +38,9 @@ fn nmpc_hovers_and_flies_a_short_line_in_the_full_simulator() {
     // The 6 m line: arrival close to the PMM time and a tight track. (The 0.7 s diagonal asks for
     // 3.5 g from rest in a few tenths of a second, which the 50 ms motors cannot follow as closely.)
     assert!(r[0].arrival_time_s.unwrap() < r[0].pmm_time_s + 0.3, "{:?}", r[0]);
-    assert!(r[0].rmse_to_reference_m.unwrap() < 0.3, "{:?}", r[0]);
+    // RMSE: 0.14 m on the airmode allocator; with thrust priority the NMPC's pitch-up from rest
+    // waits for thrust above its 5 m/s² floor (docs/MPC.md): measured 0.395 m.
+    assert!(r[0].rmse_to_reference_m.unwrap() < 0.45, "{:?}", r[0]);
     assert!(r[1].arrival_time_s.unwrap() < r[1].pmm_time_s + 0.6, "{:?}", r[1]);
     // Hover: start at the goal (PMM time 0 → 3 s flight).
     let hover = from_waypoints("hover", &[[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]]).unwrap();
