@@ -100,7 +100,10 @@ fn snapshots_are_kept_and_evaluate_with_the_run_config() {
     let out = bin()
         .arg("train")
         .args(TINY)
-        .args(["--set", "train.env=quadrotor", "--set", "ppo.snapshot_every_iters=2", "--quiet", "--out"])
+        // An arrival radius no start in ±1 m can be outside of: only evaluated with this run's
+        // config (not the defaults' 0.5 m) does every task arrive.
+        .args(["--set", "train.env=quadrotor", "--set", "ppo.snapshot_every_iters=2", "--set", "eval.arrival_radius_m=5"])
+        .args(["--quiet", "--out"])
         .arg(&dir)
         .output()
         .unwrap();
@@ -123,7 +126,8 @@ fn snapshots_are_kept_and_evaluate_with_the_run_config() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(std::fs::read_to_string(&json).unwrap().contains("\"results\""));
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(doc["summary"]["arrived_rate"], serde_json::json!(1.0), "{}", doc["summary"]);
     std::fs::remove_dir_all(&dir).ok();
 }
 

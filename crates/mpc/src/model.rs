@@ -40,8 +40,8 @@ const ND: usize = NX + NU;
 /// vehicle 30 % lighter than the model needs to hover (0.7 g = 6.9 m/s²): with 1 m/s² the NMPC
 /// pitched at minimum thrust without authority (200 random tasks: median time ratio 1.730 instead
 /// of 0.956); with 8 m/s² the lightest randomised vehicles could not come down (report: 75 % success);
-/// with 5 m/s² both are fine (docs/MPC.md)); body-rate limits [10, 10, 4] rad/s (lol_nmpc uses [6, 6, 3]; the faster roll/pitch
-/// limit lets the tracker flip a 2 g thrust vector within ~0.15 s).
+/// with 5 m/s² both are fine (docs/MPC.md)); body-rate limits [10, 10, 4] rad/s (lol_nmpc uses
+/// [6, 6, 3]; the faster roll/pitch limit lets the tracker flip a 2 g thrust vector within ~0.15 s).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MpcModel {

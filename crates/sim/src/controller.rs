@@ -78,8 +78,8 @@ pub struct RateControllerConfig {
     /// collective thrust but never raise it, so the vehicle never gets more thrust than it was
     /// commanded (yaw gives way first, then roll/pitch at the bottom of the range). `true`: airmode,
     /// roll/pitch > yaw > collective, the collective is shifted up or down to make room for the
-    /// torques (what this simulator did before 2026-12-14; policies trained then pin it in their
-    /// config). See docs/SIM.md, "Allocation".
+    /// torques (what this simulator did before 2026-12-14; a policy trained then needs it to be
+    /// evaluated as trained). See docs/SIM.md, "Allocation".
     pub airmode: bool,
 }
 

@@ -123,17 +123,17 @@ pub struct LoadedPolicy {
 
 /// Loads a policy directory (policy.safetensors + config.resolved.toml) or a policy.safetensors
 /// file. Without `--config`, the config is the one trained with (config.resolved.toml in the
-/// directory, or beside the file), with `--set` overrides on top; the action map is built from it
+/// directory, beside the file, or one directory up for a run's snapshot), with `--set` overrides on top; the action map is built from it
 /// as [`factory`] does for `--controller policy`.
 pub fn load_policy(global: &Global, path: &Path) -> Result<LoadedPolicy> {
-    let (file, dir) = if path.is_file() {
-        (path.to_path_buf(), path.parent().map(Path::to_path_buf).unwrap_or_default())
+    let file = if path.is_file() {
+        path.to_path_buf()
     } else if path.is_dir() {
-        (path.join("policy.safetensors"), path.to_path_buf())
+        path.join("policy.safetensors")
     } else {
         bail!("--policy {}: no such file or directory", path.display());
     };
-    let config = match training_config_of(if path.is_file() { path } else { &dir }) {
+    let config = match training_config_of(path) {
         Some(resolved) if global.config.is_none() => Config::load(Some(&resolved), &global.set)?,
         _ => global.config()?,
     };
