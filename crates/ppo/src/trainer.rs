@@ -6,6 +6,8 @@
 //! - `checkpoint.safetensors`: everything needed to continue bit for bit (written atomically).
 //! - `policy.safetensors`: the policy artefact (see `nn::GaussianPolicy`), written with each checkpoint.
 //! - `curves.png`: the main learning curves, redrawn every `plot_every_iters` iterations.
+//! - `snapshots/policy_<env steps>.safetensors`: a kept copy of the policy every
+//!   `snapshot_every_iters` iterations (0 = none).
 //!
 //! Determinism: all random draws come from one `Pcg64Mcg` seeded from `ppo.seed` (action noise in
 //! env order, minibatch shuffles), and the network maths is thread-count independent (see
