@@ -93,6 +93,8 @@ fn bad_flags_are_refused_naming_the_flag() {
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;a,b,c"], "--waypoints"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0"], "--waypoints"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;inf,0,0"], "--waypoints"),
+        // A start with a negative first coordinate is a value, not a flag: the point validator answers.
+        (vec!["fly", "--controller", "nmpc", "--waypoints", "-1,0,0;inf,0,0"], "point 1 `inf,0,0` must be three finite numbers"),
         (vec!["fly", "--controller", "nmpc", "--scenario", "no_such_shape", "--scenarios", scen_s], "--scenario `no_such_shape`"),
         (vec!["fly", "--controller", "nmpc", "--scenario", "line", "--scenarios", "/no/such/file.json"], "scenarios file"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--pmm-max-vel=0"], "--pmm-max-vel"),

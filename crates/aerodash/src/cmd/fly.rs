@@ -12,7 +12,7 @@ pub struct FlyArgs {
     #[command(flatten)]
     pub ctl: ControllerArgs,
     /// The flight's points "x,y,z;x,y,z;..." in metres: start first, goal last.
-    #[arg(long, value_name = "POINTS", conflicts_with = "scenario")]
+    #[arg(long, value_name = "POINTS", conflicts_with = "scenario", allow_hyphen_values = true)]
     pub waypoints: Option<String>,
     /// A scenario id from --scenarios (e.g. line, zigzag, semicircle).
     #[arg(long, value_name = "ID")]
