@@ -1,8 +1,13 @@
 //! `nn`: the small, fast f32 neural-network toolkit PPO needs, on the CPU.
 //!
-//! - [`Mlp`]: fully connected network, forward and backward on row-major batches through the `gemm`
-//!   crate's micro-kernels (AVX2/AVX-512 chosen at run time), flat parameters, work buffers
-//!   ([`MlpWork`]) allocated once and reused, so a training step allocates nothing.
+//! - [`Mlp`]: fully connected network, forward and backward on row-major batches, flat parameters,
+//!   work buffers ([`MlpWork`]) allocated once and reused, so a training step allocates nothing.
+//!   The three matrix products ([`matmul`], [`matmul_at_b`], [`matmul_a_bt`]) run on hand-written
+//!   AVX-512 kernels where the CPU has AVX-512F (detected once at run time; `kernel.rs`, measured
+//!   1.5–3× faster than the `gemm` crate at the MLP's shapes, table in `gemm_ops.rs`) and on the
+//!   `gemm` crate elsewhere. `NN_KERNEL=gemm` in the environment forces the `gemm` path (for
+//!   before/after benchmarks; the two paths round differently, so do not switch it within a run
+//!   that must resume bit for bit).
 //! - [`Adam`], [`clip_global_norm`], orthogonal initialisation ([`Mlp::init_orthogonal`]).
 //! - [`GaussianPolicy`]: the saved policy (actor + state-independent log-std + observation
 //!   normaliser [`RunningNorm`]) with safetensors save/load and deterministic actions;
@@ -18,6 +23,7 @@ use serde::{Deserialize, Serialize};
 pub mod adam;
 mod gemm_ops;
 pub mod io;
+mod kernel;
 pub mod mlp;
 pub mod normalizer;
 pub mod policy;

@@ -326,6 +326,26 @@ mod tests {
 
     const EPS: f64 = 1e-12;
 
+    /// Hovering at the origin goal, at rest, level, aligned, with zero actions.
+    fn at_rest_at_goal() -> StepInputs {
+        StepInputs {
+            pos_world: [0.0; 3],
+            prev_pos_world: [0.0; 3],
+            vel_world: [0.0; 3],
+            acc_world: [0.0; 3],
+            omega_body: [0.0; 3],
+            yaw_rad: 0.0,
+            goal_world: [0.0; 3],
+            goal_yaw_rad: 0.0,
+            action: [0.0; 4],
+            prev_action: [0.0; 4],
+            pmm_pos_world: [0.0; 3],
+            pmm_vel_world: [0.0; 3],
+            crashed: false,
+            steps_left: 0,
+        }
+    }
+
     #[test]
     fn distance_term_hand_values() {
         assert!((distance_to_goal(0.2, 40.0, [0.0; 3], [0.0; 3]) - 0.2).abs() < EPS);
@@ -344,22 +364,7 @@ mod tests {
         // Off by default (the paper), and part of the distance term when on.
         let mut cfg = RewardConfig::default();
         assert_eq!(cfg.k_goal_near, 0.0);
-        let s = StepInputs {
-            pos_world: [0.1, 0.0, 0.0],
-            prev_pos_world: [0.1, 0.0, 0.0],
-            vel_world: [0.0; 3],
-            acc_world: [0.0; 3],
-            omega_body: [0.0; 3],
-            yaw_rad: 0.0,
-            goal_world: [0.0; 3],
-            goal_yaw_rad: 0.0,
-            action: [0.0; 4],
-            prev_action: [0.0; 4],
-            pmm_pos_world: [0.0; 3],
-            pmm_vel_world: [0.0; 3],
-            crashed: false,
-            steps_left: 10,
-        };
+        let s = StepInputs { pos_world: [0.1, 0.0, 0.0], prev_pos_world: [0.1, 0.0, 0.0], ..at_rest_at_goal() };
         let off = cfg.terms(&s).goal;
         cfg.k_goal_near = 4.0;
         let on = cfg.terms(&s).goal;
@@ -404,22 +409,7 @@ mod tests {
     #[test]
     fn terms_sum_and_crash() {
         let cfg = RewardConfig::default();
-        let s = StepInputs {
-            pos_world: [0.0; 3],
-            prev_pos_world: [0.0; 3],
-            vel_world: [0.0; 3],
-            acc_world: [0.0; 3],
-            omega_body: [0.0; 3],
-            yaw_rad: 0.0,
-            goal_world: [0.0; 3],
-            goal_yaw_rad: 0.0,
-            action: [0.0; 4],
-            prev_action: [0.0; 4],
-            pmm_pos_world: [0.0; 3],
-            pmm_vel_world: [0.0; 3],
-            crashed: false,
-            steps_left: 0,
-        };
+        let s = at_rest_at_goal();
         let t = cfg.terms(&s);
         // Hovering at the goal, at rest, aligned: only the distance term, = K_g.
         assert!((t.total() - 0.2).abs() < EPS, "{t:?}");
