@@ -364,3 +364,47 @@ fn bench_policy_reports_its_figures() {
         assert!(x > 0.0 && x.is_finite(), "{k} = {x}");
     }
 }
+
+#[test]
+fn compressed_observations_give_the_same_commands_through_every_runtime() {
+    // nn.obs_asinh_scale on velocity (1 m/s) and position (1 m): nn, tract (Asinh node) and the
+    // no_std policy crate (its own asinh) must agree, also on raw values far out (±30 m).
+    let dir = temp_dir("act_compressed");
+    let mut policy = make_policy(&dir, 70, nn::Activation::Relu, false, 29);
+    let mut scale = vec![0.0f32; 23];
+    for j in (0..3).chain(12..15) {
+        scale[j] = 1.0;
+    }
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(30);
+    let mut norm = nn::RunningNorm::new(23, 5.0);
+    norm.asinh_scale = scale;
+    let data: Vec<f32> = (0..23 * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % 23) as f32)).collect();
+    norm.update(&data, 200);
+    policy.obs_norm = norm;
+    policy.save(&dir.join("policy.safetensors")).unwrap();
+    let (model, deploy) = (dir.join("p.onnx"), dir.join("p.safetensors"));
+    export(&dir, "onnx", &model);
+    export(&dir, "safetensors", &deploy);
+    let rows = 200;
+    let mut obs = observations(&policy, rows, 31);
+    for r in 0..rows {
+        for j in (0..3).chain(12..15) {
+            obs[r * 23 + j] = rng.random_range(-30.0f32..30.0) * if r % 2 == 0 { 1.0 } else { 0.01 };
+        }
+    }
+    let csv = dir.join("obs.csv");
+    write_obs_csv(&csv, &obs);
+    let (want, _) = reference(&policy, &action_map(false), &obs, rows);
+    let by_dir = act(&dir, &csv, &dir.join("a_dir.csv"));
+    assert_eq!(by_dir, want);
+    let d_onnx = max_abs_diff(&act(&model, &csv, &dir.join("a_onnx.csv")), &want);
+    let d_crate = max_abs_diff(&act(&deploy, &csv, &dir.join("a_crate.csv")), &want);
+    assert!(d_onnx <= 1e-4, "tract vs nn: {d_onnx:e}");
+    assert!(d_crate <= 1e-4, "policy crate vs nn: {d_crate:e}");
+    // The compression changes the commands (it is really applied).
+    let mut plain = policy.clone();
+    plain.obs_norm.asinh_scale.clear();
+    let (uncompressed, _) = reference(&plain, &action_map(false), &obs, rows);
+    assert!(max_abs_diff(&uncompressed, &want) > 1e-2);
+    let _ = std::fs::remove_dir_all(&dir);
+}

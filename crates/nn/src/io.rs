@@ -104,6 +104,10 @@ impl TensorReader {
         let (_, b) = self.raw(name, Dtype::F64)?;
         Ok(b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
     }
+    /// Whether the file holds a tensor `name`.
+    pub fn has(&self, name: &str) -> bool {
+        self.st().map(|st| st.tensor(name).is_ok()).unwrap_or(false)
+    }
     pub fn u64(&self, name: &str) -> Result<Vec<u64>, NnError> {
         let (_, b) = self.raw(name, Dtype::U64)?;
         Ok(b.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())

@@ -73,11 +73,15 @@ pub struct NnConfig {
     pub activation: Activation,
     /// Normalised observations are clipped to ±this many standard deviations (dimensionless).
     pub obs_clip: f32,
+    /// Per-observation compression scale `s` before the normaliser (observation units; 0 = none):
+    /// `x → s·asinh(x/s)`. Empty (the default, the paper): no compression. When set, one value
+    /// per observation dimension. Saved in the policy file, applied by every consumer of it.
+    pub obs_asinh_scale: Vec<f32>,
 }
 
 impl Default for NnConfig {
     fn default() -> Self {
-        Self { actor_hidden: vec![256, 256], critic_hidden: vec![256, 256], activation: Activation::Relu, obs_clip: 10.0 }
+        Self { actor_hidden: vec![256, 256], critic_hidden: vec![256, 256], activation: Activation::Relu, obs_clip: 10.0, obs_asinh_scale: Vec::new() }
     }
 }
 
@@ -91,6 +95,9 @@ impl NnConfig {
         }
         if !(self.obs_clip.is_finite() && self.obs_clip > 0.0) {
             return Err(NnError::Config(format!("nn.obs_clip must be finite and > 0, got {}", self.obs_clip)));
+        }
+        if let Some((j, s)) = self.obs_asinh_scale.iter().enumerate().find(|(_, s)| !(s.is_finite() && **s >= 0.0)) {
+            return Err(NnError::Config(format!("nn.obs_asinh_scale[{j}] must be finite and >= 0, got {s}")));
         }
         Ok(())
     }

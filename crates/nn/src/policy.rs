@@ -52,7 +52,7 @@ impl GaussianPolicy {
         let mut work: MlpWork = self.actor.work(rows.max(1));
         let (mean, inv_std) = self.obs_norm.coefficients();
         let mut x = vec![0.0; rows * self.obs_dim()];
-        normalise_with(&mean, &inv_std, self.obs_norm.clip, obs_raw, &mut x, rows);
+        normalise_with(&mean, &inv_std, self.obs_norm.clip, &self.obs_norm.asinh_scale, obs_raw, &mut x, rows);
         let y = self.actor.forward(&x, rows, &mut work);
         out[..rows * self.act_dim()].copy_from_slice(y);
     }
@@ -81,6 +81,9 @@ impl GaussianPolicy {
         w.f64("obs_mean", &self.obs_norm.mean);
         w.f64("obs_var", &self.obs_norm.var);
         w.f64("obs_count", &[self.obs_norm.count]);
+        if !self.obs_norm.asinh_scale.is_empty() {
+            w.f32("obs_asinh_scale", &[self.obs_dim()], &self.obs_norm.asinh_scale);
+        }
         let header = serde_json::to_string(&self.header()).map_err(|e| NnError::Format(e.to_string()))?;
         w.metadata.insert("aerodash_policy".into(), header);
         Ok(w)
@@ -121,6 +124,13 @@ impl GaussianPolicy {
         obs_norm.mean = mean;
         obs_norm.var = var;
         obs_norm.count = r.f64("obs_count")?.first().copied().unwrap_or(1e-4);
+        if r.has("obs_asinh_scale") {
+            let (_, s) = r.f32("obs_asinh_scale")?;
+            if s.len() != header.obs_dim || s.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(NnError::Shape(format!("obs_asinh_scale: {} values (need {} finite, >= 0)", s.len(), header.obs_dim)));
+            }
+            obs_norm.asinh_scale = s;
+        }
         Ok(Self { actor, log_std, obs_norm })
     }
 }
@@ -156,6 +166,15 @@ mod tests {
         let mut ab = vec![0.0; 4];
         q.act_deterministic_batch(&data[..10], 2, &mut ab);
         assert_eq!(&ab[..2], &a1[..]);
+        // With compression: saved, loaded and applied.
+        let mut p2 = p.clone();
+        p2.obs_norm.asinh_scale = vec![1.0, 0.0, 0.5, 0.0, 2.0];
+        p2.save(&path).unwrap();
+        let q2 = GaussianPolicy::load(&path).unwrap();
+        assert_eq!(p2, q2);
+        let mut a2 = vec![0.0; 2];
+        q2.act_deterministic(&data[..5], &mut a2);
+        assert_ne!(a2, a1);
         // A corrupt file is an error, not a panic.
         std::fs::write(&path, b"not a safetensors file").unwrap();
         assert!(GaussianPolicy::load(&path).is_err());

@@ -4,8 +4,10 @@
 //! `aerodash export --format safetensors` writes (from bytes: no file system needed) and maps one raw
 //! 23-value observation to the 4-value command in physical units:
 //!
-//! 1. normalise: `x = clamp((obs − mean) · inv_std, ±obs_clip)` (the training normaliser's frozen
-//!    statistics, exactly as `nn::normalizer::normalise_with` computes them);
+//! 1. normalise: `x = clamp((c(obs) − mean) · inv_std, ±obs_clip)` (the training normaliser's
+//!    frozen statistics, as `nn::normalizer::normalise_with` computes them), where `c` is the
+//!    optional compression `c_j(o) = s_j·asinh(o/s_j)` of the dimensions with `s_j > 0` (identity
+//!    elsewhere, and everywhere when the file has no `obs_asinh_scale`);
 //! 2. MLP: `h = act(x·W + b)` per hidden layer (ReLU, or tanh), linear output layer;
 //! 3. sanitise: non-finite outputs become 0, the rest are clamped to [−1, 1] (as
 //!    `task::action::sanitize` does) — this is the `action_normalised` the next observation's
@@ -21,6 +23,7 @@
 //! | --- | --- | --- |
 //! | `obs_mean`, `obs_inv_std` | `[obs_dim]` | normaliser mean and 1/σ (σ = √(var + 1e-8)) |
 //! | `obs_clip` | `[1]` | clip of normalised observations (standard deviations) |
+//! | `obs_asinh_scale` (optional) | `[obs_dim]` | compression scale per observation (0: none) |
 //! | `layer.{l}.weight` | `[in, out]` | layer `l` weights, row-major (inputs × outputs), `l = 0, 1, …` |
 //! | `layer.{l}.bias` | `[out]` | layer `l` bias |
 //! | `action_scale_pos`, `action_scale_neg`, `action_offset` | `[act_dim]` | the action map above |
@@ -141,6 +144,8 @@ struct Layer {
 /// A loaded policy with its work buffers (so [`Policy::act`] allocates nothing).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Policy {
+    /// Empty: no compression.
+    obs_asinh_scale: Vec<f32>,
     obs_mean: Vec<f32>,
     obs_inv_std: Vec<f32>,
     obs_clip: f32,
@@ -317,6 +322,10 @@ impl Policy {
         if let Some(i) = obs_inv_std.iter().position(|&v| v <= 0.0) {
             return Err(PolicyError::Tensor { name: "obs_inv_std".into(), reason: format!("value {i} is not positive") });
         }
+        let obs_asinh_scale = if file.header.get("obs_asinh_scale").is_some() { file.vector("obs_asinh_scale", obs_dim)? } else { Vec::new() };
+        if let Some(i) = obs_asinh_scale.iter().position(|&v| !(v >= 0.0 && v.is_finite())) {
+            return Err(PolicyError::Tensor { name: "obs_asinh_scale".into(), reason: format!("value {i} is not finite and >= 0") });
+        }
         let obs_clip = file.vector("obs_clip", 1)?[0];
         if obs_clip <= 0.0 {
             return Err(PolicyError::Tensor { name: "obs_clip".into(), reason: format!("{obs_clip} is not positive") });
@@ -334,6 +343,7 @@ impl Policy {
         }
         let width = layers.iter().map(|l| l.fan_out).max().unwrap_or(0);
         Ok(Self {
+            obs_asinh_scale,
             obs_mean,
             obs_inv_std,
             obs_clip,
@@ -402,6 +412,14 @@ impl Policy {
         let clip = self.obs_clip;
         for (((x, &o), &m), &s) in self.buf_a.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_inv_std) {
             *x = ((o - m) * s).clamp(-clip, clip);
+        }
+        if !self.obs_asinh_scale.is_empty() {
+            for (j, (x, &o)) in self.buf_a.iter_mut().zip(obs).enumerate() {
+                let c = self.obs_asinh_scale[j];
+                if c > 0.0 {
+                    *x = ((c * math::asinh_f32(o / c) - self.obs_mean[j]) * self.obs_inv_std[j]).clamp(-clip, clip);
+                }
+            }
         }
         let n = self.layers.len();
         let (mut cur, mut nxt) = (&mut self.buf_a, &mut self.buf_b);

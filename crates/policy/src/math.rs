@@ -1,6 +1,7 @@
-//! `tanh` without `std` (core has no transcendental functions): computed in f64 through a
-//! range-reduced exponential, accurate to well below f32 rounding. Only a `tanh` policy needs it;
-//! the paper's ReLU network does not.
+//! `tanh` and `asinh` without `std` (core has no transcendental functions): computed in f64
+//! (range-reduced exponential and logarithm, Newton square root), accurate to well below f32
+//! rounding. Only a `tanh` policy needs `tanh`, and only a policy with observation compression
+//! (`obs_asinh_scale`) needs `asinh`; the paper's ReLU network needs neither.
 
 /// ln 2 split in a high part exact in 32 bits and a low correction (Cody–Waite range reduction).
 const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
@@ -35,9 +36,94 @@ pub fn tanh_f32(x: f32) -> f32 {
     (if x < 0.0 { -t } else { t }) as f32
 }
 
+/// √x for finite x ≥ 0: an exponent-halving first guess, then Newton steps (quadratic
+/// convergence from within a factor 2: six steps reach f64 rounding).
+fn sqrt_f64(x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let mut r = f64::from_bits((x.to_bits() >> 1) + (1023u64 << 51));
+    for _ in 0..6 {
+        r = 0.5 * (r + x / r);
+    }
+    r
+}
+
+/// ln x for finite x > 0: x = 2^k·m with m in [√½, √2), ln m = 2 atanh(s), s = (m − 1)/(m + 1),
+/// |s| ≤ 0.172, by its series to s²¹ (truncation ≤ 0.172²³/23 ≈ 1e-19).
+fn ln_pos(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let (mut k, mut m) = if (bits >> 52) & 0x7ff == 0 {
+        // Subnormal: scale into the normal range first.
+        let y = x * f64::from_bits((1023u64 + 64) << 52);
+        (((y.to_bits() >> 52) & 0x7ff) as i64 - 1023 - 64, f64::from_bits((y.to_bits() & ((1u64 << 52) - 1)) | (1023u64 << 52)))
+    } else {
+        (((bits >> 52) & 0x7ff) as i64 - 1023, f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52)))
+    };
+    if m > core::f64::consts::SQRT_2 {
+        m *= 0.5;
+        k += 1;
+    }
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let mut term = s;
+    let mut sum = 0.0;
+    let mut n = 1.0;
+    while n <= 21.0 {
+        sum += term / n;
+        term *= s2;
+        n += 2.0;
+    }
+    let kf = k as f64;
+    2.0 * sum + kf * LN2_HI + kf * LN2_LO
+}
+
+/// asinh(x) = sign(x)·ln(|x| + √(x² + 1)), written as ln(1 + u) with u = |x| + x²/(1 + √(x² + 1))
+/// so that small arguments keep their relative accuracy; x itself below 1e-9 (where asinh(x) = x
+/// to f64 rounding); NaN stays NaN.
+pub fn asinh_f32(x: f32) -> f32 {
+    if x.is_nan() || x.is_infinite() {
+        return x;
+    }
+    let ax = (x as f64).abs();
+    let y = if ax < 1e-9 {
+        ax
+    } else if ax > 1e8 {
+        ln_pos(ax) + core::f64::consts::LN_2
+    } else {
+        let r = sqrt_f64(ax * ax + 1.0);
+        let u = ax + ax * ax / (1.0 + r);
+        // ln(1 + u), with the rounding of 1 + u corrected to first order.
+        let w = 1.0 + u;
+        ln_pos(w) + (u - (w - 1.0)) / w
+    };
+    (if x < 0.0 { -y } else { y }) as f32
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn asinh_matches_std_to_f32_rounding() {
+        let mut worst_rel = 0.0f64;
+        for i in -4000..=4000 {
+            // Logarithmic sweep from 1e-12 to 1e12, both signs.
+            let e = i as f64 * 0.006;
+            for sign in [-1.0f64, 1.0] {
+                let x = (sign * 10f64.powf(e)) as f32;
+                let want = (x as f64).asinh();
+                let got = asinh_f32(x) as f64;
+                worst_rel = worst_rel.max((got - want).abs() / want.abs());
+            }
+        }
+        assert!(worst_rel < 1.2e-7, "worst relative error {worst_rel}");
+        assert_eq!(asinh_f32(0.0), 0.0);
+        assert!(asinh_f32(f32::NAN).is_nan());
+        assert_eq!(asinh_f32(f32::INFINITY), f32::INFINITY);
+        assert!((sqrt_f64(2.0) - core::f64::consts::SQRT_2).abs() < 5e-16);
+        assert!((ln_pos(10.0) - core::f64::consts::LN_10).abs() < 1e-15);
+    }
 
     #[test]
     fn tanh_matches_std_to_f32_rounding() {

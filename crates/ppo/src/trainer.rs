@@ -296,7 +296,16 @@ impl Trainer {
         }
         let (od, ad, n) = (env.obs_dim(), env.act_dim(), cfg.num_envs);
         let mut rng = Pcg64Mcg::seed_from_u64(cfg.seed);
-        let learner = Learner::new(od, ad, &nn_cfg.actor_hidden, &nn_cfg.critic_hidden, nn_cfg.activation, cfg.log_std_init as f32, nn_cfg.obs_clip, &mut rng)?;
+        let mut learner = Learner::new(od, ad, &nn_cfg.actor_hidden, &nn_cfg.critic_hidden, nn_cfg.activation, cfg.log_std_init as f32, nn_cfg.obs_clip, &mut rng)?;
+        if !nn_cfg.obs_asinh_scale.is_empty() {
+            if nn_cfg.obs_asinh_scale.len() != od {
+                return Err(PpoError::Config(format!(
+                    "nn.obs_asinh_scale has {} values but the environment observes {od}",
+                    nn_cfg.obs_asinh_scale.len()
+                )));
+            }
+            learner.obs_norm.asinh_scale = nn_cfg.obs_asinh_scale.clone();
+        }
         Ok(Self {
             buf: Rollout::new(n, cfg.rollout_steps, od, ad, cfg.minibatch_size),
             step: StepBuffers::new(n, od),

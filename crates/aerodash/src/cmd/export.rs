@@ -3,7 +3,8 @@
 //!
 //! Both formats carry the same computation, raw 23-value observation → 4 commands in physical
 //! units (docs/DEPLOYMENT.md):
-//! `x = clip((obs − mean)·inv_std, ±c)`, hidden `h = relu(h·W + b)` (or tanh), `y = h·W + b`,
+//! `x = clip((comp(obs) − mean)·inv_std, ±c)` (`comp`: the optional per-observation compression
+//! `s·asinh(obs/s)`, `nn.obs_asinh_scale`), hidden `h = relu(h·W + b)` (or tanh), `y = h·W + b`,
 //! `a = finite(y) ? clip(y, −1, 1) : 0` (`action_normalised`), and
 //! `action = clamp(max(a,0)·scale_pos + min(a,0)·scale_neg + offset, action_min, action_max)`,
 //! the action map of `task::action` (collective mass-normalised thrust m/s², body rates rad/s).
@@ -68,6 +69,9 @@ pub struct Deployment {
     /// Layer sizes [23, hidden…, 4].
     pub sizes: Vec<usize>,
     pub activation: nn::Activation,
+    /// Per-observation compression scale `s` (`obs → s·asinh(obs/s)` before the normaliser; 0:
+    /// none); empty when the policy has none.
+    pub obs_asinh_scale: Vec<f32>,
     pub obs_mean: Vec<f32>,
     /// 1/σ per observation, σ = √(var + 1e-8) (the normaliser's coefficients).
     pub obs_inv_std: Vec<f32>,
@@ -110,6 +114,7 @@ impl Deployment {
         let mut d = Self {
             sizes: actor.sizes().to_vec(),
             activation: actor.activation(),
+            obs_asinh_scale: policy.obs_norm.asinh_scale.clone(),
             obs_mean: mean,
             obs_inv_std: inv_std,
             obs_clip: policy.obs_norm.clip,
@@ -190,7 +195,22 @@ impl Deployment {
         g.init.push(vector("obs_inv_std", &self.obs_inv_std));
         g.init.push(scalar("obs_clip_min", -self.obs_clip));
         g.init.push(scalar("obs_clip_max", self.obs_clip));
-        g.node("Sub", &["obs", "obs_mean"], "obs_centred");
+        let mut obs_in = "obs";
+        if !self.obs_asinh_scale.is_empty() {
+            // c(o) = o + m·(s·asinh(o/s) − o), m = 1 where s > 0 (s replaced by 1 where it is 0).
+            let safe: Vec<f32> = self.obs_asinh_scale.iter().map(|&s| if s > 0.0 { s } else { 1.0 }).collect();
+            let mask: Vec<f32> = self.obs_asinh_scale.iter().map(|&s| if s > 0.0 { 1.0 } else { 0.0 }).collect();
+            g.init.push(vector("obs_asinh_scale", &safe));
+            g.init.push(vector("obs_asinh_mask", &mask));
+            g.node("Div", &["obs", "obs_asinh_scale"], "obs_over_scale");
+            g.node("Asinh", &["obs_over_scale"], "obs_asinh");
+            g.node("Mul", &["obs_asinh", "obs_asinh_scale"], "obs_asinh_scaled");
+            g.node("Sub", &["obs_asinh_scaled", "obs"], "obs_asinh_delta");
+            g.node("Mul", &["obs_asinh_delta", "obs_asinh_mask"], "obs_asinh_masked");
+            g.node("Add", &["obs", "obs_asinh_masked"], "obs_compressed");
+            obs_in = "obs_compressed";
+        }
+        g.node("Sub", &[obs_in, "obs_mean"], "obs_centred");
         g.node("Mul", &["obs_centred", "obs_inv_std"], "obs_scaled");
         g.node("Clip", &["obs_scaled", "obs_clip_min", "obs_clip_max"], "obs_normalised");
         let mut x = "obs_normalised".to_string();
@@ -281,6 +301,9 @@ impl Deployment {
         w.f32("obs_mean", &[self.obs_mean.len()], &self.obs_mean);
         w.f32("obs_inv_std", &[self.obs_inv_std.len()], &self.obs_inv_std);
         w.f32("obs_clip", &[1], &[self.obs_clip]);
+        if !self.obs_asinh_scale.is_empty() {
+            w.f32("obs_asinh_scale", &[self.obs_asinh_scale.len()], &self.obs_asinh_scale);
+        }
         for l in 0..self.weights.len() {
             w.f32(&format!("layer.{l}.weight"), &[self.sizes[l], self.sizes[l + 1]], &self.weights[l]);
             w.f32(&format!("layer.{l}.bias"), &[self.sizes[l + 1]], &self.biases[l]);
@@ -390,7 +413,11 @@ pub fn sample_observations(policy: &nn::GaussianPolicy, rows: usize, seed: u64) 
     let mut out = Vec::with_capacity(rows * mean.len());
     for _ in 0..rows {
         for j in 0..mean.len() {
-            let v = mean[j] + rng.random_range(-3.0f32..3.0) / inv_std[j];
+            let mut v = mean[j] + rng.random_range(-3.0f32..3.0) / inv_std[j];
+            // With compression the statistics are of s·asinh(o/s): map back to a raw value.
+            if let Some(&c) = policy.obs_norm.asinh_scale.get(j).filter(|&&c| c > 0.0) {
+                v = c * (v / c).sinh();
+            }
             out.push(if j >= 19 { v.clamp(-1.0, 1.0) } else { v });
         }
     }
