@@ -6,8 +6,10 @@
 Exports the policy directory to ONNX, draws random but physically shaped observations (velocity,
 a proper rotation matrix, position relative to the goal, body rates, heading, previous action),
 runs them through onnxruntime and through `aerodash act --policy DIR` (the nn forward pass) and
-`aerodash act --policy FILE.onnx` (tract), and fails unless every pair agrees within 1e-5 and the
-model carries the documented inputs, outputs and metadata. Needs numpy and onnxruntime.
+`aerodash act --policy FILE.onnx` (tract), and fails unless every pair agrees within 1e-5 (1e-4 for a
+policy with observation compression: its Asinh node is computed by each runtime's own asinh, which
+differ by an ulp, about 2e-5 m/s² of thrust after the network's gain; measured 2.3e-5) and the model
+carries the documented inputs, outputs and metadata. Needs numpy and onnxruntime.
 """
 import argparse
 import json
@@ -20,6 +22,7 @@ import numpy as np
 import onnxruntime as ort
 
 TOLERANCE = 1e-5
+TOLERANCE_COMPRESSED = 1e-4
 
 
 def random_observations(rows: int, seed: int) -> np.ndarray:
@@ -93,14 +96,15 @@ def main() -> int:
         if np.abs(normalised).max() > 1:
             failures.append("action_normalised leaves [-1, 1]")
         diffs = {}
+        tol = TOLERANCE_COMPRESSED if b"obs_asinh_scale" in model.read_bytes() else TOLERANCE
         for name in ["nn", "tract"]:
             theirs = read_actions(tmp / f"{name}.csv")
             diffs[name] = float(np.abs(theirs - action.astype(np.float64)).max())
-            if not diffs[name] <= TOLERANCE:
-                failures.append(f"onnxruntime vs aerodash act ({name}): max |diff| {diffs[name]:.3e} > {TOLERANCE}")
+            if not diffs[name] <= tol:
+                failures.append(f"onnxruntime vs aerodash act ({name}): max |diff| {diffs[name]:.3e} > {tol}")
         print(
             f"check_onnx: onnxruntime {ort.__version__}, {len(obs)} observations: max |diff| vs nn forward pass "
-            f"{diffs['nn']:.2e}, vs tract {diffs['tract']:.2e} (tolerance {TOLERANCE})"
+            f"{diffs['nn']:.2e}, vs tract {diffs['tract']:.2e} (tolerance {tol})"
         )
         for f in failures:
             print(f"check_onnx: FAIL {f}")
