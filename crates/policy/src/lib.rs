@@ -410,16 +410,11 @@ impl Policy {
             return Err(PolicyError::Length { what: "action_normalised", expected: a, got: action_normalised.len() });
         }
         let clip = self.obs_clip;
-        for (((x, &o), &m), &s) in self.buf_a.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_inv_std) {
+        let scale = &self.obs_asinh_scale;
+        for (j, (((x, &o), &m), &s)) in self.buf_a.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_inv_std).enumerate() {
+            let c = scale.get(j).copied().unwrap_or(0.0);
+            let o = if c > 0.0 { c * math::asinh_f32(o / c) } else { o };
             *x = ((o - m) * s).clamp(-clip, clip);
-        }
-        if !self.obs_asinh_scale.is_empty() {
-            for (j, (x, &o)) in self.buf_a.iter_mut().zip(obs).enumerate() {
-                let c = self.obs_asinh_scale[j];
-                if c > 0.0 {
-                    *x = ((c * math::asinh_f32(o / c) - self.obs_mean[j]) * self.obs_inv_std[j]).clamp(-clip, clip);
-                }
-            }
         }
         let n = self.layers.len();
         let (mut cur, mut nxt) = (&mut self.buf_a, &mut self.buf_b);
