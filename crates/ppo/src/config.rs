@@ -59,6 +59,12 @@ pub struct PpoConfig {
     /// gradient step; the default −20 never binds. Keeps PPO exploring: without it the quadrotor
     /// task's σ collapsed to 0.03 within 20 M steps and learning stalled (docs/PPO.md).
     pub log_std_min: f64,
+    /// Ceiling of the policy's log standard deviation (ln of action units), applied after every
+    /// gradient step; the default 20 never binds. For a fine-tuning leg on `--resume` that lowers
+    /// the exploration noise at once (e.g. −3.0, σ ≤ 0.05) instead of waiting for the gradient to
+    /// shrink it: the hover offset of the shipped policy fell with σ (docs/PPO.md). A `log_std_init`
+    /// above it is lowered to it at the first gradient step.
+    pub log_std_max: f64,
     /// Redraw the plots every this many iterations (count; 0 = only at the end).
     pub plot_every_iters: u64,
     /// The built-in point-mass environment (`train.env = "pointmass"`).
@@ -88,6 +94,7 @@ impl Default for PpoConfig {
             snapshot_every_iters: 0,
             log_std_init: 0.0,
             log_std_min: -20.0,
+            log_std_max: 20.0,
             plot_every_iters: 10,
             pointmass: PointMassConfig::default(),
         }
@@ -148,6 +155,9 @@ impl PpoConfig {
         }
         if !(self.log_std_min.is_finite() && self.log_std_min <= self.log_std_init) {
             return bad("log_std_min", format!("must be finite and ≤ log_std_init = {}, got {}", self.log_std_init, self.log_std_min));
+        }
+        if !(self.log_std_max.is_finite() && self.log_std_max >= self.log_std_min) {
+            return bad("log_std_max", format!("must be finite and ≥ log_std_min = {}, got {}", self.log_std_min, self.log_std_max));
         }
         self.pointmass.validate()
     }

@@ -280,11 +280,11 @@ impl Learner {
         norm
     }
 
-    /// Raises every log standard deviation below `min` to `min` (the `ppo.log_std_min` floor;
-    /// applied after each gradient step).
-    pub fn floor_log_std(&mut self, min: f32) {
+    /// Clamps every log standard deviation to `[min, max]` (the `ppo.log_std_min` floor and
+    /// `ppo.log_std_max` ceiling; applied after each gradient step).
+    pub fn clamp_log_std(&mut self, min: f32, max: f32) {
         for l in &mut self.log_std {
-            *l = l.max(min);
+            *l = l.clamp(min, max);
         }
     }
 
@@ -475,7 +475,16 @@ mod cpu_time_bench {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
         let mut l = Learner::new(3, 4, &[8], &[8], Activation::Tanh, -0.5, 10.0, &mut rng).unwrap();
         l.log_std = vec![-5.0, -2.3, 0.4, -2.31];
-        l.floor_log_std(-2.3);
+        l.clamp_log_std(-2.3, 20.0);
         assert_eq!(l.log_std, vec![-2.3, -2.3, 0.4, -2.3]);
+    }
+
+    #[test]
+    fn log_std_ceiling_lowers_only_what_is_above() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let mut l = Learner::new(3, 4, &[8], &[8], Activation::Tanh, -0.5, 10.0, &mut rng).unwrap();
+        l.log_std = vec![-5.0, -2.9, -1.5, -3.0];
+        l.clamp_log_std(-20.0, -3.0);
+        assert_eq!(l.log_std, vec![-5.0, -3.0, -3.0, -3.0]);
     }
 }

@@ -574,7 +574,7 @@ impl Trainer {
                     break 'epochs;
                 }
                 norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm);
-                self.learner.floor_log_std(self.cfg.log_std_min as f32);
+                self.learner.clamp_log_std(self.cfg.log_std_min as f32, self.cfg.log_std_max as f32);
                 acc.policy_loss += s.policy_loss;
                 acc.value_loss += s.value_loss;
                 acc.entropy += s.entropy;
@@ -932,10 +932,28 @@ mod tests {
     }
 
     #[test]
+    fn log_std_ceiling_binds_after_an_iteration() {
+        // log_std_init −0.5 lies above the ceiling −2.0: the first gradient step clamps it to −2.0;
+        // the later ones (Adam, learning rate 1e-3, 16 steps) can move it at most ~0.02 below.
+        let (mut cfg, nn_cfg) = small_cfg(64 * 64 * 4);
+        cfg.log_std_init = -0.5;
+        cfg.log_std_max = -2.0;
+        let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("ceiling"), "").unwrap();
+        t.train_iteration().unwrap();
+        let (_, _, log_std) = t.parameters();
+        assert!(log_std.iter().all(|&l| l <= -2.0 && l > -2.05), "{log_std:?}");
+    }
+
+    #[test]
     fn invalid_config_names_field() {
         let (mut cfg, nn_cfg) = small_cfg(1000);
         cfg.gamma = 1.5;
         let e = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("bad"), "").err().unwrap();
         assert!(e.to_string().contains("ppo.gamma"), "{e}");
+        let (mut cfg, nn_cfg) = small_cfg(1000);
+        cfg.log_std_min = -3.0;
+        cfg.log_std_max = -3.5;
+        let e = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("bad_max"), "").err().unwrap();
+        assert!(e.to_string().contains("ppo.log_std_max"), "{e}");
     }
 }

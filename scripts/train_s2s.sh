@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Reproduces the training of policies/s2s (seventh session): three legs in one run directory.
+# The shipped weights are leg 3's 112 M-step snapshot (RUN_DIR/snapshots/policy_000112000000.safetensors),
+# chosen on 1000 eval tasks of seed 2 (policies/s2s/README.md).
+#   scripts/train_s2s.sh [RUN_DIR]        (default runs/s2s; AERODASH=path/to/aerodash to choose the binary)
+# About 80 minutes on the project's 2-core VM (24-28 k environment steps/s).
+#
+# Leg 1 is configs/default.toml for 80 M steps (learning rate 5e-4 -> 2e-5, sigma floor 0.1).
+# Legs 2-3 resume it with a lower exploration noise and a low learning rate: the deterministic
+# policy's hover offset, and with it the success rate, fell as sigma fell (docs/PPO.md,
+# "Fine-tuning legs"). Each `--set` is logged in RUN_DIR/amendments.log. The learning rate of a leg
+# is linear from lr_start at step 0 to 2e-5 at its total_env_steps, so lr_start is chosen for the
+# rate wanted where the leg starts: 5e-5 at 80 M, 4e-5 at 100 M.
+# The results do not depend on --threads (tested), so any thread count gives the same weights.
+set -euo pipefail
+run=${1:-runs/s2s}
+bin=${AERODASH:-target/release/aerodash}
+"$bin" train --config configs/default.toml --set ppo.total_env_steps=80000000 --out "$run"
+"$bin" --set ppo.total_env_steps=100000000 --set ppo.lr_start=1.7e-4 --set ppo.log_std_min=-3.0 \
+  train --resume "$run"
+"$bin" --set ppo.total_env_steps=120000000 --set ppo.lr_start=1.4e-4 --set ppo.log_std_min=-3.5 \
+  --set ppo.log_std_max=-2.8 train --resume "$run"
