@@ -3,7 +3,8 @@
 # The shipped weights are leg 3's 112 M-step snapshot (RUN_DIR/snapshots/policy_000112000000.safetensors),
 # chosen on 1000 eval tasks of seed 2 (policies/s2s/README.md).
 #   scripts/train_s2s.sh [RUN_DIR]        (default runs/s2s; AERODASH=path/to/aerodash to choose the binary)
-# About 80 minutes on the project's 2-core VM (24-28 k environment steps/s).
+# About 80 minutes on the project's 2-core VM: an estimate, 120 M steps at leg 1's measured 24.5 k
+# steps/s; legs 2-3 were only timed on one thread beside another run (10.3-10.7 k steps/s).
 #
 # Leg 1 is configs/default.toml for 80 M steps (learning rate 5e-4 -> 2e-5, sigma floor 0.1).
 # Legs 2-3 resume it with a lower exploration noise and a low learning rate: the deterministic
