@@ -65,8 +65,41 @@ enum Command {
     Report(cmd::report::ReportArgs),
 }
 
+/// Every `--set` value on the command line, in order, before and after the subcommand name.
+/// clap keeps only one level's list of a global multi-value option (clap-rs/clap#1570): with
+/// `aerodash --set a=1 train --set b=2` it reports only `b=2`, and `a=1` would be lost silently.
+/// Scans the raw arguments (`--set V` and `--set=V`, up to a bare `--`).
+fn all_set_values(args: &[String]) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut i = 1;
+    while i < args.len() {
+        let a = &args[i];
+        if a == "--" {
+            break;
+        }
+        if a == "--set" {
+            if let Some(v) = args.get(i + 1) {
+                out.push(v.clone());
+            }
+            i += 2;
+            continue;
+        }
+        if let Some(v) = a.strip_prefix("--set=") {
+            out.push(v.to_string());
+        }
+        i += 1;
+    }
+    out
+}
+
 fn main() {
-    let cli = Cli::parse();
+    let mut cli = Cli::parse();
+    // Arguments that are not UTF-8 were already refused by clap for `--set` (a String).
+    let raw: Vec<String> = std::env::args_os().map(|a| a.to_string_lossy().into_owned()).collect();
+    let sets = all_set_values(&raw);
+    if sets.len() > cli.global.set.len() {
+        cli.global.set = sets;
+    }
     if let Err(err) = run(cli) {
         eprintln!("error: {err:#}");
         std::process::exit(1);
@@ -90,5 +123,23 @@ fn run(cli: Cli) -> Result<()> {
         Command::Export(a) => cmd::export::run(a, &cli.global),
         Command::Act(a) => cmd::act::run(a, &cli.global),
         Command::Report(a) => cmd::report::run(a, &cli.global),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn argv(s: &str) -> Vec<String> {
+        s.split_whitespace().map(String::from).collect()
+    }
+
+    #[test]
+    fn set_values_before_and_after_the_subcommand_are_all_kept_in_order() {
+        let a = argv("aerodash --set a=1 --threads 2 train --config c.toml --set=b=2 --set c=3 -- --set d=4");
+        assert_eq!(all_set_values(&a), vec!["a=1", "b=2", "c=3"]);
+        // What clap alone reports for the same line (the reason for the scan).
+        let cli = Cli::try_parse_from(argv("aerodash --set a=1 train --set b=2")).unwrap();
+        assert_eq!(cli.global.set, vec!["b=2"]);
     }
 }

@@ -98,6 +98,7 @@ fn bad_flags_are_refused_naming_the_flag() {
         (vec!["fly", "--controller", "nmpc", "--scenario", "no_such_shape", "--scenarios", scen_s], "--scenario `no_such_shape`"),
         (vec!["fly", "--controller", "nmpc", "--scenario", "line", "--scenarios", "/no/such/file.json"], "scenarios file"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--pmm-max-vel=0"], "--pmm-max-vel"),
+        (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--start-heading=nan"], "--start-heading"),
         (vec!["fly", "--controller", "nmpc"], "--waypoints"),
         (vec!["--set", "eval.arrival_radius_m=-1", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"], "arrival_radius_m"),
         (vec!["--set", "mpc.step_s=0", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"], "step_s"),

@@ -1,9 +1,13 @@
 //! Tests of `aerodash export`, `aerodash act`, the `policy` crate through the CLI and its C example,
 //! and `aerodash bench policy`. Each test makes its own tiny random policy in a temp dir.
 //!
-//! The exported ONNX file is run through tract here (the independent runtime; onnxruntime is
-//! checked by scripts/check_onnx.py in .ci/run) and compared with our own forward pass computed in
-//! this file from the `nn` and `task` crates: max |Δ| ≤ 1e-5 on random observations.
+//! With the `tract` feature (`cargo test -p aerodash --features tract`) the exported ONNX file is
+//! run through tract here and compared with our own forward pass computed in this file from the
+//! `nn` and `task` crates: max |Δ| ≤ 1e-5 on random observations. Without it (the default, and
+//! CI's `cargo test --workspace`), the same policies are exported and, when the environment
+//! variable `AERODASH_ONNX_VARIANTS` names a directory, their policy directories are written there
+//! for scripts/check_onnx.py, which runs every one in onnxruntime against `aerodash act` (.ci/run
+//! does this).
 use rand::{RngExt, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -142,6 +146,7 @@ fn act(policy: &Path, obs_csv: &Path, out_csv: &Path) -> Vec<f32> {
 }
 
 /// The two outputs of the ONNX model through tract, for `rows` observations in one batch.
+#[cfg(feature = "tract")]
 fn run_tract(model: &Path, obs: &[f32], rows: usize) -> (Vec<f32>, Vec<f32>) {
     use tract_onnx::prelude::*;
     let plan = tract_onnx::onnx().model_for_path(model).unwrap().into_optimized().unwrap().into_runnable().unwrap();
@@ -155,12 +160,48 @@ fn run_tract(model: &Path, obs: &[f32], rows: usize) -> (Vec<f32>, Vec<f32>) {
     (v(0), v(1))
 }
 
+/// Copies a test policy directory (weights + config) to `$AERODASH_ONNX_VARIANTS/name` for
+/// scripts/check_onnx.py; does nothing when the variable is unset.
+fn keep_for_onnxruntime(dir: &Path, name: &str) {
+    if let Some(root) = std::env::var_os("AERODASH_ONNX_VARIANTS") {
+        let dst = Path::new(&root).join(name);
+        std::fs::create_dir_all(&dst).unwrap();
+        for f in ["policy.safetensors", "config.resolved.toml"] {
+            std::fs::copy(dir.join(f), dst.join(f)).unwrap();
+        }
+    }
+}
+
+#[cfg(not(feature = "tract"))]
+fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piecewise: bool) {
+    let dir = temp_dir(name);
+    make_policy(&dir, hidden, activation, piecewise, 17);
+    let model = dir.join("policy.onnx");
+    let out = export(&dir, "onnx", &model);
+    assert!(stderr(&out).contains("not run back"), "{}", stderr(&out));
+    let bytes = std::fs::read(&model).unwrap();
+    // Weights of 23·h + h·h + 4·h floats at least, and the metadata keys in the file.
+    assert!(bytes.len() > 4 * (23 * hidden + hidden * hidden + 4 * hidden), "{} bytes", bytes.len());
+    for key in ["aerodash.obs_layout", "aerodash.obs_frame", "aerodash.action_map"] {
+        assert!(bytes.windows(key.len()).any(|w| w == key.as_bytes()), "{key} missing");
+    }
+    // An ONNX file is refused by `act` with a message naming the missing feature.
+    let csv = dir.join("obs.csv");
+    write_obs_csv(&csv, &vec![0.0; 23]);
+    let out = aerodash().arg("act").arg("--policy").arg(&model).arg("--obs").arg(&csv).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("--features tract"), "{}", stderr(&out));
+    keep_for_onnxruntime(&dir, name);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[cfg(feature = "tract")]
 fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piecewise: bool) {
     let dir = temp_dir(name);
     let policy = make_policy(&dir, hidden, activation, piecewise, 17);
     let model = dir.join("policy.onnx");
     let out = export(&dir, "onnx", &model);
     assert!(stderr(&out).contains("read back with tract"), "{}", stderr(&out));
+    keep_for_onnxruntime(&dir, name);
 
     // The model's structure, read back with tract's own protobuf types.
     use tract_onnx::prelude::Framework;
@@ -203,7 +244,7 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piec
 }
 
 #[test]
-fn onnx_export_runs_in_tract_and_matches_our_forward_pass() {
+fn onnx_export_of_each_network_kind() {
     // 70 wide: one 64-tile + remainder in the policy crate; relu + linear map, tanh + piecewise map.
     check_onnx_export("onnx_relu", 70, nn::Activation::Relu, false);
     check_onnx_export("onnx_tanh", 32, nn::Activation::Tanh, true);
@@ -224,15 +265,17 @@ fn act_gives_the_same_commands_through_every_runtime() {
 
     let by_dir = act(&dir, &csv, &dir.join("a_dir.csv"));
     let by_file = act(&dir.join("policy.safetensors"), &csv, &dir.join("a_file.csv"));
-    let by_onnx = act(&model, &csv, &dir.join("a_onnx.csv"));
     let by_crate = act(&deploy, &csv, &dir.join("a_crate.csv"));
     // The directory runs our forward pass: exactly the in-test reference (f32 printed round-trip).
     let (want, _) = reference(&policy, &action_map(false), &obs, rows);
     assert_eq!(by_dir, want);
     assert_eq!(by_file, want);
-    let d_onnx = max_abs_diff(&by_onnx, &want);
+    #[cfg(feature = "tract")]
+    {
+        let d_onnx = max_abs_diff(&act(&model, &csv, &dir.join("a_onnx.csv")), &want);
+        assert!(d_onnx <= 1e-5, "tract vs nn: {d_onnx:e}");
+    }
     let d_crate = max_abs_diff(&by_crate, &want);
-    assert!(d_onnx <= 1e-5, "tract vs nn: {d_onnx:e}");
     assert!(d_crate <= 1e-5, "policy crate vs nn: {d_crate:e}");
     // Standard output when --out is left out.
     let out = run_ok(aerodash().arg("act").arg("--policy").arg(&deploy).arg("--obs").arg(&csv));
@@ -359,7 +402,13 @@ fn the_c_example_prints_what_act_prints() {
 fn bench_policy_reports_its_figures() {
     let out = run_ok(aerodash().args(["bench", "policy", "--quick", "--json"]));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for k in ["policy_inference_us", "policy_nn_forward_us", "policy_tract_us"] {
+    let mut keys = vec!["policy_inference_us", "policy_nn_forward_us"];
+    if cfg!(feature = "tract") {
+        keys.push("policy_tract_us");
+    } else {
+        assert!(v.get("policy_tract_us").is_none(), "{v}");
+    }
+    for k in keys {
         let x = v[k].as_f64().unwrap_or_else(|| panic!("{k} missing: {v}"));
         assert!(x > 0.0 && x.is_finite(), "{k} = {x}");
     }
@@ -397,9 +446,13 @@ fn compressed_observations_give_the_same_commands_through_every_runtime() {
     let (want, _) = reference(&policy, &action_map(false), &obs, rows);
     let by_dir = act(&dir, &csv, &dir.join("a_dir.csv"));
     assert_eq!(by_dir, want);
-    let d_onnx = max_abs_diff(&act(&model, &csv, &dir.join("a_onnx.csv")), &want);
+    #[cfg(feature = "tract")]
+    {
+        let d_onnx = max_abs_diff(&act(&model, &csv, &dir.join("a_onnx.csv")), &want);
+        assert!(d_onnx <= 1e-4, "tract vs nn: {d_onnx:e}");
+    }
+    keep_for_onnxruntime(&dir, "onnx_compressed");
     let d_crate = max_abs_diff(&act(&deploy, &csv, &dir.join("a_crate.csv")), &want);
-    assert!(d_onnx <= 1e-4, "tract vs nn: {d_onnx:e}");
     assert!(d_crate <= 1e-4, "policy crate vs nn: {d_crate:e}");
     // The compression changes the commands (it is really applied).
     let mut plain = policy.clone();

@@ -156,3 +156,37 @@ fn bench_ppo_json_has_the_keys() {
         assert!(v[k].as_f64().is_some_and(|x| x > 0.0), "{k}: {v}");
     }
 }
+
+#[test]
+fn a_heading_frame_policy_flies_in_the_frame_it_was_trained_in() {
+    let dir = tmp("heading_frame");
+    let out = bin()
+        .arg("train")
+        .args(TINY)
+        .args(["--set", "train.env=quadrotor", "--set", "task.obs_frame=heading", "--quiet", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let resolved = std::fs::read_to_string(dir.join("config.resolved.toml")).unwrap();
+    assert!(resolved.contains("obs_frame = \"heading\""), "{resolved}");
+    // Flown from heading 2 rad with its own config, and with the frame overridden to the world's:
+    // the observations differ, so the flights do.
+    let fly = |extra: &[&str]| {
+        let out = bin()
+            .args(extra)
+            .args(["fly", "--controller", "policy", "--waypoints", "0,0,0;1,1,0", "--start-heading", "2.0", "--policy"])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let own = fly(&[]);
+    let world = fly(&["--set", "task.obs_frame=world"]);
+    let final_error = |s: &str| s.lines().find(|l| l.starts_with("final position error")).unwrap().to_string();
+    assert_ne!(final_error(&own), final_error(&world), "{own}\n{world}");
+    let out = bin().args(["train", "--set", "task.obs_frame=body", "--quiet", "--out"]).arg(&dir).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("obs_frame"), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -236,6 +236,7 @@ impl Controller for NmpcController {
 pub struct PolicyController {
     policy: std::sync::Arc<nn::GaussianPolicy>,
     action_map: task::ActionMap,
+    obs_frame: task::ObsFrame,
     switch_radius_m: f64,
     goals: Vec<[f64; 3]>,
     goal_yaw_rad: f64,
@@ -246,7 +247,13 @@ pub struct PolicyController {
 }
 
 impl PolicyController {
-    pub fn new(policy: std::sync::Arc<nn::GaussianPolicy>, action_map: task::ActionMap, switch_radius_m: f64) -> Result<Self, EvalError> {
+    /// `obs_frame` must be the frame the policy was trained with (`task.obs_frame` of its config).
+    pub fn new(
+        policy: std::sync::Arc<nn::GaussianPolicy>,
+        action_map: task::ActionMap,
+        obs_frame: task::ObsFrame,
+        switch_radius_m: f64,
+    ) -> Result<Self, EvalError> {
         if policy.obs_dim() != task::OBS_DIM || policy.act_dim() != task::ACT_DIM {
             return Err(EvalError::Policy(format!(
                 "policy maps {} observations to {} actions; the task needs {} → {}",
@@ -259,6 +266,7 @@ impl PolicyController {
         Ok(Self {
             policy,
             action_map,
+            obs_frame,
             switch_radius_m,
             goals: vec![],
             goal_yaw_rad: 0.0,
@@ -297,6 +305,7 @@ impl Controller for PolicyController {
         }
         task::obs::observe(
             &task::obs::ObsInputs {
+                frame: self.obs_frame,
                 vel_world: state.vel_world,
                 quat_body_to_world: state.quat_body_to_world,
                 pos_world: p,

@@ -285,6 +285,7 @@ impl Slot {
         let s = &quad.state;
         observe(
             &ObsInputs {
+                frame: cfg.obs_frame,
                 vel_world: s.vel_world,
                 quat_body_to_world: s.quat_body_to_world,
                 pos_world: s.pos_world,

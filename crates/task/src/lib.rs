@@ -21,7 +21,7 @@ pub mod reward;
 pub use action::{ActionConfig, ActionMap, ThrustMap};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use env::QuadEnv;
-pub use obs::{ACT_DIM, OBS_DIM, OBS_LAYOUT};
+pub use obs::{ObsFrame, ACT_DIM, OBS_DIM, OBS_LAYOUT};
 pub use reward::{RewardConfig, RewardTerms, TERM_NAMES};
 
 use serde::{Deserialize, Serialize};
@@ -95,6 +95,9 @@ pub struct TaskConfig {
     pub goal_world: [f64; 3],
     /// Goal heading [rad].
     pub goal_yaw_rad: f64,
+    /// Frame of the observation's velocity, attitude and position blocks: `"world"` (the paper) or
+    /// `"heading"` (turned about world z by the vehicle's heading; see `task::obs`).
+    pub obs_frame: obs::ObsFrame,
     /// Seed of the environments' random draws (each env derives its own stream from it).
     pub seed: u64,
     /// Start distribution.
@@ -117,6 +120,7 @@ impl Default for TaskConfig {
             bounds_half_extent_m: 30.0,
             goal_world: [0.0; 3],
             goal_yaw_rad: 0.0,
+            obs_frame: obs::ObsFrame::World,
             seed: 0,
             start: StartConfig::default(),
             action: ActionConfig::default(),

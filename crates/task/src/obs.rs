@@ -11,6 +11,26 @@
 //!
 //! The heading ψ is the yaw of the body x axis projected on the world x–y plane:
 //! `ψ = atan2(R[1][0], R[0][0])`.
+//!
+//! ## Frame of the vectors (`task.obs_frame`)
+//! - `world` (the paper): `v`, `R` and `p − p_goal` as above.
+//! - `heading`: the same three expressed in the vehicle's *heading frame*, the world frame turned
+//!   about world z by the vehicle's yaw ψ_h: `v_h = R_z(ψ_h)ᵀ v`, `R_h = R_z(ψ_h)ᵀ R`,
+//!   `p_h = R_z(ψ_h)ᵀ (p − p_goal)`. Body rates, the heading error (index 18) and the previous
+//!   action are unchanged. ψ_h is the twist of the attitude about world z, `2·atan2(q_z, q_w)`
+//!   (swing–twist decomposition `q = q_z(ψ_h) ⊗ q_tilt` with a horizontal tilt axis), which is
+//!   defined at any tilt short of upside down; the projected yaw ψ above is undefined when body x
+//!   points up or down, which the trained policies reach (tilts of 90–110°) in hard accelerations.
+//!
+//!   Why: the vehicle's dynamics and every reward term except the heading penalty are unchanged by
+//!   a rotation of the whole world about z (up to the PMM planner's per-axis limits). In the world
+//!   frame the network must learn the flight separately for every start heading: a policy trained
+//!   so (the seventh session's) hovers and turns slowly before it flies when it starts facing
+//!   away from the goal heading (90 % success from heading 0, 56 % from |heading| > 90°). In the
+//!   heading frame a flight looks the same whatever the heading, and the heading error alone
+//!   tells the network which way the goal heading lies. The observation still determines the
+//!   world-frame state (ψ from index 18 and the goal heading), so nothing is lost. See
+//!   docs/TASK.md.
 
 use crate::reward::wrap_pi;
 
@@ -50,9 +70,39 @@ pub fn quat_from_yaw(yaw_rad: f64) -> [f64; 4] {
     [h.cos(), 0.0, 0.0, h.sin()]
 }
 
+/// Frame of the observation's vectors (the `task.obs_frame` setting); see the module docs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObsFrame {
+    /// Velocity, attitude and position error in the world frame (the paper).
+    #[default]
+    World,
+    /// The same, turned about world z into the vehicle's heading frame.
+    Heading,
+}
+
+impl ObsFrame {
+    /// The config and metadata name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObsFrame::World => "world",
+            ObsFrame::Heading => "heading",
+        }
+    }
+}
+
+/// Twist of the attitude about world z [rad]: ψ_h with `q = q_z(ψ_h) ⊗ q_tilt`, q_tilt about a
+/// horizontal axis. `2·atan2(q_z, q_w)` wrapped to [−π, π]; equals the yaw for a level attitude.
+pub fn heading_twist_rad(q_body_to_world: [f64; 4]) -> f64 {
+    let [w, _, _, z] = q_body_to_world;
+    wrap_pi(2.0 * z.atan2(w))
+}
+
 /// What the observation is built from.
 #[derive(Debug, Clone, Copy)]
 pub struct ObsInputs {
+    /// Frame of the velocity, attitude and position blocks.
+    pub frame: ObsFrame,
     pub vel_world: [f64; 3],
     pub quat_body_to_world: [f64; 4],
     pub pos_world: [f64; 3],
@@ -67,16 +117,33 @@ pub struct ObsInputs {
 pub fn observe(s: &ObsInputs, out: &mut [f32]) {
     debug_assert_eq!(out.len(), OBS_DIM);
     let r = rotation_matrix(s.quat_body_to_world);
-    out[0] = s.vel_world[0] as f32;
-    out[1] = s.vel_world[1] as f32;
-    out[2] = s.vel_world[2] as f32;
+    let dp = [s.pos_world[0] - s.goal_world[0], s.pos_world[1] - s.goal_world[1], s.pos_world[2] - s.goal_world[2]];
+    // (cos, sin) of the frame's turn about world z: identity for the world frame.
+    let (c, sn) = match s.frame {
+        ObsFrame::World => (1.0, 0.0),
+        ObsFrame::Heading => {
+            let psi = heading_twist_rad(s.quat_body_to_world);
+            (psi.cos(), psi.sin())
+        }
+    };
+    // R_z(ψ)ᵀ x = (c x + s y, −s x + c y, z).
+    let turn = |x: [f64; 3]| [c * x[0] + sn * x[1], -sn * x[0] + c * x[1], x[2]];
+    let v = turn(s.vel_world);
+    let p = turn(dp);
+    // R_z(ψ)ᵀ R, row by row: rows 0 and 1 mix, row 2 stays.
+    let mut rf = r;
+    for j in 0..3 {
+        rf[0][j] = c * r[0][j] + sn * r[1][j];
+        rf[1][j] = -sn * r[0][j] + c * r[1][j];
+    }
     for i in 0..3 {
         for j in 0..3 {
-            out[3 + 3 * i + j] = r[i][j] as f32;
+            out[3 + 3 * i + j] = rf[i][j] as f32;
         }
     }
     for k in 0..3 {
-        out[12 + k] = (s.pos_world[k] - s.goal_world[k]) as f32;
+        out[k] = v[k] as f32;
+        out[12 + k] = p[k] as f32;
         out[15 + k] = s.omega_body[k] as f32;
     }
     out[18] = wrap_pi(yaw_of(&r) - s.goal_yaw_rad) as f32;
@@ -103,6 +170,7 @@ mod tests {
     fn values_land_in_their_slots_with_their_frames() {
         // Yawed by +90°: body x points along world y.
         let s = ObsInputs {
+            frame: ObsFrame::World,
             vel_world: [1.0, 2.0, 3.0],
             quat_body_to_world: quat_from_yaw(std::f64::consts::FRAC_PI_2),
             pos_world: [5.0, -1.0, 2.0],
@@ -134,5 +202,91 @@ mod tests {
             assert!((wrap_pi(yaw_of(&r) - yaw)).abs() < 1e-12);
             assert!((r[0][0] - yaw.cos()).abs() < 1e-12 && (r[1][0] - yaw.sin()).abs() < 1e-12);
         }
+    }
+
+    fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+        [
+            a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+        ]
+    }
+
+    fn tilted(yaw: f64) -> [f64; 4] {
+        // A 70° tilt about a horizontal axis, then the yaw.
+        let (a, b) = (0.6f64, 0.8f64);
+        let h = 0.5 * 70f64.to_radians();
+        quat_mul(quat_from_yaw(yaw), [h.cos(), a * h.sin(), b * h.sin(), 0.0])
+    }
+
+    fn inputs(frame: ObsFrame, yaw: f64, turn: f64) -> ObsInputs {
+        // A state and goal, all turned about world z by `turn`.
+        let rz = |x: [f64; 3]| [turn.cos() * x[0] - turn.sin() * x[1], turn.sin() * x[0] + turn.cos() * x[1], x[2]];
+        ObsInputs {
+            frame,
+            vel_world: rz([3.0, -1.0, 0.5]),
+            quat_body_to_world: quat_mul(quat_from_yaw(turn), tilted(yaw)),
+            pos_world: rz([5.0, -1.0, 2.0]),
+            goal_world: rz([1.0, 1.0, 1.0]),
+            goal_yaw_rad: turn,
+            omega_body: [0.1, 0.2, 0.3],
+            prev_action: [0.5, -0.5, 0.25, -0.25],
+        }
+    }
+
+    #[test]
+    fn heading_frame_is_the_world_frame_at_heading_zero() {
+        let mut w = [0f32; OBS_DIM];
+        let mut h = [0f32; OBS_DIM];
+        let level = ObsInputs { quat_body_to_world: [1.0, 0.0, 0.0, 0.0], ..inputs(ObsFrame::World, 0.0, 0.0) };
+        observe(&level, &mut w);
+        observe(&ObsInputs { frame: ObsFrame::Heading, ..level }, &mut h);
+        assert_eq!(w, h);
+    }
+
+    #[test]
+    fn heading_frame_observation_is_unchanged_by_turning_the_world_about_z() {
+        for yaw in [0.0, 1.0, 2.5, -3.0] {
+            let mut base = [0f32; OBS_DIM];
+            observe(&inputs(ObsFrame::Heading, yaw, 0.0), &mut base);
+            for turn in [0.7, 2.0, -2.9] {
+                let mut o = [0f32; OBS_DIM];
+                observe(&inputs(ObsFrame::Heading, yaw, turn), &mut o);
+                for k in 0..OBS_DIM {
+                    assert!((o[k] - base[k]).abs() < 1e-5, "yaw {yaw} turn {turn}: obs[{k}] {} vs {}", o[k], base[k]);
+                }
+                // The world frame does change (so this test can fail).
+                let (mut w0, mut w1) = ([0f32; OBS_DIM], [0f32; OBS_DIM]);
+                observe(&inputs(ObsFrame::World, yaw, 0.0), &mut w0);
+                observe(&inputs(ObsFrame::World, yaw, turn), &mut w1);
+                assert!((0..15).any(|k| (w0[k] - w1[k]).abs() > 0.1));
+            }
+        }
+    }
+
+    #[test]
+    fn heading_frame_attitude_has_no_twist_and_keeps_the_tilt() {
+        for yaw in [0.3, -2.0, 3.1] {
+            let mut o = [0f32; OBS_DIM];
+            let s = inputs(ObsFrame::Heading, yaw, 0.0);
+            observe(&s, &mut o);
+            // R_h = rotation_matrix(q_tilt): the attitude with its twist about z removed.
+            let r_tilt = rotation_matrix(tilted(0.0));
+            for i in 0..3 {
+                for j in 0..3 {
+                    assert!((o[3 + 3 * i + j] as f64 - r_tilt[i][j]).abs() < 1e-6, "yaw {yaw} R[{i}][{j}]");
+                }
+            }
+            assert!((heading_twist_rad(s.quat_body_to_world) - yaw).abs() < 1e-9);
+            // Position error turned by −yaw: its length and z are kept.
+            let n = |v: &[f32]| v.iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+            assert!((n(&o[12..15]) - (16.0f64 + 4.0 + 1.0).sqrt()).abs() < 1e-5);
+            assert!((o[14] - 1.0).abs() < 1e-6);
+        }
+        // Defined with body x pointing straight up (pitch −90°), where the projected yaw is not.
+        let h = 0.5 * std::f64::consts::FRAC_PI_2;
+        let q = quat_mul(quat_from_yaw(0.8), [h.cos(), 0.0, -h.sin(), 0.0]);
+        assert!((heading_twist_rad(q) - 0.8).abs() < 1e-9);
     }
 }

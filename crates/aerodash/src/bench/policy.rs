@@ -6,15 +6,19 @@
 //! - `policy_inference_us`: the no_std `policy` crate (`Policy::act`), the deployment path;
 //! - `policy_nn_forward_us`: our training-side forward pass (`GaussianPolicy::act_deterministic`
 //!   + `ActionMap::map`) for comparison;
-//! - `policy_tract_us`: the exported ONNX model in tract with a fixed `[1, 23]` input.
+//! - `policy_tract_us`: the exported ONNX model in tract with a fixed `[1, 23]` input (only in a
+//!   binary built with the `tract` feature).
 
 use super::{median, Figure};
 use crate::cmd::export::{reference_actions, sample_observations, Deployment};
 use crate::config::Config;
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use rand::SeedableRng;
 use std::hint::black_box;
 use std::time::Instant;
+
+/// Observations cycled through by the timings.
+const N_OBS: usize = 64;
 
 /// A random policy of the config's actor shape with a plausible normaliser.
 fn random_policy(cfg: &Config) -> Result<nn::GaussianPolicy> {
@@ -56,7 +60,6 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
     let map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / vehicle.mass_kg, cfg.sim.gravity_mps2)?;
     let dep = Deployment::new(&policy, &map, cfg, &vehicle)?;
     let mut deployed = aerodash_policy::Policy::from_bytes(&dep.to_safetensors()?)?;
-    const N_OBS: usize = 64;
     let obs = sample_observations(&policy, N_OBS, 5);
     let row = |i: usize| &obs[(i % N_OBS) * task::OBS_DIM..(i % N_OBS + 1) * task::OBS_DIM];
     let (samples, reps) = if quick { (5, 200) } else { (41, 5000) };
@@ -71,6 +74,20 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
         black_box(reference_actions(&policy, &map, black_box(row(i)), 1));
     });
 
+    #[allow(unused_mut)] // pushed to only with the `tract` feature
+    let mut figures = vec![
+        Figure::new("policy_inference_us", t_crate, "µs", format!("policy crate, 1 obs → action, {shape}, one core")),
+        Figure::new("policy_nn_forward_us", t_nn, "µs", format!("nn forward + action map, 1 obs, {shape}")),
+    ];
+    #[cfg(feature = "tract")]
+    figures.push(tract_figure(&dep, &obs, samples, reps, &shape)?);
+    Ok(figures)
+}
+
+/// `policy_tract_us`: the exported ONNX model in tract (only with the `tract` feature).
+#[cfg(feature = "tract")]
+fn tract_figure(dep: &Deployment, obs: &[f32], samples: usize, reps: usize, shape: &str) -> Result<Figure> {
+    let row = |i: usize| &obs[(i % N_OBS) * task::OBS_DIM..(i % N_OBS + 1) * task::OBS_DIM];
     let onnx_bytes = dep.to_onnx().encode();
     let plan = {
         use tract_onnx::prelude::*;
@@ -79,16 +96,12 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
             .and_then(|m| m.with_input_fact(0, f32::fact([1, task::OBS_DIM]).into()))
             .and_then(|m| m.into_optimized())
             .and_then(|m| m.into_runnable())
-            .map_err(|e| anyhow!("tract: {e:#}"))?
+            .map_err(|e| anyhow::anyhow!("tract: {e:#}"))?
     };
     let t_tract = time_per_call(samples, reps / 10, |i| {
         use tract_onnx::prelude::*;
         let input = Tensor::from_shape(&[1, task::OBS_DIM], row(i)).expect("23 values");
         black_box(plan.run(tvec!(input.into())).expect("runs"));
     });
-    Ok(vec![
-        Figure::new("policy_inference_us", t_crate, "µs", format!("policy crate, 1 obs → action, {shape}, one core")),
-        Figure::new("policy_nn_forward_us", t_nn, "µs", format!("nn forward + action map, 1 obs, {shape}")),
-        Figure::new("policy_tract_us", t_tract, "µs", format!("exported ONNX in tract, 1 obs, {shape}")),
-    ])
+    Ok(Figure::new("policy_tract_us", t_tract, "µs", format!("exported ONNX in tract, 1 obs, {shape}")))
 }

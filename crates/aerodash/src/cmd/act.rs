@@ -95,6 +95,22 @@ pub fn parse_obs_csv(text: &str) -> Result<(Vec<f32>, usize)> {
 }
 
 /// Commands through tract for `rows × 23` observations: the model's first output, `rows × 4`.
+/// Needs the `tract` cargo feature; without it, an error that says so.
+#[cfg(not(feature = "tract"))]
+pub fn tract_actions(model_path: &Path, _obs: &[f32], _rows: usize) -> Result<Vec<f32>> {
+    bail!(
+        "{}: this aerodash was built without an ONNX runtime (the `tract` cargo feature); rebuild with \
+         `cargo build --release --features tract`, or run the policy directory or its deployment file \
+         (`aerodash export --format safetensors`) instead",
+        model_path.display()
+    )
+}
+
+/// Whether this binary can run ONNX files (the `tract` feature).
+pub const HAS_TRACT: bool = cfg!(feature = "tract");
+
+/// Commands through tract for `rows × 23` observations: the model's first output, `rows × 4`.
+#[cfg(feature = "tract")]
 pub fn tract_actions(model_path: &Path, obs: &[f32], rows: usize) -> Result<Vec<f32>> {
     use tract_onnx::prelude::*;
     let model = tract_onnx::onnx()

@@ -101,10 +101,11 @@ pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> 
             let (_, f_max) = nominal.motor_thrust_range_n();
             let map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / nominal.mass_kg, cfg.sim.gravity_mps2)?;
             let radius = cfg.eval.waypoint_switch_radius_m;
-            eval::PolicyController::new(policy.clone(), map, radius)?;
+            let frame = cfg.task.obs_frame;
+            eval::PolicyController::new(policy.clone(), map, frame, radius)?;
             Ok((
                 cfg.task.substeps,
-                Box::new(move || Ok(Box::new(eval::PolicyController::new(policy.clone(), map, radius)?) as Box<dyn Controller>)),
+                Box::new(move || Ok(Box::new(eval::PolicyController::new(policy.clone(), map, frame, radius)?) as Box<dyn Controller>)),
             ))
         }
     }

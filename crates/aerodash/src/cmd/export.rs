@@ -151,6 +151,16 @@ impl Deployment {
                     .to_string(),
             ),
             ("aerodash.obs_layout", serde_json::Value::Array(obs_layout).to_string()),
+            (
+                "aerodash.obs_frame",
+                match config.task.obs_frame {
+                    task::ObsFrame::World => "world: vel, rotation and position blocks in the world frame as in aerodash.obs_layout".to_string(),
+                    task::ObsFrame::Heading => "heading: vel, rotation and position blocks turned into the heading frame, \
+                         v_h = Rz(psi)^T v, R_h = Rz(psi)^T R, p_h = Rz(psi)^T (p - p_goal) with psi = 2 atan2(q_z, q_w) \
+                         of the body-to-world quaternion [w, x, y, z] (docs/TASK.md)"
+                        .to_string(),
+                },
+            ),
             ("aerodash.action_layout", serde_json::Value::Array(action_layout).to_string()),
             (
                 "aerodash.action_map",
@@ -443,6 +453,18 @@ pub fn run(args: ExportArgs, global: &Global) -> Result<()> {
     // Read the file back with the runtime it is meant for and compare with our forward pass.
     let obs = sample_observations(&lp.policy, CHECK_ROWS, 1);
     let want = reference_actions(&lp.policy, &lp.action_map, &obs, CHECK_ROWS);
+    if matches!(args.format, Format::Onnx) && !super::act::HAS_TRACT {
+        eprintln!(
+            "export: {} {:?} policy ({}) → {} ({} bytes); not run back: this aerodash was built without the \
+             `tract` feature (check the file with scripts/check_onnx.py in onnxruntime, or rebuild with --features tract)",
+            activation_name(dep.activation),
+            dep.sizes,
+            lp.file.display(),
+            args.out.display(),
+            bytes.len()
+        );
+        return Ok(());
+    }
     let (got, runtime) = match args.format {
         Format::Onnx => (super::act::tract_actions(&args.out, &obs, CHECK_ROWS)?, "tract"),
         Format::Safetensors => (super::act::crate_actions(&bytes, &obs, CHECK_ROWS)?, "the policy crate"),

@@ -20,6 +20,9 @@ pub struct FlyArgs {
     /// Scenario file ({"scenarios": [{"id", "waypoints"}]}).
     #[arg(long, value_name = "FILE", default_value = "../shared/scenarios/paper_shapes.json")]
     pub scenarios: PathBuf,
+    /// Start heading (yaw of the body x axis from world x) [rad]; default 0. The goal heading stays 0.
+    #[arg(long, value_name = "RAD", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub start_heading: f64,
     /// Fly a vehicle sampled from sim.randomization instead of the nominal one.
     #[arg(long)]
     pub randomize_dynamics: bool,
@@ -56,7 +59,10 @@ pub fn parse_points(s: &str) -> Result<Vec<[f64; 3]>> {
 
 pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     let cfg = resolve_config(global, &args.ctl)?;
-    let task = match (&args.waypoints, &args.scenario) {
+    if !args.start_heading.is_finite() {
+        bail!("--start-heading must be a finite number of radians, got {}", args.start_heading);
+    }
+    let mut task = match (&args.waypoints, &args.scenario) {
         (Some(w), _) => eval::from_waypoints("flight", &parse_points(w)?)?,
         (None, Some(id)) => {
             let text = std::fs::read_to_string(&args.scenarios)
@@ -69,6 +75,7 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
         }
         (None, None) => bail!("give --waypoints \"x,y,z;...\" or --scenario ID"),
     };
+    task.start.heading = args.start_heading;
     let (substeps, make) = factory(&cfg, &args.ctl)?;
     let nominal = cfg.sim.resolve_vehicle()?;
     let vehicle = if args.randomize_dynamics {
