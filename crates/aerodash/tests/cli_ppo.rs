@@ -68,7 +68,12 @@ fn resume_with_set_amends_the_config_and_logs_it() {
     let out = bin().arg("train").arg("--resume").arg(&dir).arg("--quiet").output().unwrap();
     assert!(out.status.success() && String::from_utf8_lossy(&out.stdout).contains("after 5 iterations"));
     // Shape changes are refused, naming the key; so is --config.
-    for (set, key) in [("ppo.num_envs=4", "ppo.num_envs"), ("nn.actor_hidden=[8]", "[nn]"), ("ppo.gamma=2", "ppo.gamma")] {
+    for (set, key) in [
+        ("ppo.num_envs=4", "ppo.num_envs"),
+        ("nn.actor_hidden=[8]", "[nn]"),
+        ("ppo.gamma=2", "ppo.gamma"),
+        ("task.obs_frame=heading", "task.obs_frame cannot change"),
+    ] {
         let out = bin().args(["train", "--resume"]).arg(&dir).args(["--set", set, "--quiet"]).output().unwrap();
         assert!(!out.status.success(), "{set}");
         assert!(String::from_utf8_lossy(&out.stderr).contains(key), "{set}: {}", String::from_utf8_lossy(&out.stderr));

@@ -57,13 +57,21 @@ pub fn build_env(cfg: &Config) -> Result<Box<dyn ppo::VecEnv>> {
 }
 
 /// What a checkpoint's tensors and environment state are shaped by, which `--set` on `--resume`
-/// may not change: the environment, the network and the number of environments.
+/// may not change: the environment, the network, the number of environments and the observation's
+/// frame (the network was trained on it, and its normaliser's statistics are in it).
 fn refuse_shape_changes(stored: &Config, new: &Config) -> Result<()> {
     if stored.train.env != new.train.env {
         bail!("--set on --resume: train.env cannot change ({} → {})", stored.train.env, new.train.env);
     }
     if stored.ppo.num_envs != new.ppo.num_envs {
         bail!("--set on --resume: ppo.num_envs cannot change ({} → {})", stored.ppo.num_envs, new.ppo.num_envs);
+    }
+    if stored.task.obs_frame != new.task.obs_frame {
+        bail!(
+            "--set on --resume: task.obs_frame cannot change ({} → {})",
+            stored.task.obs_frame.name(),
+            new.task.obs_frame.name()
+        );
     }
     let nn = |c: &Config| toml::to_string(&c.nn).unwrap_or_default();
     if nn(stored) != nn(new) {
