@@ -96,7 +96,8 @@ pub struct TaskConfig {
     /// Goal heading [rad].
     pub goal_yaw_rad: f64,
     /// Frame of the observation's velocity, attitude and position blocks: `"world"` (the paper) or
-    /// `"heading"` (turned about world z by the vehicle's heading; see `task::obs`).
+    /// `"heading"` (turned about world z by the vehicle's heading; see `task::obs`; trained worse
+    /// in two runs, docs/TASK.md).
     pub obs_frame: obs::ObsFrame,
     /// Seed of the environments' random draws (each env derives its own stream from it).
     pub seed: u64,

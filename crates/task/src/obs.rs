@@ -29,8 +29,9 @@
 //!   away from the goal heading (90 % success from heading 0, 56 % from |heading| > 90°). In the
 //!   heading frame a flight looks the same whatever the heading, and the heading error alone
 //!   tells the network which way the goal heading lies. The observation still determines the
-//!   world-frame state (ψ from index 18 and the goal heading), so nothing is lost. See
-//!   docs/TASK.md.
+//!   world-frame state (ψ from index 18 and the goal heading), so nothing is lost. Measured,
+//!   though, it trains *worse* (two seeds: at ±20 m the policies hovered near their starts), so
+//!   the default stays `world`; docs/TASK.md has the numbers.
 
 use crate::reward::wrap_pi;
 
