@@ -34,6 +34,9 @@ pub struct FlightResult {
     pub max_speed_mps: f64,
     /// Distance from the goal at the end of the flight [m].
     pub final_position_error_m: f64,
+    /// |heading − goal heading| at the end of the flight, wrapped to [0, π] [rad] (heading: the yaw
+    /// of the body x axis, as in the task's observation). Not part of success.
+    pub final_heading_error_rad: f64,
     pub out_of_bounds: bool,
     /// RMSE of the position to the controller's reference over the flight [m] (null without one).
     pub rmse_to_reference_m: Option<f64>,
@@ -83,6 +86,7 @@ pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSet
         time_ratio: None,
         max_speed_mps: 0.0,
         final_position_error_m: f64::NAN,
+        final_heading_error_rad: f64::NAN,
         out_of_bounds: false,
         rmse_to_reference_m: None,
         duration_s: steps as f64 * control_dt,
@@ -153,6 +157,7 @@ pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSet
             settled_run = 0;
         }
         result.final_position_error_m = d;
+        result.final_heading_error_rad = task::reward::wrap_pi(s.yaw_rad() - task.goal.heading).abs();
     }
     if n_ref > 0 {
         result.rmse_to_reference_m = Some((sq_err / n_ref as f64).sqrt());

@@ -134,6 +134,8 @@ pub struct Summary {
     pub p90_time_ratio: Option<f64>,
     pub arrived_rate: f64,
     pub out_of_bounds_rate: f64,
+    /// Median of `final_heading_error_rad` over the flights without a simulator error (null if none).
+    pub median_final_heading_error_rad: Option<f64>,
 }
 
 /// Quantile by linear interpolation of sorted values.
@@ -158,6 +160,11 @@ pub fn summarize(results: &[FlightResult]) -> Summary {
         p90_time_ratio: quantile(&ratios, 0.9),
         arrived_rate: frac(ratios.len()),
         out_of_bounds_rate: frac(results.iter().filter(|r| r.out_of_bounds).count()),
+        median_final_heading_error_rad: {
+            let mut h: Vec<f64> = results.iter().map(|r| r.final_heading_error_rad).filter(|h| h.is_finite()).collect();
+            h.sort_by(|a, b| a.total_cmp(b));
+            quantile(&h, 0.5)
+        },
     }
 }
 
@@ -236,6 +243,7 @@ fn failed(task: &FlightTask, error: String) -> FlightResult {
         time_ratio: None,
         max_speed_mps: 0.0,
         final_position_error_m: f64::NAN,
+        final_heading_error_rad: f64::NAN,
         out_of_bounds: false,
         rmse_to_reference_m: None,
         duration_s: 0.0,

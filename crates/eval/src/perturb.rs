@@ -404,6 +404,11 @@ mod tests {
         let setup = EvalSetup { randomize_dynamics: false, ..setup };
         let n = evaluate_perturbed(&tasks, &make, &setup, &Perturbation::Nominal, HOLD).unwrap();
         assert!(n.iter().all(|r| r.success), "{n:?}");
+        // Zero rates hold the start heading (random in ±π), so that is the final heading error.
+        for (t, r) in tasks.iter().zip(&n) {
+            let want = task::reward::wrap_pi(t.start.heading - t.goal.heading).abs();
+            assert!(want > 0.05 && (r.final_heading_error_rad - want).abs() < 1e-3, "{t:?} {r:?}");
+        }
         let h = evaluate_perturbed(&tasks, &make, &setup, &Perturbation::Mass { scale: 1.3 }, HOLD).unwrap();
         assert!(h.iter().all(|r| !r.success && r.final_position_error_m > 1.0), "{h:?}");
     }

@@ -103,6 +103,7 @@ fn summary_and_quantiles() {
         time_ratio: ratio,
         max_speed_mps: 0.0,
         final_position_error_m: 0.0,
+        final_heading_error_rad: if ok { 0.1 } else { f64::NAN },
         out_of_bounds: !ok,
         rmse_to_reference_m: None,
         duration_s: 1.0,
@@ -112,6 +113,8 @@ fn summary_and_quantiles() {
     assert_eq!(s.success_rate, 0.75);
     assert_eq!(s.median_time_ratio, Some(1.2));
     assert_eq!(s.arrived_rate, 0.75);
+    // The heading median skips the NaN of the failed flight.
+    assert_eq!(s.median_final_heading_error_rad, Some(0.1));
 }
 
 #[test]

@@ -98,6 +98,7 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     println!("top speed             {:.2} m/s", res.max_speed_mps);
     println!("rmse to reference     {} m", fmt(res.rmse_to_reference_m));
     println!("final position error  {:.3} m", res.final_position_error_m);
+    println!("final heading error   {:.3} rad", res.final_heading_error_rad);
     println!("out of bounds         {}", res.out_of_bounds);
     println!("success               {}", res.success);
     if let Some(st) = controller.solve_stats() {
