@@ -119,24 +119,23 @@ pub fn observe(s: &ObsInputs, out: &mut [f32]) {
     debug_assert_eq!(out.len(), OBS_DIM);
     let r = rotation_matrix(s.quat_body_to_world);
     let dp = [s.pos_world[0] - s.goal_world[0], s.pos_world[1] - s.goal_world[1], s.pos_world[2] - s.goal_world[2]];
-    // (cos, sin) of the frame's turn about world z: identity for the world frame.
-    let (c, sn) = match s.frame {
-        ObsFrame::World => (1.0, 0.0),
+    let (v, p, rf) = match s.frame {
+        // The values as they are (no arithmetic: the paper's observation, bit for bit).
+        ObsFrame::World => (s.vel_world, dp, r),
         ObsFrame::Heading => {
             let psi = heading_twist_rad(s.quat_body_to_world);
-            (psi.cos(), psi.sin())
+            let (c, sn) = (psi.cos(), psi.sin());
+            // R_z(ψ)ᵀ x = (c x + s y, −s x + c y, z).
+            let turn = |x: [f64; 3]| [c * x[0] + sn * x[1], -sn * x[0] + c * x[1], x[2]];
+            // R_z(ψ)ᵀ R, row by row: rows 0 and 1 mix, row 2 stays.
+            let mut rf = r;
+            for j in 0..3 {
+                rf[0][j] = c * r[0][j] + sn * r[1][j];
+                rf[1][j] = -sn * r[0][j] + c * r[1][j];
+            }
+            (turn(s.vel_world), turn(dp), rf)
         }
     };
-    // R_z(ψ)ᵀ x = (c x + s y, −s x + c y, z).
-    let turn = |x: [f64; 3]| [c * x[0] + sn * x[1], -sn * x[0] + c * x[1], x[2]];
-    let v = turn(s.vel_world);
-    let p = turn(dp);
-    // R_z(ψ)ᵀ R, row by row: rows 0 and 1 mix, row 2 stays.
-    let mut rf = r;
-    for j in 0..3 {
-        rf[0][j] = c * r[0][j] + sn * r[1][j];
-        rf[1][j] = -sn * r[0][j] + c * r[1][j];
-    }
     for i in 0..3 {
         for j in 0..3 {
             out[3 + 3 * i + j] = rf[i][j] as f32;

@@ -451,8 +451,6 @@ pub fn run(args: ExportArgs, global: &Global) -> Result<()> {
     };
     nn::io::write_atomic(&args.out, &bytes).with_context(|| format!("cannot write {}", args.out.display()))?;
     // Read the file back with the runtime it is meant for and compare with our forward pass.
-    let obs = sample_observations(&lp.policy, CHECK_ROWS, 1);
-    let want = reference_actions(&lp.policy, &lp.action_map, &obs, CHECK_ROWS);
     if matches!(args.format, Format::Onnx) && !super::act::HAS_TRACT {
         eprintln!(
             "export: {} {:?} policy ({}) → {} ({} bytes); not run back: this aerodash was built without the \
@@ -465,6 +463,8 @@ pub fn run(args: ExportArgs, global: &Global) -> Result<()> {
         );
         return Ok(());
     }
+    let obs = sample_observations(&lp.policy, CHECK_ROWS, 1);
+    let want = reference_actions(&lp.policy, &lp.action_map, &obs, CHECK_ROWS);
     let (got, runtime) = match args.format {
         Format::Onnx => (super::act::tract_actions(&args.out, &obs, CHECK_ROWS)?, "tract"),
         Format::Safetensors => (super::act::crate_actions(&bytes, &obs, CHECK_ROWS)?, "the policy crate"),
