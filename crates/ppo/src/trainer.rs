@@ -306,6 +306,15 @@ impl Trainer {
             }
             learner.obs_norm.asinh_scale = nn_cfg.obs_asinh_scale.clone();
         }
+        if !nn_cfg.obs_std_min.is_empty() {
+            if nn_cfg.obs_std_min.len() != od {
+                return Err(PpoError::Config(format!(
+                    "nn.obs_std_min has {} values but the environment observes {od}",
+                    nn_cfg.obs_std_min.len()
+                )));
+            }
+            learner.obs_norm.var_min = nn_cfg.obs_std_min.iter().map(|&s| f64::from(s) * f64::from(s)).collect();
+        }
         Ok(Self {
             buf: Rollout::new(n, cfg.rollout_steps, od, ad, cfg.minibatch_size),
             step: StepBuffers::new(n, od),
