@@ -113,6 +113,7 @@ pub fn normalise_with(mean: &[f32], inv_std: &[f32], clip: f32, asinh_scale: &[f
 
 #[cfg(test)]
 mod tests {
+    use super::*;
 
     #[test]
     fn variance_floor_holds_the_stored_variance_up() {
@@ -133,8 +134,6 @@ mod tests {
         assert_eq!(a[1], -10.0);
         assert!((b[1] + 1.0).abs() < 1e-3, "{}", b[1]);
     }
-
-    use super::*;
 
     #[test]
     fn batched_update_matches_direct_statistics() {

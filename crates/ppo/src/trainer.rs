@@ -954,6 +954,22 @@ mod tests {
     }
 
     #[test]
+    fn obs_std_floor_reaches_the_normaliser_and_its_length_is_checked() {
+        let (cfg, mut nn_cfg) = small_cfg(64 * 64);
+        let od = env(&cfg).obs_dim();
+        let floor = 3.0f32; // far above the point-mass observations' spread on dimension 0
+        nn_cfg.obs_std_min = vec![0.0; od];
+        nn_cfg.obs_std_min[0] = floor;
+        let mut t = Trainer::new(cfg.clone(), nn_cfg.clone(), env(&cfg), &tmp("std_floor"), "").unwrap();
+        t.train_iteration().unwrap();
+        assert_eq!(t.learner.obs_norm.var[0], f64::from(floor) * f64::from(floor));
+        assert!(t.learner.obs_norm.var[1] < 9.0, "{}", t.learner.obs_norm.var[1]);
+        nn_cfg.obs_std_min = vec![0.5; od + 1];
+        let e = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("std_floor_len"), "").err().unwrap();
+        assert!(e.to_string().contains("nn.obs_std_min"), "{e}");
+    }
+
+    #[test]
     fn invalid_config_names_field() {
         let (mut cfg, nn_cfg) = small_cfg(1000);
         cfg.gamma = 1.5;
