@@ -42,7 +42,19 @@ pub struct FlightResult {
     pub rmse_to_reference_m: Option<f64>,
     /// Flight duration simulated [s].
     pub duration_s: f64,
+    /// First time within each of `eval.approach_radii_m` of the final goal (in that order).
+    pub approach: Vec<Approach>,
     pub error: Option<String>,
+}
+
+/// When a flight first came within one approach radius of its final goal.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Approach {
+    pub radius_m: f64,
+    /// First time within `radius_m` [s] (null if never).
+    pub time_s: Option<f64>,
+    /// `time_s / pmm_time_s` (null if never).
+    pub time_ratio: Option<f64>,
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -90,6 +102,7 @@ pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSet
         out_of_bounds: false,
         rmse_to_reference_m: None,
         duration_s: steps as f64 * control_dt,
+        approach: e.approach_radii_m.iter().map(|&radius_m| Approach { radius_m, time_s: None, time_ratio: None }).collect(),
         error: None,
     };
     let mut log = Vec::new();
@@ -143,6 +156,10 @@ pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSet
         if arrival_step.is_none() && d <= e.arrival_radius_m {
             arrival_step = Some(k);
             result.arrival_time_s = Some(t1);
+        }
+        for a in result.approach.iter_mut().filter(|a| a.time_s.is_none() && d <= a.radius_m) {
+            a.time_s = Some(t1);
+            a.time_ratio = Some(t1 / setup.pmm_time_s.max(1e-9));
         }
         if (0..3).any(|i| s.pos_world[i] < lo[i] || s.pos_world[i] > hi[i]) {
             result.out_of_bounds = true;

@@ -21,7 +21,7 @@ pub mod report;
 pub mod tasks;
 
 pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController};
-pub use flight::{fly, pmm_time, FlightResult, FlightSetup, LogRow};
+pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow};
 pub use tasks::{from_waypoints, parse_scenarios, parse_tasks, random_tasks, FlightTask};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
@@ -71,6 +71,11 @@ pub struct EvalConfig {
     pub waypoint_switch_radius_m: f64,
     /// Control period of the NMPC [s] (a whole number of simulator steps).
     pub control_period_s: f64,
+    /// Approach radii [m]: each flight also records the first time within each of these distances of
+    /// the final goal, and the summary the median of that time over the PMM time (where the time
+    /// ratio accumulates: far from the goal or in the last metres). Reported, not judged; may be
+    /// empty.
+    pub approach_radii_m: Vec<f64>,
 }
 
 impl Default for EvalConfig {
@@ -85,6 +90,7 @@ impl Default for EvalConfig {
             bounds_margin_m: 10.0,
             waypoint_switch_radius_m: 1.0,
             control_period_s: 0.01,
+            approach_radii_m: vec![5.0, 2.0, 1.0],
         }
     }
 }
@@ -104,6 +110,9 @@ impl EvalConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(EvalError::Invalid { field, reason: format!("must be finite and > 0, got {v}") });
             }
+        }
+        if let Some(r) = self.approach_radii_m.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+            return Err(EvalError::Invalid { field: "eval.approach_radii_m", reason: format!("every radius must be finite and > 0, got {r}") });
         }
         if !(self.time_margin_s.is_finite() && self.time_margin_s >= 0.0) {
             return Err(EvalError::Invalid { field: "eval.time_margin_s", reason: "must be ≥ 0".into() });
@@ -136,6 +145,18 @@ pub struct Summary {
     pub out_of_bounds_rate: f64,
     /// Median of `final_heading_error_rad` over the flights without a simulator error (null if none).
     pub median_final_heading_error_rad: Option<f64>,
+    /// Per approach radius (`eval.approach_radii_m`, in the flights' order): the share of flights
+    /// that came within it and the median of their time to it over the PMM time.
+    pub approach: Vec<ApproachSummary>,
+}
+
+/// Summary of one approach radius.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ApproachSummary {
+    pub radius_m: f64,
+    pub reached_rate: f64,
+    /// Median of `time_s / pmm_time_s` over the flights that reached the radius (null if none).
+    pub median_time_ratio: Option<f64>,
 }
 
 /// Quantile by linear interpolation of sorted values.
@@ -165,7 +186,28 @@ pub fn summarize(results: &[FlightResult]) -> Summary {
             h.sort_by(|a, b| a.total_cmp(b));
             quantile(&h, 0.5)
         },
+        approach: approach_summary(results),
     }
+}
+
+/// The approach summary: radii taken from the first result that has any (all flights of one
+/// evaluation share `eval.approach_radii_m`).
+fn approach_summary(results: &[FlightResult]) -> Vec<ApproachSummary> {
+    let n = results.len();
+    let radii: Vec<f64> = results.iter().find(|r| !r.approach.is_empty()).map(|r| r.approach.iter().map(|a| a.radius_m).collect()).unwrap_or_default();
+    radii
+        .iter()
+        .enumerate()
+        .map(|(i, &radius_m)| {
+            let mut ratios: Vec<f64> = results.iter().filter_map(|r| r.approach.get(i).and_then(|a| a.time_ratio)).collect();
+            ratios.sort_by(|a, b| a.total_cmp(b));
+            ApproachSummary {
+                radius_m,
+                reached_rate: if n > 0 { ratios.len() as f64 / n as f64 } else { f64::NAN },
+                median_time_ratio: quantile(&ratios, 0.5),
+            }
+        })
+        .collect()
 }
 
 /// Per-task seed for the randomised vehicle (splitmix64 of seed and index).
@@ -247,6 +289,7 @@ fn failed(task: &FlightTask, error: String) -> FlightResult {
         out_of_bounds: false,
         rmse_to_reference_m: None,
         duration_s: 0.0,
+        approach: Vec::new(),
         error: Some(error),
     }
 }

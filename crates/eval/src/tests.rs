@@ -34,7 +34,19 @@ fn nmpc_hovers_and_flies_a_short_line_in_the_full_simulator() {
     let r = evaluate(&tasks, &f, &s).unwrap();
     for x in &r {
         assert!(x.success, "{x:?}");
+        // Approach times: one per `eval.approach_radii_m` (5, 2, 1 m), in order, each reached no
+        // later than the next smaller radius and the 0.5 m arrival. The 6 m line starts outside
+        // 5 m, so its 5 m time is after the start; the 3.9 m diagonal starts inside it.
+        let radii: Vec<f64> = x.approach.iter().map(|a| a.radius_m).collect();
+        assert_eq!(radii, eval_cfg.approach_radii_m);
+        let times: Vec<f64> = x.approach.iter().map(|a| a.time_s.unwrap()).chain(x.arrival_time_s).collect();
+        assert!(times.windows(2).all(|w| w[0] <= w[1]), "{times:?}");
+        for a in &x.approach {
+            assert!((a.time_ratio.unwrap() - a.time_s.unwrap() / x.pmm_time_s).abs() < 1e-12);
+        }
     }
+    assert!(r[0].approach[0].time_s.unwrap() > 0.2, "{:?}", r[0].approach);
+    assert_eq!(r[1].approach[0].time_s, Some(0.01), "{:?}", r[1].approach);
     // The 6 m line: arrival close to the PMM time and a tight track. (The 0.7 s diagonal asks for
     // 3.5 g from rest in a few tenths of a second, which the 50 ms motors cannot follow as closely.)
     assert!(r[0].arrival_time_s.unwrap() < r[0].pmm_time_s + 0.3, "{:?}", r[0]);
@@ -96,6 +108,10 @@ fn summary_and_quantiles() {
     assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0], 0.5), Some(2.5));
     assert_eq!(quantile(&[], 0.5), None);
     let mk = |ok: bool, ratio: Option<f64>| FlightResult {
+        approach: vec![
+            Approach { radius_m: 5.0, time_s: Some(0.5), time_ratio: Some(if ok { 0.5 } else { 0.9 }) },
+            Approach { radius_m: 1.0, time_s: ratio, time_ratio: ratio.map(|r| r - 0.1) },
+        ],
         id: "x".into(),
         success: ok,
         arrival_time_s: ratio,
@@ -115,12 +131,19 @@ fn summary_and_quantiles() {
     assert_eq!(s.arrived_rate, 0.75);
     // The heading median skips the NaN of the failed flight.
     assert_eq!(s.median_final_heading_error_rad, Some(0.1));
+    // Approach: every flight came within 5 m (ratios 0.5, 0.9, 0.5, 0.5), three within 1 m.
+    assert_eq!(s.approach.len(), 2);
+    assert_eq!((s.approach[0].radius_m, s.approach[0].reached_rate, s.approach[0].median_time_ratio), (5.0, 1.0, Some(0.5)));
+    assert_eq!(s.approach[1].reached_rate, 0.75);
+    assert!((s.approach[1].median_time_ratio.unwrap() - 1.1).abs() < 1e-12);
 }
 
 #[test]
 fn config_validation_names_fields() {
     let e = EvalConfig { arrival_radius_m: 0.0, ..Default::default() }.validate().unwrap_err();
     assert!(e.to_string().contains("arrival_radius_m"));
+    let e = EvalConfig { approach_radii_m: vec![2.0, f64::NAN], ..Default::default() }.validate().unwrap_err();
+    assert!(e.to_string().contains("approach_radii_m"), "{e}");
     let e = EvalConfig { control_period_s: 0.0105, ..Default::default() }.substeps(0.001).unwrap_err();
     assert!(e.to_string().contains("control_period_s"));
 }

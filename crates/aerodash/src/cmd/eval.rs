@@ -104,5 +104,13 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
         f(summary.p90_time_ratio),
         t0.elapsed().as_secs_f64()
     );
+    if !summary.approach.is_empty() {
+        let parts: Vec<String> = summary
+            .approach
+            .iter()
+            .map(|a| format!("{} m: {} ({:.1} % reached)", a.radius_m, f(a.median_time_ratio), 100.0 * a.reached_rate))
+            .collect();
+        println!("{name}: time to within r of the goal over the PMM time, median: {}", parts.join(", "));
+    }
     Ok(())
 }

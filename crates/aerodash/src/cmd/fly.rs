@@ -95,6 +95,9 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     println!("pmm time              {:.3} s", res.pmm_time_s);
     println!("arrival time          {} s", fmt(res.arrival_time_s));
     println!("time ratio            {}", fmt(res.time_ratio));
+    for a in &res.approach {
+        println!("{:<22}{} s", format!("within {} m", a.radius_m), fmt(a.time_s));
+    }
     println!("top speed             {:.2} m/s", res.max_speed_mps);
     println!("rmse to reference     {} m", fmt(res.rmse_to_reference_m));
     println!("final position error  {:.3} m", res.final_position_error_m);
