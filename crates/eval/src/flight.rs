@@ -159,7 +159,6 @@ pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSet
         }
         for a in result.approach.iter_mut().filter(|a| a.time_s.is_none() && d <= a.radius_m) {
             a.time_s = Some(t1);
-            a.time_ratio = Some(t1 / setup.pmm_time_s.max(1e-9));
         }
         if (0..3).any(|i| s.pos_world[i] < lo[i] || s.pos_world[i] > hi[i]) {
             result.out_of_bounds = true;
@@ -179,7 +178,11 @@ pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSet
     if n_ref > 0 {
         result.rmse_to_reference_m = Some((sq_err / n_ref as f64).sqrt());
     }
-    result.time_ratio = result.arrival_time_s.map(|a| a / setup.pmm_time_s.max(1e-9));
+    let ratio = |t: Option<f64>| t.map(|t| t / setup.pmm_time_s.max(1e-9));
+    result.time_ratio = ratio(result.arrival_time_s);
+    for a in &mut result.approach {
+        a.time_ratio = ratio(a.time_s);
+    }
     // Success: arrived, never out of bounds, and the whole last `settle_window_s` within the
     // settle radius and under the settle speed.
     result.success = result.error.is_none()

@@ -4,7 +4,8 @@
 //! - [`controller`]: the [`Controller`] interface with the NMPC tracking a PMM plan
 //!   ([`NmpcController`]) and the learned policy flying waypoint to waypoint ([`PolicyController`]).
 //! - [`flight`]: flying one task in the full simulator (1 ms RK4, motors, rate controller) and
-//!   judging it: arrival time, top speed, RMSE to the reference, success.
+//!   judging it: arrival time, approach times (first within 5 / 2 / 1 m), top speed, RMSE to the
+//!   reference, success.
 //! - [`evaluate`]: many tasks in parallel (rayon), reproducible from the seed whatever the thread
 //!   count, with optional per-task domain randomisation, and the summary.
 //! - [`perturb`]: robustness — the flown vehicle differs from the nominal one (motor time constant,
