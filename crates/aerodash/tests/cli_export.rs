@@ -461,3 +461,48 @@ fn compressed_observations_give_the_same_commands_through_every_runtime() {
     assert!(max_abs_diff(&uncompressed, &want) > 1e-2);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `aerodash average`: the snapshots of a run window are averaged into a policy directory that
+/// `act` loads, equal to `nn::GaussianPolicy::average` of the same files; bad inputs are refused.
+#[test]
+fn average_writes_the_mean_policy_of_a_run_window() {
+    let run = temp_dir("average");
+    let snaps = run.join("snapshots");
+    std::fs::create_dir_all(&snaps).unwrap();
+    let mut kept = Vec::new();
+    for (i, steps) in [100u64, 200, 300].into_iter().enumerate() {
+        let d = run.join(format!("p{i}"));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = make_policy(&d, 16, nn::Activation::Relu, false, 40 + i as u64);
+        std::fs::copy(d.join("policy.safetensors"), snaps.join(format!("policy_{steps:012}.safetensors"))).unwrap();
+        std::fs::copy(d.join("config.resolved.toml"), run.join("config.resolved.toml")).unwrap();
+        kept.push(p);
+    }
+    let out_dir = run.join("avg");
+    let out = run_ok(aerodash().arg("average").arg("--run").arg(&run).args(["--from-steps", "150", "--to-steps", "300", "--out"]).arg(&out_dir));
+    assert!(stderr(&out).contains("averaged 2 policies"), "{}", stderr(&out));
+    let got = nn::GaussianPolicy::load(&out_dir.join("policy.safetensors")).unwrap();
+    assert_eq!(got, nn::GaussianPolicy::average(&kept[1..]).unwrap());
+    assert_ne!(got, kept[1]);
+    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("average.json")).unwrap()).unwrap();
+    let steps: Vec<u64> = record["inputs"].as_array().unwrap().iter().map(|i| i["env_steps"].as_u64().unwrap()).collect();
+    assert_eq!(steps, vec![200, 300]);
+    assert_eq!(std::fs::read(out_dir.join("config.resolved.toml")).unwrap(), std::fs::read(run.join("config.resolved.toml")).unwrap());
+    // The averaged directory runs like any policy directory.
+    let csv = run.join("obs.csv");
+    write_obs_csv(&csv, &observations(&got, 1, 3));
+    assert_eq!(act(&out_dir, &csv, &run.join("act.csv")).len(), 4);
+    // Listed inputs work the same way.
+    let listed = run.join("avg2");
+    run_ok(aerodash().arg("average").arg(snaps.join("policy_000000000200.safetensors")).arg(snaps.join("policy_000000000300.safetensors")).arg("--out").arg(&listed));
+    assert_eq!(std::fs::read(listed.join("policy.safetensors")).unwrap(), std::fs::read(out_dir.join("policy.safetensors")).unwrap());
+    // An empty window, and policies of two architectures, are refused with a non-zero exit.
+    let bad = aerodash().arg("average").arg("--run").arg(&run).args(["--from-steps", "400", "--out"]).arg(run.join("x")).output().unwrap();
+    assert!(!bad.status.success() && stderr(&bad).contains("no snapshot"), "{}", stderr(&bad));
+    let other = run.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    make_policy(&other, 8, nn::Activation::Relu, false, 9);
+    let bad = aerodash().arg("average").arg(&other).arg(run.join("p0")).arg("--out").arg(run.join("y")).output().unwrap();
+    assert!(!bad.status.success() && stderr(&bad).contains("sizes"), "{}", stderr(&bad));
+    let _ = std::fs::remove_dir_all(&run);
+}
