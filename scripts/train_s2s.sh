@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
-# Reproduces the training of policies/s2s (seventh session): three legs in one run directory.
-# The shipped weights are leg 3's 112 M-step snapshot (RUN_DIR/snapshots/policy_000112000000.safetensors),
-# chosen on 1000 eval tasks of seed 2 (policies/s2s/README.md).
+# Reproduces the training of policies/s2s (tenth and eleventh sessions): three legs in one run
+# directory. The shipped weights are leg 3's 112 M-step snapshot
+# (RUN_DIR/snapshots/policy_000112000000.safetensors), chosen on 1000 eval tasks of seed 2 and
+# confirmed on seeds 1 and 3 (policies/s2s/README.md).
 #   scripts/train_s2s.sh [RUN_DIR]        (default runs/s2s; AERODASH=path/to/aerodash to choose the binary)
-# About 80 minutes on the project's 2-core VM: an estimate, 120 M steps at leg 1's measured 24.5 k
-# steps/s; legs 2-3 were only timed on one thread beside another run (10.3-10.7 k steps/s).
+# About 2 h 05 min on the project's 2-core AMD EPYC VM: an estimate, 120 M steps at the 16.0-16.3 k
+# steps/s measured there on two threads (legs 2 and 3 took 1 284 s and 1 305 s; leg 1 5 734 s,
+# partly on one thread beside other runs). The Intel VM of earlier sessions ran leg 1 at 24.5 k.
 #
-# Leg 1 is configs/default.toml for 80 M steps (learning rate 5e-4 -> 2e-5, sigma floor 0.1).
+# Leg 1 is configs/default.toml for 80 M steps (learning rate 5e-4 -> 2e-5, sigma floor 0.1,
+# acceleration penalty K_a = -0.05 instead of the paper's -0.15).
 # Legs 2-3 resume it with a lower exploration noise and a low learning rate: the deterministic
 # policy's hover offset, and with it the success rate, fell as sigma fell (docs/PPO.md,
 # "Fine-tuning legs"). Each `--set` is logged in RUN_DIR/amendments.log. The learning rate of a leg
