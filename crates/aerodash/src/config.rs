@@ -145,6 +145,23 @@ mod tests {
         assert!(Config::load(None, &["a..b=1".into()]).is_err());
     }
 
+    /// The acceleration penalty is the one deliberate reward change of `configs/default.toml`
+    /// (docs/TASK.md): the code default and `configs/paper.toml` keep the paper's K_a, and the
+    /// shipped policy was trained with `configs/default.toml`'s reward, term for term.
+    #[test]
+    fn committed_configs_load_and_the_shipped_policy_used_the_default_reward() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let default = Config::load(Some(&root.join("configs/default.toml")), &[]).unwrap();
+        let paper = Config::load(Some(&root.join("configs/paper.toml")), &[]).unwrap();
+        assert_eq!(default.task.reward.k_acc, -0.05);
+        assert_eq!(paper.task.reward.k_acc, -0.15);
+        assert_eq!(Config::default().task.reward.k_acc, -0.15);
+        let shipped = Config::load(Some(&root.join("policies/s2s/config.resolved.toml")), &[]).unwrap();
+        assert_eq!(shipped.task, default.task);
+        assert_eq!(shipped.sim, default.sim);
+        assert_eq!(shipped.nn, default.nn);
+    }
+
     #[test]
     fn defaults_round_trip() {
         let cfg = Config::default();
