@@ -164,6 +164,8 @@ struct Run {
     dir: PathBuf,
     metrics: TrainingMetrics,
     curriculum: Option<bool>,
+    /// The run's resolved config as a TOML table, when readable (for the list of differences).
+    config: Option<toml::Table>,
 }
 
 /// Fig. 3: one policy's rollouts from random starts to a hover at the origin.
@@ -197,8 +199,10 @@ fn read_run(dir: &Path, flag: &str) -> Result<Run> {
     let path = dir.join("metrics.csv");
     let metrics = TrainingMetrics::read(&path).with_context(|| format!("{flag} {}", dir.display()))?;
     let cfg_path = dir.join("config.resolved.toml");
-    let curriculum = cfg_path.is_file().then(|| Config::load(Some(&cfg_path), &[]).ok()).flatten().map(|c| c.task.curriculum.enabled);
-    Ok(Run { dir: dir.to_path_buf(), metrics, curriculum })
+    let loaded = cfg_path.is_file().then(|| Config::load(Some(&cfg_path), &[]).ok()).flatten();
+    let curriculum = loaded.as_ref().map(|c| c.task.curriculum.enabled);
+    let config = loaded.and_then(|c| c.to_toml().ok()).and_then(|t| t.parse::<toml::Table>().ok());
+    Ok(Run { dir: dir.to_path_buf(), metrics, curriculum, config })
 }
 
 pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
@@ -687,6 +691,16 @@ fn write_ablation(md: &mut String, figs: &Figures, main: Option<&Run>, ablation:
     if a.curriculum == Some(true) || m.curriculum == Some(false) {
         let _ = writeln!(md, "\n**Warning:** the runs' configs do not match their labels (see the curriculum settings above).");
     }
+    if let (Some(mc), Some(ac)) = (&m.config, &a.config) {
+        let diffs = config_differences(mc, ac);
+        let list: Vec<String> = diffs.iter().map(|(k, x, y)| format!("`{k}` ({x} / {y})")).collect();
+        let _ = writeln!(
+            md,
+            "- The two runs' resolved configs (with / without curriculum) differ in {} key(s): {}.",
+            list.len(),
+            if list.is_empty() { "none".to_string() } else { list.join(", ") }
+        );
+    }
     let chart = |title: &str, col: &str, y: &str| plot::LineChart {
         title: title.into(),
         x_label: "environment steps".into(),
@@ -708,6 +722,30 @@ fn write_ablation(md: &mut String, figs: &Figures, main: Option<&Run>, ablation:
     );
     source(md, command, &format!("Fig. 2 (`{f}`, from the runs' metrics.csv)"));
     Ok(())
+}
+
+/// The leaf keys (dotted paths) whose values differ between two config tables, in key order,
+/// with both values as TOML text (`—` where a key is missing on one side).
+fn config_differences(a: &toml::Table, b: &toml::Table) -> Vec<(String, String, String)> {
+    fn walk(prefix: &str, a: Option<&toml::Value>, b: Option<&toml::Value>, out: &mut Vec<(String, String, String)>) {
+        match (a, b) {
+            (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                for k in keys {
+                    let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    walk(&path, x.get(k), y.get(k), out);
+                }
+            }
+            (x, y) if x != y => {
+                let show = |v: Option<&toml::Value>| v.map(|v| v.to_string()).unwrap_or_else(|| "—".into());
+                out.push((prefix.to_string(), show(x), show(y)));
+            }
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    walk("", Some(&toml::Value::Table(a.clone())), Some(&toml::Value::Table(b.clone())), &mut out);
+    out
 }
 
 fn write_rollouts(md: &mut String, figs: &Figures, main: &Rollouts, abl: Option<&Rollouts>, have_ablation: bool, s: &Sizes, command: &str) -> Result<()> {
@@ -815,4 +853,21 @@ fn write_robustness(md: &mut String, rows: &[RobustRow], s: &Sizes, command: &st
         let _ = writeln!(md, "| {} | {ps} | {pa} | {pr} | {ns} | {na} | {nr} |", r.label);
     }
     source(md, command, "Robustness table");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::config_differences;
+
+    #[test]
+    fn config_differences_lists_changed_added_and_removed_leaves() {
+        let a: toml::Table = "[task.reward]\nk_acc = -0.05\nscale = 0.02\n[task.curriculum]\nenabled = true\n[ppo]\nseed = 1\n".parse().unwrap();
+        let b: toml::Table = "[task.reward]\nk_acc = -0.15\nscale = 0.02\n[task.curriculum]\nenabled = false\n[ppo]\nseed = 1\nextra = [1, 2]\n".parse().unwrap();
+        let d = config_differences(&a, &b);
+        let keys: Vec<&str> = d.iter().map(|(k, _, _)| k.as_str()).collect();
+        assert_eq!(keys, ["ppo.extra", "task.curriculum.enabled", "task.reward.k_acc"]);
+        assert_eq!(d[0].1, "—");
+        assert_eq!((d[2].1.as_str(), d[2].2.as_str()), ("-0.05", "-0.15"));
+        assert!(config_differences(&a, &a).is_empty());
+    }
 }
