@@ -41,6 +41,13 @@ fn train_writes_a_run_and_resumes() {
     // Starting a fresh run over an existing one is refused.
     let out = bin().arg("train").args(TINY).arg("--out").arg(&dir).arg("--quiet").output().unwrap();
     assert!(!out.status.success());
+    // `--replot` redraws the curves from metrics.csv alone, and refuses a directory without one.
+    std::fs::remove_file(dir.join("curves.png")).unwrap();
+    let out = bin().arg("train").arg("--replot").arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::metadata(dir.join("curves.png")).unwrap().len() > 1000);
+    let out = bin().arg("train").arg("--replot").arg(dir.join("no_such_run")).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("no metrics.csv"));
     std::fs::remove_dir_all(&dir).ok();
 }
 

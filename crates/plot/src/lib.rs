@@ -153,6 +153,9 @@ fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     Some((lo - pad, hi + pad))
 }
 
+/// Series with more points than this are drawn 1 px wide (see [`draw_line_chart`]).
+const DENSE_POINTS: usize = 400;
+
 fn draw_line_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &LineChart) -> Result<(), String> {
     let xs = range(c.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let ys = range(c.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
@@ -177,8 +180,13 @@ fn draw_line_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &LineCh
         let col = color(i);
         let pts: Vec<(f64, f64)> =
             s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+        // Dense, noisy series (training curves: thousands of iterations) are drawn 1 px wide:
+        // plotters strokes wider lines with unlimited miter joins, and at the sharp turns of such
+        // data the joins become spikes that run out of the chart, across the whole image
+        // (plotters issue #549, open; seen in reports/paper/fig2 and the runs' curves.png).
+        let width = if pts.len() > DENSE_POINTS { 1 } else { 2 };
         chart
-            .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+            .draw_series(LineSeries::new(pts, col.stroke_width(width)))
             .map_err(|e| e.to_string())?
             .label(s.name.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));

@@ -19,7 +19,7 @@ pub mod trainer;
 
 pub use config::PpoConfig;
 pub use env::{StepBuffers, VecEnv};
-pub use trainer::{IterationRecord, RunSummary, Trainer, METRIC_COLUMNS};
+pub use trainer::{plot_curves, IterationRecord, RunSummary, Trainer, METRIC_COLUMNS};
 
 /// Errors of the `ppo` crate.
 #[derive(Debug, thiserror::Error)]

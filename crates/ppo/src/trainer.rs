@@ -690,7 +690,20 @@ impl Trainer {
 
     /// Redraws `curves.png` from `metrics.csv`.
     pub fn plot(&self) -> Result<(), PpoError> {
-        let path = self.run_dir.join(METRICS_FILE);
+        plot_curves(&self.run_dir)
+    }
+
+    /// Parameters of actor, critic and log-std (for tests comparing runs).
+    pub fn parameters(&self) -> (&[f32], &[f32], &[f32]) {
+        (&self.learner.actor.params, &self.learner.critic.params, &self.learner.log_std)
+    }
+}
+
+/// Redraws `run_dir/curves.png` from `run_dir/metrics.csv` (nothing when there is no metrics file
+/// yet; a drawing failure, e.g. nothing finite yet, is ignored so that it never stops training).
+pub fn plot_curves(run_dir: &Path) -> Result<(), PpoError> {
+    {
+        let path = run_dir.join(METRICS_FILE);
         let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
         let mut lines = text.lines();
         let Some(header) = lines.next() else { return Ok(()) };
@@ -722,13 +735,8 @@ impl Trainer {
             charts.push(chart(name, &[name]));
         }
         // A plot failure (e.g. nothing finite yet) must not stop training.
-        let _ = plot::line_chart_grid(&self.run_dir.join(PLOT_FILE), &charts, 4);
+        let _ = plot::line_chart_grid(&run_dir.join(PLOT_FILE), &charts, 4);
         Ok(())
-    }
-
-    /// Parameters of actor, critic and log-std (for tests comparing runs).
-    pub fn parameters(&self) -> (&[f32], &[f32], &[f32]) {
-        (&self.learner.actor.params, &self.learner.critic.params, &self.learner.log_std)
     }
 }
 

@@ -31,6 +31,10 @@ pub struct TrainArgs {
     /// No progress bar or progress lines.
     #[arg(long)]
     pub quiet: bool,
+    /// Only redraw RUN_DIR/curves.png from RUN_DIR/metrics.csv (no training), e.g. after a change
+    /// to the plots or for a copied run.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "resume", "until_steps"])]
+    pub replot: Option<PathBuf>,
 }
 
 /// The environment `cfg.train.env` names, with `cfg.ppo.num_envs` copies.
@@ -100,6 +104,15 @@ fn record_amendment(dir: &std::path::Path, iteration: u64, env_steps: u64, sets:
 pub const AMENDMENTS_FILE: &str = "amendments.log";
 
 pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
+    if let Some(dir) = &args.replot {
+        let metrics = dir.join("metrics.csv");
+        if !metrics.is_file() {
+            bail!("--replot {}: no metrics.csv there", dir.display());
+        }
+        ppo::plot_curves(dir)?;
+        eprintln!("redrew {}", dir.join(ppo::trainer::PLOT_FILE).display());
+        return Ok(());
+    }
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
