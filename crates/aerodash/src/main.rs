@@ -94,7 +94,21 @@ fn all_set_values(args: &[String]) -> Vec<String> {
     out
 }
 
+/// Rust starts programs with SIGPIPE ignored, so a `println!` into a closed pipe (`aerodash eval
+/// ... | head -1`) fails with EPIPE and panics. A command-line tool should end quietly there, as
+/// `cat` does: this restores the default action (the process ends on SIGPIPE).
+#[cfg(unix)]
+fn restore_default_sigpipe() {
+    // SAFETY: called first thing in `main`, before any other thread exists; `signal` with
+    // SIG_DFL installs no handler code.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() {
+    #[cfg(unix)]
+    restore_default_sigpipe();
     let mut cli = Cli::parse();
     // Arguments that are not UTF-8 were already refused by clap for `--set` (a String).
     let raw: Vec<String> = std::env::args_os().map(|a| a.to_string_lossy().into_owned()).collect();

@@ -111,3 +111,22 @@ fn bench_pmm_quick_reports_json_keys() {
         assert!(j[k].as_f64().unwrap() > 0.0, "{k}");
     }
 }
+
+/// Output into a pipe that is already closed ends the process quietly (SIGPIPE's default action,
+/// restored in main.rs), as `aerodash plan ... | head -0` would, instead of a `println!` panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_pipe_is_not_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    let mut child = bin()
+        .args(["plan", "--waypoints", "0,0,0;10,0,0;10,10,0"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the read end closes before the child writes anything
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.signal(), Some(13), "{:?} {stderr}", out.status); // SIGPIPE
+}
