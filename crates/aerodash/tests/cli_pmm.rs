@@ -118,14 +118,15 @@ fn bench_pmm_quick_reports_json_keys() {
 #[test]
 fn a_closed_stdout_pipe_is_not_a_panic() {
     use std::os::unix::process::ExitStatusExt;
-    let mut child = bin()
+    // The read end is closed before the child starts, so its first write fails for certain.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = bin()
         .args(["plan", "--waypoints", "0,0,0;10,0,0;10,10,0"])
-        .stdout(std::process::Stdio::piped())
+        .stdout(writer)
         .stderr(std::process::Stdio::piped())
-        .spawn()
+        .output()
         .unwrap();
-    drop(child.stdout.take()); // the read end closes before the child writes anything
-    let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_eq!(out.status.signal(), Some(13), "{:?} {stderr}", out.status); // SIGPIPE
