@@ -11,7 +11,7 @@
 //! Writes `DIR/policy.safetensors`, `DIR/config.resolved.toml` (the training config of the last
 //! input, as `--policy` would find it) and `DIR/average.json` (the inputs, in order).
 
-use super::common::training_config_of;
+use super::common::{load_weights, training_config_of};
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -73,8 +73,7 @@ pub fn run(args: AverageArgs, _global: &Global) -> Result<()> {
     let mut policies = Vec::with_capacity(inputs.len());
     let mut configs = Vec::with_capacity(inputs.len());
     for p in &inputs {
-        let file = if p.is_dir() { p.join("policy.safetensors") } else { p.clone() };
-        policies.push(nn::GaussianPolicy::load(&file).with_context(|| format!("cannot load the policy {}", file.display()))?);
+        policies.push(load_weights(p)?);
         configs.push(training_config_of(p));
     }
     let config = configs.last().cloned().flatten().with_context(|| {

@@ -95,9 +95,7 @@ pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> 
         }
         ControllerKind::Policy => {
             let dir = policy_dir(args)?;
-            let file = if dir.is_file() { dir.to_path_buf() } else { dir.join("policy.safetensors") };
-            let policy = nn::GaussianPolicy::load(&file).with_context(|| format!("cannot load the policy {}", file.display()))?;
-            let policy = Arc::new(policy);
+            let policy = Arc::new(load_weights(dir)?);
             let (_, f_max) = nominal.motor_thrust_range_n();
             let map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / nominal.mass_kg, cfg.sim.gravity_mps2)?;
             let radius = cfg.eval.waypoint_switch_radius_m;
@@ -122,23 +120,31 @@ pub struct LoadedPolicy {
     pub file: PathBuf,
 }
 
+/// The weights file of a policy path: the path itself when it is a file, else DIR/policy.safetensors.
+pub fn policy_file(path: &Path) -> PathBuf {
+    if path.is_file() { path.to_path_buf() } else { path.join("policy.safetensors") }
+}
+
+/// The `nn` policy at a policy path ([`policy_file`]), with the file named in the error.
+pub fn load_weights(path: &Path) -> Result<nn::GaussianPolicy> {
+    let file = policy_file(path);
+    nn::GaussianPolicy::load(&file).with_context(|| format!("cannot load the policy {}", file.display()))
+}
+
 /// Loads a policy directory (policy.safetensors + config.resolved.toml) or a policy.safetensors
 /// file. Without `--config`, the config is the one trained with (config.resolved.toml in the
 /// directory, beside the file, or one directory up for a run's snapshot), with `--set` overrides on top; the action map is built from it
 /// as [`factory`] does for `--controller policy`.
 pub fn load_policy(global: &Global, path: &Path) -> Result<LoadedPolicy> {
-    let file = if path.is_file() {
-        path.to_path_buf()
-    } else if path.is_dir() {
-        path.join("policy.safetensors")
-    } else {
+    if !path.exists() {
         bail!("--policy {}: no such file or directory", path.display());
-    };
+    }
+    let file = policy_file(path);
     let config = match training_config_of(path) {
         Some(resolved) if global.config.is_none() => Config::load(Some(&resolved), &global.set)?,
         _ => global.config()?,
     };
-    let policy = nn::GaussianPolicy::load(&file).with_context(|| format!("cannot load the policy {}", file.display()))?;
+    let policy = load_weights(path)?;
     let vehicle = config.sim.resolve_vehicle().context("sim.vehicle")?;
     let (_, f_max) = vehicle.motor_thrust_range_n();
     let action_map = task::ActionMap::new(&config.task.action, 4.0 * f_max / vehicle.mass_kg, config.sim.gravity_mps2)?;
