@@ -42,6 +42,10 @@ struct Slot {
     /// Goal switches left in this episode.
     #[serde(default)]
     switches_left: u32,
+    /// This episode's goal heading minus `task.goal_yaw_rad` (drawn from
+    /// `task.start.goal_heading_range_rad`; 0 when that is 0) [rad].
+    #[serde(default)]
+    goal_yaw_offset_rad: f64,
     /// Undiscounted return so far.
     ep_return: f64,
 }
@@ -143,6 +147,7 @@ impl QuadEnv {
                 goal_offset_world: [0.0; 3],
                 ref_start_step: 0,
                 switches_left: 0,
+                goal_yaw_offset_rad: 0.0,
                 ep_return: 0.0,
             })
             .collect();
@@ -243,6 +248,9 @@ impl Slot {
         // Drawn only when switching is on, so that runs without it keep their random streams.
         let gs = &cfg.goal_switch;
         self.switches_left = if gs.share > 0.0 && self.rng.random_range(0.0..1.0) < gs.share { gs.max_switches } else { 0 };
+        // Likewise drawn only when the range is > 0.
+        let gh = cfg.start.goal_heading_range_rad;
+        self.goal_yaw_offset_rad = if gh > 0.0 { self.rng.random_range(-gh..=gh) } else { 0.0 };
         self.replan(sh.limits, cfg.goal_world);
         self.steps = 0;
         self.prev_action = [0.0; 4];
@@ -262,6 +270,11 @@ impl Slot {
     fn goal(&self, cfg: &TaskConfig) -> [f64; 3] {
         let o = self.goal_offset_world;
         [cfg.goal_world[0] + o[0], cfg.goal_world[1] + o[1], cfg.goal_world[2] + o[2]]
+    }
+
+    /// This episode's goal heading [rad].
+    fn goal_yaw_rad(&self, cfg: &TaskConfig) -> f64 {
+        cfg.goal_yaw_rad + self.goal_yaw_offset_rad
     }
 
     /// Moves the goal on: a new goal uniform in ±`range_m` per axis around the current one, and a
@@ -290,7 +303,7 @@ impl Slot {
                 quat_body_to_world: s.quat_body_to_world,
                 pos_world: s.pos_world,
                 goal_world: self.goal(cfg),
-                goal_yaw_rad: cfg.goal_yaw_rad,
+                goal_yaw_rad: self.goal_yaw_rad(cfg),
                 omega_body: s.omega_body,
                 prev_action: self.prev_action,
             },
@@ -350,7 +363,7 @@ impl Slot {
                     omega_body: s.omega_body,
                     yaw_rad: s.yaw_rad(),
                     goal_world: goal,
-                    goal_yaw_rad: cfg.goal_yaw_rad,
+                    goal_yaw_rad: self.goal_yaw_rad(cfg),
                     action,
                     prev_action: self.prev_action,
                     pmm_pos_world: reference.p,
@@ -763,6 +776,55 @@ mod tests {
         let mut bad = cfg.clone();
         bad.goal_switch.share = 1.5;
         assert!(QuadEnv::new(2, &bad, &sim_cfg, lim).err().unwrap().to_string().contains("goal_switch.share"));
+    }
+
+    #[test]
+    fn goal_heading_range_draws_a_heading_per_episode_that_observation_and_reward_use() {
+        let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
+        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let mut cfg = TaskConfig { seed: 3, ..Default::default() };
+        cfg.start.goal_heading_range_rad = 1.0;
+        let mut e = QuadEnv::new(32, &cfg, &sim_cfg, lim).unwrap();
+        let mut obs = vec![0f32; 32 * OBS_DIM];
+        e.reset_all(&mut obs);
+        let offsets: Vec<f64> = e.slots.iter().map(|s| s.goal_yaw_offset_rad).collect();
+        assert!(offsets.iter().all(|o| o.abs() <= 1.0), "{offsets:?}");
+        let spread = offsets.iter().cloned().fold(f64::MIN, f64::max) - offsets.iter().cloned().fold(f64::MAX, f64::min);
+        assert!(spread > 1.0, "goal headings not spread over ±1 rad: {offsets:?}");
+        // Observation 18 is the heading relative to this episode's goal heading.
+        for (i, (s, q)) in e.slots.iter().zip(&e.quads).enumerate() {
+            let want = crate::reward::wrap_pi(q.state.yaw_rad() - s.goal_yaw_offset_rad) as f32;
+            assert!((obs[i * OBS_DIM + 18] - want).abs() < 1e-5, "slot {i}");
+        }
+        // The heading penalty of a hover step is −|K_φ|·|ψ − ψ_goal|, per slot (only the heading
+        // term: the other terms are the same for the same start with either goal heading).
+        let mut plain_cfg = cfg.clone();
+        plain_cfg.start.goal_heading_range_rad = 0.0;
+        let mut plain = QuadEnv::new(32, &plain_cfg, &sim_cfg, lim).unwrap();
+        plain.reset_all(&mut obs);
+        assert!(plain.slots.iter().all(|s| s.goal_yaw_offset_rad == 0.0));
+        // The extra draw comes last, so the starts are those of the run without it.
+        for (a, b) in e.slots.iter().zip(&plain.slots) {
+            assert_eq!(a.start_pos_world, b.start_pos_world);
+        }
+        let mut out = StepBuffers::new(32, OBS_DIM);
+        e.step(&vec![0f32; 32 * ACT_DIM], &mut out);
+        let m: std::collections::HashMap<_, _> = e.take_metrics().into_iter().collect();
+        plain.step(&vec![0f32; 32 * ACT_DIM], &mut out);
+        let mp: std::collections::HashMap<_, _> = plain.take_metrics().into_iter().collect();
+        assert!(m["r_heading"] != mp["r_heading"], "the goal heading did not reach the reward");
+        assert_eq!(m["r_pmm"], mp["r_pmm"]);
+        // A checkpoint carries the episode's goal heading.
+        let saved = e.save_state();
+        let mut b = QuadEnv::new(32, &cfg, &sim_cfg, lim).unwrap();
+        b.load_state(&saved).unwrap();
+        for (x, y) in e.slots.iter().zip(&b.slots) {
+            assert_eq!(x.goal_yaw_offset_rad, y.goal_yaw_offset_rad);
+        }
+        let mut bad = cfg.clone();
+        bad.start.goal_heading_range_rad = f64::NAN;
+        let err = QuadEnv::new(2, &bad, &sim_cfg, lim).err().unwrap().to_string();
+        assert!(err.contains("goal_heading_range_rad"), "{err}");
     }
 
     #[test]

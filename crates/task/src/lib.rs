@@ -52,11 +52,22 @@ pub struct StartConfig {
     pub tilt_range_rad: f64,
     /// Share of episodes that start at the goal (position error 0) to practise hovering [0, 1].
     pub at_goal_share: f64,
+    /// Goal heading drawn per episode uniformly in `task.goal_yaw_rad` ± this [rad] (0: always
+    /// `task.goal_yaw_rad`, the paper). Not in the paper. Reason: with one goal heading, the hover,
+    /// where most of the training samples are, is always at that heading, and the world-frame
+    /// policies fly worst from headings far from it (docs/TASK.md, "Goal heading").
+    pub goal_heading_range_rad: f64,
 }
 
 impl Default for StartConfig {
     fn default() -> Self {
-        Self { heading_range_rad: std::f64::consts::PI, velocity_range_mps: 0.0, tilt_range_rad: 0.0, at_goal_share: 0.0 }
+        Self {
+            heading_range_rad: std::f64::consts::PI,
+            velocity_range_mps: 0.0,
+            tilt_range_rad: 0.0,
+            at_goal_share: 0.0,
+            goal_heading_range_rad: 0.0,
+        }
     }
 }
 
@@ -158,6 +169,7 @@ impl TaskConfig {
             ("task.start.heading_range_rad", s.heading_range_rad),
             ("task.start.velocity_range_mps", s.velocity_range_mps),
             ("task.start.tilt_range_rad", s.tilt_range_rad),
+            ("task.start.goal_heading_range_rad", s.goal_heading_range_rad),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Invalid { field: f, reason: format!("must be finite and ≥ 0, got {v}") });
