@@ -796,8 +796,8 @@ mod tests {
             let want = crate::reward::wrap_pi(q.state.yaw_rad() - s.goal_yaw_offset_rad) as f32;
             assert!((obs[i * OBS_DIM + 18] - want).abs() < 1e-5, "slot {i}");
         }
-        // The heading penalty of a hover step is −|K_φ|·|ψ − ψ_goal|, per slot (only the heading
-        // term: the other terms are the same for the same start with either goal heading).
+        // The same starts with the goal heading always 0: after one hover step the heading term
+        // must differ and the PMM term (which ignores the heading) must not.
         let mut plain_cfg = cfg.clone();
         plain_cfg.start.goal_heading_range_rad = 0.0;
         let mut plain = QuadEnv::new(32, &plain_cfg, &sim_cfg, lim).unwrap();
