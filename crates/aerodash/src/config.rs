@@ -85,11 +85,21 @@ impl Config {
 
     /// Writes `config.resolved.toml` into `dir` (created if needed).
     pub fn write_resolved(&self, dir: &Path) -> Result<()> {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create output directory {}", dir.display()))?;
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create output directory {}", dir.display()))?;
         let path = dir.join("config.resolved.toml");
-        std::fs::write(&path, self.to_toml()?)
-            .with_context(|| format!("cannot write {}", path.display()))
+        std::fs::write(&path, self.to_toml()?).with_context(|| format!("cannot write {}", path.display()))
+    }
+
+    /// Writes the resolved tree beside the output file `out`, as `STEM.config.resolved.toml`
+    /// (`flight.csv` → `flight.config.resolved.toml`), and returns that path. A per-file name, so that
+    /// an output written into a policy or run directory never replaces that directory's own
+    /// `config.resolved.toml` (the policy's training config), and two outputs in one directory keep
+    /// a config each.
+    pub fn write_resolved_beside(&self, out: &Path) -> Result<std::path::PathBuf> {
+        let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+        let path = out.with_file_name(format!("{stem}.config.resolved.toml"));
+        std::fs::write(&path, self.to_toml()?).with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(path)
     }
 }
 
@@ -115,9 +125,7 @@ pub fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
             cur.insert((*part).to_string(), value);
             break;
         }
-        let entry = cur
-            .entry((*part).to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let entry = cur.entry((*part).to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
         cur = match entry {
             toml::Value::Table(t) => t,
             _ => bail!("--set {key}: `{}` is not a table", parts[..=i].join(".")),

@@ -35,7 +35,11 @@ impl Global {
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "aerodash", version, about = "Minimum-time state-to-state quadrotor flight: simulator, PMM planner, PPO, NMPC baseline")]
+#[command(
+    name = "aerodash",
+    version,
+    about = "Minimum-time state-to-state quadrotor flight: simulator, PMM planner, PPO, NMPC baseline"
+)]
 struct Cli {
     #[command(flatten)]
     global: Global,

@@ -94,13 +94,25 @@ fn bad_flags_are_refused_naming_the_flag() {
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0"], "--waypoints"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;inf,0,0"], "--waypoints"),
         // A start with a negative first coordinate is a value, not a flag: the point validator answers.
-        (vec!["fly", "--controller", "nmpc", "--waypoints", "-1,0,0;inf,0,0"], "point 1 `inf,0,0` must be three finite numbers"),
-        (vec!["fly", "--controller", "nmpc", "--scenario", "no_such_shape", "--scenarios", scen_s], "--scenario `no_such_shape`"),
-        (vec!["fly", "--controller", "nmpc", "--scenario", "line", "--scenarios", "/no/such/file.json"], "scenarios file"),
+        (
+            vec!["fly", "--controller", "nmpc", "--waypoints", "-1,0,0;inf,0,0"],
+            "point 1 `inf,0,0` must be three finite numbers",
+        ),
+        (
+            vec!["fly", "--controller", "nmpc", "--scenario", "no_such_shape", "--scenarios", scen_s],
+            "--scenario `no_such_shape`",
+        ),
+        (
+            vec!["fly", "--controller", "nmpc", "--scenario", "line", "--scenarios", "/no/such/file.json"],
+            "scenarios file",
+        ),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--pmm-max-vel=0"], "--pmm-max-vel"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--start-heading=nan"], "--start-heading"),
         (vec!["fly", "--controller", "nmpc"], "--waypoints"),
-        (vec!["--set", "eval.arrival_radius_m=-1", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"], "arrival_radius_m"),
+        (
+            vec!["--set", "eval.arrival_radius_m=-1", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"],
+            "arrival_radius_m",
+        ),
         (vec!["--set", "mpc.step_s=0", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"], "step_s"),
     ];
     for (args, needle) in cases {
@@ -138,7 +150,32 @@ fn fly_a_short_line_writes_the_log_and_succeeds() {
     assert_eq!(last.len(), 24);
     assert!((last[1] - 2.0).abs() < 0.2 && last[2].abs() < 0.2 && last[3].abs() < 0.2, "{last:?}");
     assert!(lines.count() > 100);
-    assert!(dir.join("config.resolved.toml").exists(), "the resolved config sits beside the log");
+    assert!(dir.join("flight.config.resolved.toml").exists(), "the resolved config sits beside the log");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A flight log written into the policy's own directory leaves the policy's training config alone
+/// (it used to be replaced by the flight's resolved config, `--set` overrides included, so that
+/// later evaluations of that directory silently ran with them).
+#[test]
+fn fly_out_into_the_policy_directory_keeps_its_config() {
+    let dir = temp_dir("fly_policy_dir");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    for f in ["policy.safetensors", "config.resolved.toml"] {
+        std::fs::copy(root.join("policies/s2s").join(f), dir.join(f)).unwrap();
+    }
+    let before = std::fs::read(dir.join("config.resolved.toml")).unwrap();
+    let out = aerodash()
+        .args(["--set", "eval.time_margin_s=0.5", "fly", "--controller", "policy", "--policy"])
+        .arg(&dir)
+        .args(["--waypoints", "0,0,0;1,0,0", "--out"])
+        .arg(dir.join("flight.csv"))
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "exit {:?}: {}", out.status, stderr(&out));
+    assert_eq!(std::fs::read(dir.join("config.resolved.toml")).unwrap(), before, "the policy's config changed");
+    let flown = std::fs::read_to_string(dir.join("flight.config.resolved.toml")).unwrap();
+    assert!(flown.contains("time_margin_s = 0.5"), "the flight's config lacks its override");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -148,7 +185,20 @@ fn eval_two_random_tasks_writes_results_and_summary() {
     let out_json = dir.join("sub").join("r.json");
     let paths_png = dir.join("paths.png");
     let out = aerodash()
-        .args(["eval", "--controller", "nmpc", "--random", "2", "--range", "2", "--seed", "3", "--plot-n", "1", "--out"])
+        .args([
+            "eval",
+            "--controller",
+            "nmpc",
+            "--random",
+            "2",
+            "--range",
+            "2",
+            "--seed",
+            "3",
+            "--plot-n",
+            "1",
+            "--out",
+        ])
         .arg(&out_json)
         .arg("--plot-paths")
         .arg(&paths_png)
@@ -159,6 +209,7 @@ fn eval_two_random_tasks_writes_results_and_summary() {
     assert!(png.len() > 10_000 && png.starts_with(b"\x89PNG"), "not a PNG figure: {} bytes", png.len());
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out_json).unwrap()).unwrap();
     assert_eq!(v["controller"], "nmpc");
+    assert!(dir.join("sub").join("r.config.resolved.toml").is_file(), "the resolved config sits beside the results");
     let results = v["results"].as_array().expect("results array");
     assert_eq!(results.len(), 2);
     for r in results {

@@ -54,7 +54,13 @@ fn action_map(piecewise: bool) -> task::ActionMap {
 
 /// A random 23 → h → h → 4 policy with a non-trivial normaliser, saved as a policy directory.
 /// Output weights are scaled so that actions fall both inside (−1, 1) and beyond the clamp.
-fn make_policy(dir: &Path, hidden: usize, activation: nn::Activation, piecewise: bool, seed: u64) -> nn::GaussianPolicy {
+fn make_policy(
+    dir: &Path,
+    hidden: usize,
+    activation: nn::Activation,
+    piecewise: bool,
+    seed: u64,
+) -> nn::GaussianPolicy {
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let mut actor = nn::Mlp::new(&[23, hidden, hidden, 4], activation).unwrap();
     actor.init_orthogonal(2f64.sqrt(), 1.0, &mut rng);
@@ -62,7 +68,8 @@ fn make_policy(dir: &Path, hidden: usize, activation: nn::Activation, piecewise:
         *p += rng.random_range(-0.02f32..0.02); // non-zero biases too
     }
     let mut obs_norm = nn::RunningNorm::new(23, 5.0);
-    let data: Vec<f32> = (0..23 * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % 23) as f32) + (i % 7) as f32).collect();
+    let data: Vec<f32> =
+        (0..23 * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % 23) as f32) + (i % 7) as f32).collect();
     obs_norm.update(&data, 200);
     let policy = nn::GaussianPolicy { actor, log_std: vec![-0.5; 4], obs_norm };
     policy.save(&dir.join("policy.safetensors")).unwrap();
@@ -115,7 +122,8 @@ fn max_abs_diff(a: &[f32], b: &[f32]) -> f64 {
 }
 
 fn write_obs_csv(path: &Path, obs: &[f32]) {
-    let mut text = String::from("vel_x,vel_y,vel_z,r00,r01,r02,r10,r11,r12,r20,r21,r22,px,py,pz,wx,wy,wz,heading,a0,a1,a2,a3\n");
+    let mut text =
+        String::from("vel_x,vel_y,vel_z,r00,r01,r02,r10,r11,r12,r20,r21,r22,px,py,pz,wx,wy,wz,heading,a0,a1,a2,a3\n");
     for row in obs.chunks_exact(23) {
         text.push_str(&row.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","));
         text.push('\n');
@@ -213,8 +221,11 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piec
     assert_eq!(names(&graph.output), ["action", "action_normalised"]);
     let meta: std::collections::HashMap<String, String> =
         proto.metadata_props.iter().map(|e| (e.key.clone(), e.value.clone())).collect();
-    for key in ["aerodash.obs_layout", "aerodash.action_layout", "aerodash.vehicle", "aerodash.action_map", "aerodash.network"] {
-        let v: serde_json::Value = serde_json::from_str(meta.get(key).unwrap_or_else(|| panic!("metadata {key} missing"))).unwrap();
+    for key in
+        ["aerodash.obs_layout", "aerodash.action_layout", "aerodash.vehicle", "aerodash.action_map", "aerodash.network"]
+    {
+        let v: serde_json::Value =
+            serde_json::from_str(meta.get(key).unwrap_or_else(|| panic!("metadata {key} missing"))).unwrap();
         assert!(!v.is_null(), "{key}");
     }
     let layout: serde_json::Value = serde_json::from_str(&meta["aerodash.obs_layout"]).unwrap();
@@ -238,7 +249,10 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piec
     // The data cover the clamped and the interior part of the action range on every output.
     for j in 0..4 {
         let col: Vec<f32> = want_norm.iter().skip(j).step_by(4).copied().collect();
-        assert!(col.iter().any(|v| v.abs() == 1.0) && col.iter().filter(|v| v.abs() < 0.99).count() > 30, "output {j}: {col:?}");
+        assert!(
+            col.iter().any(|v| v.abs() == 1.0) && col.iter().filter(|v| v.abs() < 0.99).count() > 30,
+            "output {j}: {col:?}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -290,7 +304,11 @@ fn bad_input_is_refused_naming_the_row_column_or_field() {
     let row = vec!["0.5"; 23].join(",");
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
         ("columns", format!("h1,h2\n{row}\n{}\n", vec!["1"; 22].join(",")), vec!["line 3", "22 columns, expected 23"]),
-        ("number", format!("{row}\n{}\n", row.replacen("0.5", "abc", 5).replacen("abc", "0.5", 4)), vec!["line 2, column 5", "`abc`"]),
+        (
+            "number",
+            format!("{row}\n{}\n", row.replacen("0.5", "abc", 5).replacen("abc", "0.5", 4)),
+            vec!["line 2, column 5", "`abc`"],
+        ),
         ("empty", "header\n".to_string(), vec!["no observation rows"]),
     ];
     for (name, text, needles) in cases {
@@ -302,16 +320,24 @@ fn bad_input_is_refused_naming_the_row_column_or_field() {
             assert!(stderr(&out).contains(n), "{name}: stderr lacks `{n}`: {}", stderr(&out));
         }
     }
-    let out = aerodash().arg("act").arg("--policy").arg(&dir).arg("--obs").arg(dir.join("missing.csv")).output().unwrap();
+    let out =
+        aerodash().arg("act").arg("--policy").arg(&dir).arg("--obs").arg(dir.join("missing.csv")).output().unwrap();
     assert!(!out.status.success() && stderr(&out).contains("cannot read the observations file"), "{}", stderr(&out));
     let good = dir.join("good.csv");
     std::fs::write(&good, &row).unwrap();
     let out = aerodash().arg("act").arg("--policy").arg(dir.join("nope")).arg("--obs").arg(&good).output().unwrap();
     assert!(!out.status.success() && stderr(&out).contains("--policy"), "{}", stderr(&out));
     // export: unknown format, missing policy, a policy of the wrong shape, bad config values.
-    let out = aerodash().args(["export", "--format", "tflite", "--out", "x"]).arg("--policy").arg(&dir).output().unwrap();
+    let out =
+        aerodash().args(["export", "--format", "tflite", "--out", "x"]).arg("--policy").arg(&dir).output().unwrap();
     assert!(!out.status.success() && stderr(&out).contains("--format"), "{}", stderr(&out));
-    let out = aerodash().args(["export", "--format", "onnx", "--out"]).arg(dir.join("x.onnx")).arg("--policy").arg(dir.join("nope")).output().unwrap();
+    let out = aerodash()
+        .args(["export", "--format", "onnx", "--out"])
+        .arg(dir.join("x.onnx"))
+        .arg("--policy")
+        .arg(dir.join("nope"))
+        .output()
+        .unwrap();
     assert!(!out.status.success() && stderr(&out).contains("no such file"), "{}", stderr(&out));
     let small = temp_dir("bad_input_shape");
     let mut actor = nn::Mlp::new(&[5, 4, 4], nn::Activation::Relu).unwrap();
@@ -319,7 +345,13 @@ fn bad_input_is_refused_naming_the_row_column_or_field() {
     nn::GaussianPolicy { actor, log_std: vec![0.0; 4], obs_norm: nn::RunningNorm::new(5, 5.0) }
         .save(&small.join("policy.safetensors"))
         .unwrap();
-    let out = aerodash().args(["export", "--format", "onnx", "--out"]).arg(small.join("x.onnx")).arg("--policy").arg(&small).output().unwrap();
+    let out = aerodash()
+        .args(["export", "--format", "onnx", "--out"])
+        .arg(small.join("x.onnx"))
+        .arg("--policy")
+        .arg(&small)
+        .output()
+        .unwrap();
     assert!(!out.status.success() && stderr(&out).contains("5 observations"), "{}", stderr(&out));
     let out = aerodash()
         .args(["export", "--format", "safetensors", "--set", "task.action.thrust_max_mps2=5", "--out"])
@@ -479,30 +511,60 @@ fn average_writes_the_mean_policy_of_a_run_window() {
         kept.push(p);
     }
     let out_dir = run.join("avg");
-    let out = run_ok(aerodash().arg("average").arg("--run").arg(&run).args(["--from-steps", "150", "--to-steps", "300", "--out"]).arg(&out_dir));
+    let out = run_ok(
+        aerodash()
+            .arg("average")
+            .arg("--run")
+            .arg(&run)
+            .args(["--from-steps", "150", "--to-steps", "300", "--out"])
+            .arg(&out_dir),
+    );
     assert!(stderr(&out).contains("averaged 2 policies"), "{}", stderr(&out));
     let got = nn::GaussianPolicy::load(&out_dir.join("policy.safetensors")).unwrap();
     assert_eq!(got, nn::GaussianPolicy::average(&kept[1..]).unwrap());
     assert_ne!(got, kept[1]);
-    let record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("average.json")).unwrap()).unwrap();
-    let steps: Vec<u64> = record["inputs"].as_array().unwrap().iter().map(|i| i["env_steps"].as_u64().unwrap()).collect();
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("average.json")).unwrap()).unwrap();
+    let steps: Vec<u64> =
+        record["inputs"].as_array().unwrap().iter().map(|i| i["env_steps"].as_u64().unwrap()).collect();
     assert_eq!(steps, vec![200, 300]);
-    assert_eq!(std::fs::read(out_dir.join("config.resolved.toml")).unwrap(), std::fs::read(run.join("config.resolved.toml")).unwrap());
+    assert_eq!(
+        std::fs::read(out_dir.join("config.resolved.toml")).unwrap(),
+        std::fs::read(run.join("config.resolved.toml")).unwrap()
+    );
     // The averaged directory runs like any policy directory.
     let csv = run.join("obs.csv");
     write_obs_csv(&csv, &observations(&got, 1, 3));
     assert_eq!(act(&out_dir, &csv, &run.join("act.csv")).len(), 4);
     // Listed inputs work the same way.
     let listed = run.join("avg2");
-    run_ok(aerodash().arg("average").arg(snaps.join("policy_000000000200.safetensors")).arg(snaps.join("policy_000000000300.safetensors")).arg("--out").arg(&listed));
-    assert_eq!(std::fs::read(listed.join("policy.safetensors")).unwrap(), std::fs::read(out_dir.join("policy.safetensors")).unwrap());
+    run_ok(
+        aerodash()
+            .arg("average")
+            .arg(snaps.join("policy_000000000200.safetensors"))
+            .arg(snaps.join("policy_000000000300.safetensors"))
+            .arg("--out")
+            .arg(&listed),
+    );
+    assert_eq!(
+        std::fs::read(listed.join("policy.safetensors")).unwrap(),
+        std::fs::read(out_dir.join("policy.safetensors")).unwrap()
+    );
     // An empty window, and policies of two architectures, are refused with a non-zero exit.
-    let bad = aerodash().arg("average").arg("--run").arg(&run).args(["--from-steps", "400", "--out"]).arg(run.join("x")).output().unwrap();
+    let bad = aerodash()
+        .arg("average")
+        .arg("--run")
+        .arg(&run)
+        .args(["--from-steps", "400", "--out"])
+        .arg(run.join("x"))
+        .output()
+        .unwrap();
     assert!(!bad.status.success() && stderr(&bad).contains("no snapshot"), "{}", stderr(&bad));
     let other = run.join("other");
     std::fs::create_dir_all(&other).unwrap();
     make_policy(&other, 8, nn::Activation::Relu, false, 9);
-    let bad = aerodash().arg("average").arg(&other).arg(run.join("p0")).arg("--out").arg(run.join("y")).output().unwrap();
+    let bad =
+        aerodash().arg("average").arg(&other).arg(run.join("p0")).arg("--out").arg(run.join("y")).output().unwrap();
     assert!(!bad.status.success() && stderr(&bad).contains("sizes"), "{}", stderr(&bad));
     let _ = std::fs::remove_dir_all(&run);
 }

@@ -28,12 +28,16 @@ fn bench_mpc_quick_prints_json_figures() {
 
 #[test]
 fn bench_mpc_runs_with_clarabel_and_rejects_an_unknown_solver() {
-    let out = aerodash().args(["--set", "mpc.qp_solver=\"clarabel\"", "bench", "mpc", "--quick", "--json"]).output().expect("runs");
+    let out = aerodash()
+        .args(["--set", "mpc.qp_solver=\"clarabel\"", "bench", "mpc", "--quick", "--json"])
+        .output()
+        .expect("runs");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "exit {:?}: {stderr}", out.status);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
     assert_eq!(v["mpc_failures"].as_f64(), Some(0.0), "{v}");
-    let out = aerodash().args(["--set", "mpc.qp_solver=\"fastest\"", "bench", "mpc", "--quick"]).output().expect("runs");
+    let out =
+        aerodash().args(["--set", "mpc.qp_solver=\"fastest\"", "bench", "mpc", "--quick"]).output().expect("runs");
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("qp_solver"), "{}", String::from_utf8_lossy(&out.stderr));
 }
@@ -44,7 +48,8 @@ fn bench_mpc_rejects_bad_config_naming_the_field() {
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("horizon_steps"), "{stderr}");
-    let out = aerodash().args(["--set", "mpc.model.thrust_max_mps2=-1", "bench", "mpc", "--quick"]).output().expect("runs");
+    let out =
+        aerodash().args(["--set", "mpc.model.thrust_max_mps2=-1", "bench", "mpc", "--quick"]).output().expect("runs");
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("model.thrust_max_mps2"));
 }

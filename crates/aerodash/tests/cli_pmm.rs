@@ -64,7 +64,13 @@ fn unreadable_batch_file_is_an_error() {
     let o = bin().args(["plan", "--problems"]).arg(&input).arg("--out").arg(d.join("o.json")).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("malformed problem file"));
-    let o = bin().args(["plan", "--problems"]).arg(d.join("missing.json")).arg("--out").arg(d.join("o.json")).output().unwrap();
+    let o = bin()
+        .args(["plan", "--problems"])
+        .arg(d.join("missing.json"))
+        .arg("--out")
+        .arg(d.join("o.json"))
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("cannot read"));
 }
@@ -74,7 +80,13 @@ fn single_mode_prints_times_and_writes_csv_and_plot() {
     let d = tmp("single");
     let csv = d.join("traj.csv");
     let png = d.join("traj.png");
-    let o = bin().args(["plan", "--waypoints", "0,0,0;10,5,0;20,-5,0", "--csv"]).arg(&csv).arg("--plot").arg(&png).output().unwrap();
+    let o = bin()
+        .args(["plan", "--waypoints", "0,0,0;10,5,0;20,-5,0", "--csv"])
+        .arg(&csv)
+        .arg("--plot")
+        .arg(&png)
+        .output()
+        .unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.contains("total time:") && out.contains("segment 1:"), "{out}");

@@ -13,13 +13,20 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 const TINY: [&str; 14] = [
-    "--set", "ppo.num_envs=8",
-    "--set", "ppo.rollout_steps=16",
-    "--set", "ppo.total_env_steps=384",
-    "--set", "ppo.minibatch_size=64",
-    "--set", "nn.actor_hidden=[16]",
-    "--set", "nn.critic_hidden=[16]",
-    "--set", "ppo.checkpoint_every_iters=1",
+    "--set",
+    "ppo.num_envs=8",
+    "--set",
+    "ppo.rollout_steps=16",
+    "--set",
+    "ppo.total_env_steps=384",
+    "--set",
+    "ppo.minibatch_size=64",
+    "--set",
+    "nn.actor_hidden=[16]",
+    "--set",
+    "nn.critic_hidden=[16]",
+    "--set",
+    "ppo.checkpoint_every_iters=1",
 ];
 
 #[test]
@@ -64,7 +71,11 @@ fn resume_with_set_amends_the_config_and_logs_it() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(String::from_utf8_lossy(&out.stdout).contains("after 5 iterations"), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("after 5 iterations"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 5, "{csv}");
     let resolved = std::fs::read_to_string(dir.join("config.resolved.toml")).unwrap();
@@ -85,7 +96,12 @@ fn resume_with_set_amends_the_config_and_logs_it() {
         assert!(!out.status.success(), "{set}");
         assert!(String::from_utf8_lossy(&out.stderr).contains(key), "{set}: {}", String::from_utf8_lossy(&out.stderr));
     }
-    let out = bin().args(["train", "--resume"]).arg(&dir).args(["--config", "configs/default.toml", "--quiet"]).output().unwrap();
+    let out = bin()
+        .args(["train", "--resume"])
+        .arg(&dir)
+        .args(["--config", "configs/default.toml", "--quiet"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -94,15 +110,28 @@ fn resume_with_set_amends_the_config_and_logs_it() {
 fn until_steps_pauses_a_run_that_resume_finishes() {
     let dir = tmp("until");
     // 128 steps an iteration: paused after the second (256 ≥ 200), with a checkpoint.
-    let out = bin().arg("train").args(TINY).args(["--until-steps", "200", "--quiet", "--out"]).arg(&dir).output().unwrap();
+    let out =
+        bin().arg("train").args(TINY).args(["--until-steps", "200", "--quiet", "--out"]).arg(&dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(String::from_utf8_lossy(&out.stdout).contains("stopped after 2 iterations"), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("stopped after 2 iterations"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     assert_eq!(std::fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().count(), 1 + 2);
     // Already past the pause point: nothing more is trained.
     let out = bin().args(["train", "--until-steps", "200", "--quiet", "--resume"]).arg(&dir).output().unwrap();
-    assert!(String::from_utf8_lossy(&out.stdout).contains("stopped after 2 iterations"), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("stopped after 2 iterations"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     let out = bin().args(["train", "--quiet", "--resume"]).arg(&dir).output().unwrap();
-    assert!(String::from_utf8_lossy(&out.stdout).contains("finished after 3 iterations"), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("finished after 3 iterations"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -114,7 +143,14 @@ fn snapshots_are_kept_and_evaluate_with_the_run_config() {
         .args(TINY)
         // An arrival radius no start in ±1 m can be outside of: only evaluated with this run's
         // config (not the defaults' 0.5 m) does every task arrive.
-        .args(["--set", "train.env=quadrotor", "--set", "ppo.snapshot_every_iters=2", "--set", "eval.arrival_radius_m=5"])
+        .args([
+            "--set",
+            "train.env=quadrotor",
+            "--set",
+            "ppo.snapshot_every_iters=2",
+            "--set",
+            "eval.arrival_radius_m=5",
+        ])
         .args(["--quiet", "--out"])
         .arg(&dir)
         .output()
@@ -159,7 +195,16 @@ fn bad_config_names_the_field() {
 #[test]
 fn bench_ppo_json_has_the_keys() {
     let out = bin()
-        .args(["bench", "ppo", "--quick", "--json", "--set", "nn.actor_hidden=[32,32]", "--set", "nn.critic_hidden=[32,32]"])
+        .args([
+            "bench",
+            "ppo",
+            "--quick",
+            "--json",
+            "--set",
+            "nn.actor_hidden=[32,32]",
+            "--set",
+            "nn.critic_hidden=[32,32]",
+        ])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -199,6 +244,10 @@ fn a_heading_frame_policy_flies_in_the_frame_it_was_trained_in() {
     let final_error = |s: &str| s.lines().find(|l| l.starts_with("final position error")).unwrap().to_string();
     assert_ne!(final_error(&own), final_error(&world), "{own}\n{world}");
     let out = bin().args(["train", "--set", "task.obs_frame=body", "--quiet", "--out"]).arg(&dir).output().unwrap();
-    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("obs_frame"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("obs_frame"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

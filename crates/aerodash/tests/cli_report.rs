@@ -103,15 +103,31 @@ fn quick_report_writes_readme_figures_and_is_thread_count_independent() {
         assert!(md.contains(section), "README lacks {section}");
     }
     // Every robustness case of the issue has a row.
-    for case in ["motor time constant −50 %", "motor time constant +50 %", "command delay 10 ms", "command delay 30 ms", "rate-controller gains −30 %", "mass +30 %"] {
+    for case in [
+        "motor time constant −50 %",
+        "motor time constant +50 %",
+        "command delay 10 ms",
+        "command delay 30 ms",
+        "rate-controller gains −30 %",
+        "mass +30 %",
+    ] {
         assert!(md.contains(&format!("| {case} |")), "robustness lacks `{case}`");
     }
     // The exact command and the resolved config sit in the report.
     assert!(md.contains("aerodash --threads 1 report --quick --policy"), "command line missing");
     assert!(out_dir.join("config.resolved.toml").is_file());
     // Every linked figure exists and is a PNG; the expected ones are linked.
-    let links: Vec<&str> = md.split("](").skip(1).filter_map(|s| s.split(')').next()).filter(|l| l.ends_with(".png")).collect();
-    for f in ["fig4_speed.png", "fig5_paths_line.png", "fig5_paths_zigzag.png", "fig5_paths_semicircle.png", "fig2_curriculum_ablation.png", "fig3_rollouts_curriculum.png", "fig3_rollouts_no_curriculum.png"] {
+    let links: Vec<&str> =
+        md.split("](").skip(1).filter_map(|s| s.split(')').next()).filter(|l| l.ends_with(".png")).collect();
+    for f in [
+        "fig4_speed.png",
+        "fig5_paths_line.png",
+        "fig5_paths_zigzag.png",
+        "fig5_paths_semicircle.png",
+        "fig2_curriculum_ablation.png",
+        "fig3_rollouts_curriculum.png",
+        "fig3_rollouts_no_curriculum.png",
+    ] {
         assert!(links.contains(&f), "README does not link {f}: {links:?}");
     }
     for l in &links {
@@ -119,7 +135,8 @@ fn quick_report_writes_readme_figures_and_is_thread_count_independent() {
         assert!(bytes.len() > 1000 && bytes.starts_with(b"\x89PNG"), "{l} is not a PNG");
     }
     // report.json: three shapes with a PMM time, four generalisation rows, nominal + 9 cases.
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap()).unwrap();
     let shapes = v["shapes"].as_array().unwrap();
     assert_eq!(shapes.len(), 3);
     assert!(shapes.iter().all(|s| s["pmm_time_s"].as_f64().is_some_and(|t| t > 0.0)), "{shapes:?}");
@@ -128,9 +145,16 @@ fn quick_report_writes_readme_figures_and_is_thread_count_independent() {
     assert_eq!(v["robustness"].as_array().unwrap().len(), 10);
     // Same numbers with 2 threads (the README differs only in the command line).
     let j2 = std::fs::read_to_string(d2.join("out").join("report.json")).unwrap();
-    assert_eq!(v, serde_json::from_str::<serde_json::Value>(&j2).unwrap(), "report.json differs between 1 and 2 threads");
+    assert_eq!(
+        v,
+        serde_json::from_str::<serde_json::Value>(&j2).unwrap(),
+        "report.json differs between 1 and 2 threads"
+    );
     let md2 = std::fs::read_to_string(d2.join("out").join("README.md")).unwrap();
-    assert_eq!(md.replace("--threads 1", "").replace(d1.to_str().unwrap(), ""), md2.replace("--threads 2", "").replace(d2.to_str().unwrap(), ""));
+    assert_eq!(
+        md.replace("--threads 1", "").replace(d1.to_str().unwrap(), ""),
+        md2.replace("--threads 2", "").replace(d2.to_str().unwrap(), "")
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -152,11 +176,17 @@ fn bad_flags_and_a_missing_policy_are_refused_naming_the_problem() {
         (vec!["report", "--policy", &p, "--out", &o, "--robust-tasks", "0"], "--robust-tasks"),
         (vec!["report", "--policy", &p, "--out", &o, "--range", "NaN"], "--range"),
         (vec!["report", "--policy", &p, "--out", &o, "--rollouts", "0"], "--rollouts"),
-        (vec!["report", "--policy", &p, "--out", &o, "--scenarios", &s, "--ablation", "/no/such/run"], "--ablation /no/such/run"),
+        (
+            vec!["report", "--policy", &p, "--out", &o, "--scenarios", &s, "--ablation", "/no/such/run"],
+            "--ablation /no/such/run",
+        ),
         (vec!["report", "--policy", &p, "--out", &o, "--scenarios", &s, "--main-run", "/no/such/run"], "--main-run"),
         (vec!["report", "--policy", &p, "--out", &o, "--scenarios", "/no/such/shapes.json"], "--scenarios"),
         (vec!["report", "--policy", &p, "--out", &o, "--scenarios", &s, "--bogus"], "--bogus"),
-        (vec!["--set", "eval.settle_radius_m=0", "report", "--policy", &p, "--out", &o, "--scenarios", &s], "settle_radius_m"),
+        (
+            vec!["--set", "eval.settle_radius_m=0", "report", "--policy", &p, "--out", &o, "--scenarios", &s],
+            "settle_radius_m",
+        ),
     ];
     for (args, needle) in cases {
         let out = aerodash().args(&args).output().expect("runs");

@@ -27,7 +27,19 @@ fn ctbr_hover_replay_holds_position() {
     std::fs::write(&cmds, "t,thrust,wx,wy,wz\n0,9.8066,0,0,0\n").unwrap();
     let out = d.join("states.csv");
     let o = aerodash()
-        .args(["sim", "--commands", cmds.to_str().unwrap(), "--position", "1,-2,3", "--duration", "0.5", "--every", "10", "--out", out.to_str().unwrap()])
+        .args([
+            "sim",
+            "--commands",
+            cmds.to_str().unwrap(),
+            "--position",
+            "1,-2,3",
+            "--duration",
+            "0.5",
+            "--every",
+            "10",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -48,7 +60,17 @@ fn motor_replay_falls_at_minimum_speed_with_lol_vehicle_file() {
     let out = d.join("s.csv");
     let vehicle = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/vehicles/lol.toml");
     let o = aerodash()
-        .args(["sim", "--commands", cmds.to_str().unwrap(), "--vehicle", vehicle, "--motor-speed", "400", "--out", out.to_str().unwrap()])
+        .args([
+            "sim",
+            "--commands",
+            cmds.to_str().unwrap(),
+            "--vehicle",
+            vehicle,
+            "--motor-speed",
+            "400",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -73,7 +95,10 @@ fn malformed_inputs_fail_with_named_field() {
     for (i, (text, needle)) in cases.iter().enumerate() {
         let cmds = d.join(format!("c{i}.csv"));
         std::fs::write(&cmds, text).unwrap();
-        let o = aerodash().args(["sim", "--commands", cmds.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+        let o = aerodash()
+            .args(["sim", "--commands", cmds.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "case {i} should fail");
         assert!(err.contains(needle), "case {i}: {err}");
@@ -82,13 +107,28 @@ fn malformed_inputs_fail_with_named_field() {
     let cmds = d.join("ok.csv");
     std::fs::write(&cmds, "t,thrust,wx,wy,wz\n0,9.8,0,0,0\n").unwrap();
     let veh = d.join("v.toml");
-    let good = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/vehicles/a300.toml")).unwrap();
+    let good =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/vehicles/a300.toml")).unwrap();
     std::fs::write(&veh, good.replace("mass_kg = 1.21", "mass_kg = -1")).unwrap();
-    let o = aerodash().args(["sim", "--commands", cmds.to_str().unwrap(), "--vehicle", veh.to_str().unwrap(), "--out", out.to_str().unwrap()]).output().unwrap();
+    let o = aerodash()
+        .args([
+            "sim",
+            "--commands",
+            cmds.to_str().unwrap(),
+            "--vehicle",
+            veh.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("mass_kg"));
     // Bad config value.
-    let o = aerodash().args(["sim", "--commands", cmds.to_str().unwrap(), "--set", "sim.dt_s=-1", "--out", out.to_str().unwrap()]).output().unwrap();
+    let o = aerodash()
+        .args(["sim", "--commands", cmds.to_str().unwrap(), "--set", "sim.dt_s=-1", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("sim.dt_s"));
     std::fs::remove_dir_all(&d).ok();

@@ -104,7 +104,12 @@ pub fn upright_time_scale(plan: &pmm::Trajectory, g_mps2: f64) -> f64 {
 impl NmpcController {
     /// `limits`: the PMM limits of the plan (lower `max_vel_mps` for the paper's reduced-velocity
     /// variant); `model`: what the NMPC believes (see [`mpc_model_for`]).
-    pub fn new(cfg: &mpc::MpcConfig, model: mpc::MpcModel, limits: pmm::Limits, pmm_cfg: pmm::PmmConfig) -> Result<Self, EvalError> {
+    pub fn new(
+        cfg: &mpc::MpcConfig,
+        model: mpc::MpcModel,
+        limits: pmm::Limits,
+        pmm_cfg: pmm::PmmConfig,
+    ) -> Result<Self, EvalError> {
         Ok(Self {
             nmpc: mpc::Nmpc::new(cfg, model)?,
             limits,
@@ -364,7 +369,8 @@ mod nmpc_heading_tests {
         let g = limits.g_mps2;
         // The r0103 drop of seed 1: 20 m down and 19 m sideways from rest.
         let plan = pmm::plan(&[[3.5, -19.0, 19.8], [0.0; 3]], [0.0; 3], [0.0; 3], &limits, &cfg).unwrap();
-        let raw_min_fz = (0..=2000).map(|i| plan.sample(plan.total_time_s() * i as f64 / 2000.0).a[2] + g).fold(f64::MAX, f64::min);
+        let raw_min_fz =
+            (0..=2000).map(|i| plan.sample(plan.total_time_s() * i as f64 / 2000.0).a[2] + g).fold(f64::MAX, f64::min);
         assert!(raw_min_fz < 0.0, "the plan should ask for inverted thrust, min a_z + g = {raw_min_fz}");
         let lam = upright_time_scale(&plan, g);
         assert!(lam > 0.3 && lam < 1.0, "λ = {lam}");

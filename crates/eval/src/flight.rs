@@ -83,7 +83,12 @@ pub struct FlightSetup<'a> {
 }
 
 /// Flies `task` with `controller`; returns the judged result and, when `record`, the log.
-pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSetup, record: bool) -> (FlightResult, Vec<LogRow>) {
+pub fn fly(
+    task: &FlightTask,
+    controller: &mut dyn Controller,
+    setup: &FlightSetup,
+    record: bool,
+) -> (FlightResult, Vec<LogRow>) {
     let e = setup.eval_cfg;
     let dt = setup.sim_cfg.dt_s;
     let control_dt = dt * setup.substeps as f64;
@@ -102,7 +107,11 @@ pub fn fly(task: &FlightTask, controller: &mut dyn Controller, setup: &FlightSet
         out_of_bounds: false,
         rmse_to_reference_m: None,
         duration_s: steps as f64 * control_dt,
-        approach: e.approach_radii_m.iter().map(|&radius_m| Approach { radius_m, time_s: None, time_ratio: None }).collect(),
+        approach: e
+            .approach_radii_m
+            .iter()
+            .map(|&radius_m| Approach { radius_m, time_s: None, time_ratio: None })
+            .collect(),
         error: None,
     };
     let mut log = Vec::new();

@@ -23,9 +23,9 @@ pub mod tasks;
 
 pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController};
 pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow};
-pub use tasks::{from_waypoints, parse_scenarios, parse_tasks, random_tasks, FlightTask};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
+pub use tasks::{from_waypoints, parse_scenarios, parse_tasks, random_tasks, FlightTask};
 
 use rand::SeedableRng;
 use rayon::prelude::*;
@@ -113,7 +113,10 @@ impl EvalConfig {
             }
         }
         if let Some(r) = self.approach_radii_m.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
-            return Err(EvalError::Invalid { field: "eval.approach_radii_m", reason: format!("every radius must be finite and > 0, got {r}") });
+            return Err(EvalError::Invalid {
+                field: "eval.approach_radii_m",
+                reason: format!("every radius must be finite and > 0, got {r}"),
+            });
         }
         if !(self.time_margin_s.is_finite() && self.time_margin_s >= 0.0) {
             return Err(EvalError::Invalid { field: "eval.time_margin_s", reason: "must be ≥ 0".into() });
@@ -195,12 +198,17 @@ pub fn summarize(results: &[FlightResult]) -> Summary {
 /// evaluation share `eval.approach_radii_m`).
 fn approach_summary(results: &[FlightResult]) -> Vec<ApproachSummary> {
     let n = results.len();
-    let radii: Vec<f64> = results.iter().find(|r| !r.approach.is_empty()).map(|r| r.approach.iter().map(|a| a.radius_m).collect()).unwrap_or_default();
+    let radii: Vec<f64> = results
+        .iter()
+        .find(|r| !r.approach.is_empty())
+        .map(|r| r.approach.iter().map(|a| a.radius_m).collect())
+        .unwrap_or_default();
     radii
         .iter()
         .enumerate()
         .map(|(i, &radius_m)| {
-            let mut ratios: Vec<f64> = results.iter().filter_map(|r| r.approach.get(i).and_then(|a| a.time_ratio)).collect();
+            let mut ratios: Vec<f64> =
+                results.iter().filter_map(|r| r.approach.get(i).and_then(|a| a.time_ratio)).collect();
             ratios.sort_by(|a, b| a.total_cmp(b));
             ApproachSummary {
                 radius_m,
@@ -267,7 +275,13 @@ pub fn evaluate_recorded(
                 Err(e) => return Ok((failed(task, format!("PMM reference: {e}")), Vec::new())),
             };
             let mut c = make()?;
-            let fs = FlightSetup { vehicle, sim_cfg: setup.sim_cfg, eval_cfg: setup.eval_cfg, substeps: setup.substeps, pmm_time_s };
+            let fs = FlightSetup {
+                vehicle,
+                sim_cfg: setup.sim_cfg,
+                eval_cfg: setup.eval_cfg,
+                substeps: setup.substeps,
+                pmm_time_s,
+            };
             let (r, log) = fly(task, c.as_mut(), &fs, i < record_first);
             Ok((r, log.iter().map(|row| row.state.pos_world).collect()))
         })

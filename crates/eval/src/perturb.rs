@@ -55,7 +55,12 @@ impl CommandDelay {
 
     /// A delay of `delay_s` seconds for a controller called every `control_period_s` seconds.
     /// The delay must be ≥ 0 and a whole number of control periods (within 1e-9 s).
-    pub fn from_time(inner: Box<dyn Controller>, delay_s: f64, control_period_s: f64, initial: Ctbr) -> Result<Self, EvalError> {
+    pub fn from_time(
+        inner: Box<dyn Controller>,
+        delay_s: f64,
+        control_period_s: f64,
+        initial: Ctbr,
+    ) -> Result<Self, EvalError> {
         Ok(Self::new(inner, delay_periods(delay_s, control_period_s)?, initial))
     }
 
@@ -68,10 +73,16 @@ impl CommandDelay {
 /// `delay_s` as a whole number of control periods, or an error naming the delay.
 pub fn delay_periods(delay_s: f64, control_period_s: f64) -> Result<usize, EvalError> {
     if !(control_period_s.is_finite() && control_period_s > 0.0) {
-        return Err(EvalError::Invalid { field: "control period", reason: format!("must be finite and > 0 s, got {control_period_s}") });
+        return Err(EvalError::Invalid {
+            field: "control period",
+            reason: format!("must be finite and > 0 s, got {control_period_s}"),
+        });
     }
     if !(delay_s.is_finite() && delay_s >= 0.0) {
-        return Err(EvalError::Invalid { field: "command delay", reason: format!("must be finite and ≥ 0 s, got {delay_s}") });
+        return Err(EvalError::Invalid {
+            field: "command delay",
+            reason: format!("must be finite and ≥ 0 s, got {delay_s}"),
+        });
     }
     let k = (delay_s / control_period_s).round();
     if (k * control_period_s - delay_s).abs() > 1e-9 {
@@ -212,7 +223,11 @@ impl Perturbation {
 
 fn pct(scale: f64) -> String {
     let p = (scale - 1.0) * 100.0;
-    if p >= 0.0 { format!("+{p:.0} %") } else { format!("−{:.0} %", -p) }
+    if p >= 0.0 {
+        format!("+{p:.0} %")
+    } else {
+        format!("−{:.0} %", -p)
+    }
 }
 
 /// [`crate::evaluate`] with the flights' vehicle perturbed by `perturbation`: every task flown in
@@ -250,7 +265,13 @@ pub fn evaluate_perturbed(
                 Err(e) => return Ok(failed(task, format!("PMM reference: {e}"))),
             };
             let mut c: Box<dyn Controller> = Box::new(CommandDelay::new(make()?, periods, hold));
-            let fs = FlightSetup { vehicle: perturbation.vehicle(&base), sim_cfg: &sim_cfg, eval_cfg: setup.eval_cfg, substeps: setup.substeps, pmm_time_s };
+            let fs = FlightSetup {
+                vehicle: perturbation.vehicle(&base),
+                sim_cfg: &sim_cfg,
+                eval_cfg: setup.eval_cfg,
+                substeps: setup.substeps,
+                pmm_time_s,
+            };
             Ok(fly(task, c.as_mut(), &fs, false).0)
         })
         .collect()

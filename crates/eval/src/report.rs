@@ -90,12 +90,16 @@ pub fn successful_ratios(results: &[FlightResult]) -> Vec<f64> {
 mod tests {
     use super::*;
 
-    const CSV: &str = "iteration,env_steps,ep_return_mean,stage\n1,100,-5.0,0\n2,200,x,0\n3,300,-3.0,1\n4,400,-2.0,1\n5,500,-1.5,2\n";
+    const CSV: &str =
+        "iteration,env_steps,ep_return_mean,stage\n1,100,-5.0,0\n2,200,x,0\n3,300,-3.0,1\n4,400,-2.0,1\n5,500,-1.5,2\n";
 
     #[test]
     fn parses_series_last_and_stages() {
         let m = TrainingMetrics::parse(CSV, "m.csv").unwrap();
-        assert_eq!(m.series("ep_return_mean").unwrap(), vec![(100.0, -5.0), (300.0, -3.0), (400.0, -2.0), (500.0, -1.5)]);
+        assert_eq!(
+            m.series("ep_return_mean").unwrap(),
+            vec![(100.0, -5.0), (300.0, -3.0), (400.0, -2.0), (500.0, -1.5)]
+        );
         assert_eq!(m.series("nope"), None);
         assert_eq!(m.last("ep_return_mean"), Some(-1.5));
         assert_eq!(m.stage_starts(), vec![(0.0, 100.0), (1.0, 300.0), (2.0, 500.0)]);

@@ -136,16 +136,17 @@ struct Scenario {
 /// from rest to hover at the last point.
 pub fn parse_scenarios(text: &str) -> Result<Vec<FlightTask>, EvalError> {
     let f: ScenarioFile = serde_json::from_str(text).map_err(|e| EvalError::TasksFile(format!("{e}")))?;
-    f.scenarios
-        .into_iter()
-        .map(|s| from_waypoints(&s.id, &s.waypoints))
-        .collect()
+    f.scenarios.into_iter().map(|s| from_waypoints(&s.id, &s.waypoints)).collect()
 }
 
 /// A task through `points` (start first, goal last), from rest, heading 0.
 pub fn from_waypoints(id: &str, points: &[[f64; 3]]) -> Result<FlightTask, EvalError> {
     if points.len() < 2 {
-        return Err(EvalError::Task { id: id.into(), field: "waypoints".into(), reason: "needs at least a start and a goal".into() });
+        return Err(EvalError::Task {
+            id: id.into(),
+            field: "waypoints".into(),
+            reason: "needs at least a start and a goal".into(),
+        });
     }
     let t = FlightTask {
         id: id.to_string(),
@@ -163,7 +164,10 @@ mod tests {
 
     #[test]
     fn parses_defaults_and_ignores_unknown_keys() {
-        let t = parse_tasks(r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}, "extra": 5}]}"#).unwrap();
+        let t = parse_tasks(
+            r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}, "extra": 5}]}"#,
+        )
+        .unwrap();
         assert_eq!(t[0].start.velocity, [0.0; 3]);
         assert_eq!(t[0].points(), vec![[1.0, 2.0, 3.0], [0.0; 3]]);
     }
@@ -174,9 +178,18 @@ mod tests {
             ("not json", "expected"),
             (r#"{"tasks": []}"#, "empty"),
             (r#"{"tasks": [{"id": "a", "goal": {"position": [0,0,0]}}]}"#, "start"),
-            (r#"{"tasks": [{"id": "a", "start": {"position": [1,2]}, "goal": {"position": [0,0,0]}}]}"#, "start.position"),
-            (r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,"x"]}}]}"#, "goal.position"),
-            (r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}}, {"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}}]}"#, "duplicate"),
+            (
+                r#"{"tasks": [{"id": "a", "start": {"position": [1,2]}, "goal": {"position": [0,0,0]}}]}"#,
+                "start.position",
+            ),
+            (
+                r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,"x"]}}]}"#,
+                "goal.position",
+            ),
+            (
+                r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}}, {"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}}]}"#,
+                "duplicate",
+            ),
         ] {
             let e = parse_tasks(text).unwrap_err().to_string();
             assert!(e.contains(needle), "{text}: {e}");
@@ -193,7 +206,11 @@ mod tests {
 
     #[test]
     fn paper_shapes_parse() {
-        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/scenarios/paper_shapes.json")).unwrap();
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../../shared/scenarios/paper_shapes.json"
+        ))
+        .unwrap();
         let t = parse_scenarios(&text).unwrap();
         assert_eq!(t.iter().map(|t| t.id.as_str()).collect::<Vec<_>>(), ["line", "zigzag", "semicircle"]);
         assert_eq!(t[1].waypoints.len(), 3);

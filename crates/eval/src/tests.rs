@@ -1,6 +1,9 @@
 use super::*;
 
-fn nmpc_factory<'a>(sim_cfg: &'a sim::SimConfig, limits: pmm::Limits) -> impl Fn() -> Result<Box<dyn Controller>, EvalError> + Sync + 'a {
+fn nmpc_factory<'a>(
+    sim_cfg: &'a sim::SimConfig,
+    limits: pmm::Limits,
+) -> impl Fn() -> Result<Box<dyn Controller>, EvalError> + Sync + 'a {
     move || {
         let mcfg = mpc::MpcConfig::default();
         let model = mpc_model_for(&sim_cfg.resolve_vehicle()?, &mcfg.model, sim_cfg.gravity_mps2);
@@ -8,7 +11,13 @@ fn nmpc_factory<'a>(sim_cfg: &'a sim::SimConfig, limits: pmm::Limits) -> impl Fn
     }
 }
 
-fn setup<'a>(sim_cfg: &'a sim::SimConfig, eval_cfg: &'a EvalConfig, pmm_cfg: &'a pmm::PmmConfig, randomize: bool, seed: u64) -> EvalSetup<'a> {
+fn setup<'a>(
+    sim_cfg: &'a sim::SimConfig,
+    eval_cfg: &'a EvalConfig,
+    pmm_cfg: &'a pmm::PmmConfig,
+    randomize: bool,
+    seed: u64,
+) -> EvalSetup<'a> {
     EvalSetup {
         sim_cfg,
         eval_cfg,
@@ -57,7 +66,13 @@ fn nmpc_hovers_and_flies_a_short_line_in_the_full_simulator() {
     // Hover: start at the goal (PMM time 0 → 3 s flight).
     let hover = from_waypoints("hover", &[[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]]).unwrap();
     let mut c = f().unwrap();
-    let fs = FlightSetup { vehicle: sim_cfg.resolve_vehicle().unwrap(), sim_cfg: &sim_cfg, eval_cfg: &eval_cfg, substeps: 10, pmm_time_s: 0.0 };
+    let fs = FlightSetup {
+        vehicle: sim_cfg.resolve_vehicle().unwrap(),
+        sim_cfg: &sim_cfg,
+        eval_cfg: &eval_cfg,
+        substeps: 10,
+        pmm_time_s: 0.0,
+    };
     let (res, log) = fly(&hover, c.as_mut(), &fs, true);
     assert!(res.success, "{res:?}");
     let worst = log.iter().map(|l| flight_dist(l.state.pos_world, [1.0, 2.0, 3.0])).fold(0.0, f64::max);
@@ -133,7 +148,10 @@ fn summary_and_quantiles() {
     assert_eq!(s.median_final_heading_error_rad, Some(0.1));
     // Approach: every flight came within 5 m (ratios 0.5, 0.9, 0.5, 0.5), three within 1 m.
     assert_eq!(s.approach.len(), 2);
-    assert_eq!((s.approach[0].radius_m, s.approach[0].reached_rate, s.approach[0].median_time_ratio), (5.0, 1.0, Some(0.5)));
+    assert_eq!(
+        (s.approach[0].radius_m, s.approach[0].reached_rate, s.approach[0].median_time_ratio),
+        (5.0, 1.0, Some(0.5))
+    );
     assert_eq!(s.approach[1].reached_rate, 0.75);
     assert!((s.approach[1].median_time_ratio.unwrap() - 1.1).abs() < 1e-12);
 }

@@ -104,10 +104,7 @@ impl MpcModel {
         if self.thrust_max_mps2 <= self.thrust_min_mps2 {
             return Err(MpcError::InvalidConfig {
                 field: "model.thrust_max_mps2",
-                reason: format!(
-                    "must exceed thrust_min_mps2 ({}), got {}",
-                    self.thrust_min_mps2, self.thrust_max_mps2
-                ),
+                reason: format!("must exceed thrust_min_mps2 ({}), got {}", self.thrust_min_mps2, self.thrust_max_mps2),
             });
         }
         for &r in &self.rate_max_body_rad_s {
@@ -150,11 +147,8 @@ impl MpcModel {
         // Body velocity Rᵀ v, then the body-frame specific force c e_z − D v_b / m.
         let inv_m = 1.0 / self.mass_kg;
         let d = self.drag_body_n_per_mps;
-        let vb = [
-            r[0] * vx + r[3] * vy + r[6] * vz,
-            r[1] * vx + r[4] * vy + r[7] * vz,
-            r[2] * vx + r[5] * vy + r[8] * vz,
-        ];
+        let vb =
+            [r[0] * vx + r[3] * vy + r[6] * vz, r[1] * vx + r[4] * vy + r[7] * vz, r[2] * vx + r[5] * vy + r[8] * vz];
         let fb = [vb[0] * (-d[0] * inv_m), vb[1] * (-d[1] * inv_m), u[0] - vb[2] * (d[2] * inv_m)];
         let inv_tau = 1.0 / self.rate_time_constant_s;
         [

@@ -320,7 +320,13 @@ impl Nmpc {
 
         let u0 = self.us[0];
         let u0 = core::array::from_fn::<f64, NU, _>(|j| {
-            let v = if u0[j].is_finite() { u0[j] } else if j == 0 { self.model.gravity_mps2 } else { 0.0 };
+            let v = if u0[j].is_finite() {
+                u0[j]
+            } else if j == 0 {
+                self.model.gravity_mps2
+            } else {
+                0.0
+            };
             v.clamp(self.u_min[j], self.u_max[j])
         });
         let solve_time_s = start.elapsed().as_secs_f64();
@@ -355,7 +361,16 @@ impl Nmpc {
                 NodeRef { pos: r.pos_world, vel: r.vel_world, quat: q, thrust: c.clamp(cmin, cmax) }
             } else {
                 // A non-finite reference point: track the previous node's (or hover in place).
-                let prev = if k > 0 { self.refs[k - 1] } else { NodeRef { pos: self.xs[0][0..3].try_into().unwrap_or([0.0; 3]), vel: [0.0; 3], quat: [1.0, 0.0, 0.0, 0.0], thrust: g.clamp(cmin, cmax) } };
+                let prev = if k > 0 {
+                    self.refs[k - 1]
+                } else {
+                    NodeRef {
+                        pos: self.xs[0][0..3].try_into().unwrap_or([0.0; 3]),
+                        vel: [0.0; 3],
+                        quat: [1.0, 0.0, 0.0, 0.0],
+                        thrust: g.clamp(cmin, cmax),
+                    }
+                };
                 NodeRef { vel: [0.0; 3], ..prev }
             };
         }
@@ -559,7 +574,8 @@ fn assemble_csc(stages: &[Stage], c: &mut ClarabelQp) {
     let ncon = neq + 2 * NU * n;
     // Reuse the buffers of the previous call (no allocation once warm).
     let take = |m: &mut CscMatrix<f64>| {
-        let (mut c, mut r, mut v) = (std::mem::take(&mut m.colptr), std::mem::take(&mut m.rowval), std::mem::take(&mut m.nzval));
+        let (mut c, mut r, mut v) =
+            (std::mem::take(&mut m.colptr), std::mem::take(&mut m.rowval), std::mem::take(&mut m.nzval));
         c.clear();
         r.clear();
         v.clear();

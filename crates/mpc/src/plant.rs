@@ -89,7 +89,13 @@ pub fn fly_model_plant(
 /// A straight-line bang-bang reference (a PMM-like profile): from rest at `start_world`, accelerate
 /// at `acc_mps2` along the unit direction of `dir_world` for `t_acc_s`, decelerate at the same rate
 /// for `t_acc_s`, then hover; heading `yaw_rad` throughout. Starts at time 0; before it, rest at start.
-pub fn bang_bang_line(start_world: [f64; 3], dir_world: [f64; 3], acc_mps2: f64, t_acc_s: f64, yaw_rad: f64) -> impl Fn(f64) -> RefPoint {
+pub fn bang_bang_line(
+    start_world: [f64; 3],
+    dir_world: [f64; 3],
+    acc_mps2: f64,
+    t_acc_s: f64,
+    yaw_rad: f64,
+) -> impl Fn(f64) -> RefPoint {
     let n = (dir_world[0].powi(2) + dir_world[1].powi(2) + dir_world[2].powi(2)).sqrt();
     let d = if n > 0.0 { [dir_world[0] / n, dir_world[1] / n, dir_world[2] / n] } else { [1.0, 0.0, 0.0] };
     move |t: f64| {

@@ -151,7 +151,12 @@ mod tests {
     fn sampled_reference_interpolates_and_hovers_past_end() {
         let pts = vec![
             RefPoint { pos_world: [0.0; 3], vel_world: [1.0, 0.0, 0.0], acc_world: [2.0, 0.0, 0.0], yaw_rad: 0.0 },
-            RefPoint { pos_world: [1.0, 0.0, 0.0], vel_world: [3.0, 0.0, 0.0], acc_world: [2.0, 0.0, 0.0], yaw_rad: 0.0 },
+            RefPoint {
+                pos_world: [1.0, 0.0, 0.0],
+                vel_world: [3.0, 0.0, 0.0],
+                acc_world: [2.0, 0.0, 0.0],
+                yaw_rad: 0.0,
+            },
         ];
         let f = sampled_reference(pts, 1.0, 0.5);
         let mid = f(1.25);

@@ -209,7 +209,8 @@ impl RiccatiQp {
                 return RiccatiInfo { status: RiccatiStatus::Solved, iterations: iter };
             }
             if iter >= max_iter {
-                let status = if converged(100.0 * tol) { RiccatiStatus::AlmostSolved } else { RiccatiStatus::MaxIterations };
+                let status =
+                    if converged(100.0 * tol) { RiccatiStatus::AlmostSolved } else { RiccatiStatus::MaxIterations };
                 return RiccatiInfo { status, iterations: iter };
             }
             iter += 1;
@@ -238,7 +239,8 @@ impl RiccatiQp {
                     let (sl, su) = (self.u[k][j] - st.lb[j], st.ub[j] - self.u[k][j]);
                     let (ll, lu) = (self.lam_l[k][j], self.lam_u[k][j]);
                     let (dll, dlu) = (-ll - ll * d / sl, -lu + lu * d / su);
-                    mu_aff += (sl + alpha_aff * d) * (ll + alpha_aff * dll) + (su - alpha_aff * d) * (lu + alpha_aff * dlu);
+                    mu_aff +=
+                        (sl + alpha_aff * d) * (ll + alpha_aff * dll) + (su - alpha_aff * d) * (lu + alpha_aff * dlu);
                 }
             }
             mu_aff /= m_total;

@@ -6,7 +6,12 @@ const PLANT_DT_S: f64 = 0.001;
 const CONTROL_DT_S: f64 = 0.01;
 
 /// Flies `duration_s` from `x0`; returns the states at each control instant and the controller.
-fn fly(cfg: &MpcConfig, x0: MpcState, reference: &dyn Fn(f64) -> RefPoint, duration_s: f64) -> (Vec<(f64, [f64; NX])>, Nmpc) {
+fn fly(
+    cfg: &MpcConfig,
+    x0: MpcState,
+    reference: &dyn Fn(f64) -> RefPoint,
+    duration_s: f64,
+) -> (Vec<(f64, [f64; NX])>, Nmpc) {
     let model = cfg.model.clone();
     let mut nmpc = Nmpc::new(cfg, model.clone()).expect("valid config");
     let mut x = x0.to_array();
@@ -156,7 +161,8 @@ fn fast_line_reference_is_tracked() {
     let cfg = MpcConfig::default();
     let mut nmpc = Nmpc::new(&cfg, cfg.model.clone()).unwrap();
     let reference = mpc::bang_bang_line([0.0; 3], [1.0, 0.6, 0.2], 18.0, 1.6, 0.0);
-    let run = mpc::fly_model_plant(&mut nmpc, &MpcState::hover_at([0.0; 3]), &reference, 0.0, 4.0, CONTROL_DT_S, PLANT_DT_S);
+    let run =
+        mpc::fly_model_plant(&mut nmpc, &MpcState::hover_at([0.0; 3]), &reference, 0.0, 4.0, CONTROL_DT_S, PLANT_DT_S);
     eprintln!("fast line: RMSE {:.4} m, max {:.4} m, failures {}", run.pos_rmse_m, run.pos_max_err_m, run.failures);
     assert_eq!(run.failures, 0);
     assert!(run.pos_rmse_m < 0.15, "RMSE {} m", run.pos_rmse_m);
@@ -185,7 +191,15 @@ fn riccati_and_clarabel_fly_the_same_line() {
     for solver in [mpc::QpSolver::Riccati, mpc::QpSolver::Clarabel] {
         let cfg = MpcConfig { qp_solver: solver, ..MpcConfig::default() };
         let mut nmpc = Nmpc::new(&cfg, cfg.model.clone()).unwrap();
-        let run = mpc::fly_model_plant(&mut nmpc, &MpcState::hover_at([0.0; 3]), &reference, 0.0, 2.0, CONTROL_DT_S, PLANT_DT_S);
+        let run = mpc::fly_model_plant(
+            &mut nmpc,
+            &MpcState::hover_at([0.0; 3]),
+            &reference,
+            0.0,
+            2.0,
+            CONTROL_DT_S,
+            PLANT_DT_S,
+        );
         let mut t = run.solve_cpu_times_s.clone();
         t.sort_by(|a, b| a.total_cmp(b));
         let mut it = run.qp_iterations.clone();

@@ -72,8 +72,25 @@ mod gemm_crate {
         // a is m×k with row stride k, b is k×n with row stride n.
         unsafe {
             gemm(
-                m, n, k, c.as_mut_ptr(), 1, n as isize, accumulate, a.as_ptr(), 1, k as isize, b.as_ptr(), 1,
-                n as isize, 1.0, 1.0, false, false, false, Parallelism::None,
+                m,
+                n,
+                k,
+                c.as_mut_ptr(),
+                1,
+                n as isize,
+                accumulate,
+                a.as_ptr(),
+                1,
+                k as isize,
+                b.as_ptr(),
+                1,
+                n as isize,
+                1.0,
+                1.0,
+                false,
+                false,
+                false,
+                Parallelism::None,
             )
         }
     }
@@ -85,8 +102,25 @@ mod gemm_crate {
         // SAFETY: aᵀ element (i, r) is a[r*m + i] (column stride m, row stride 1), in bounds by the assert.
         unsafe {
             gemm(
-                m, n, k, c.as_mut_ptr(), 1, n as isize, accumulate, a.as_ptr(), m as isize, 1, b.as_ptr(), 1,
-                n as isize, 1.0, 1.0, false, false, false, Parallelism::None,
+                m,
+                n,
+                k,
+                c.as_mut_ptr(),
+                1,
+                n as isize,
+                accumulate,
+                a.as_ptr(),
+                m as isize,
+                1,
+                b.as_ptr(),
+                1,
+                n as isize,
+                1.0,
+                1.0,
+                false,
+                false,
+                false,
+                Parallelism::None,
             )
         }
     }
@@ -98,8 +132,25 @@ mod gemm_crate {
         // SAFETY: bᵀ element (o, i) is b[i*k + o] (column stride k, row stride 1), in bounds by the assert.
         unsafe {
             gemm(
-                m, n, k, c.as_mut_ptr(), 1, n as isize, accumulate, a.as_ptr(), 1, k as isize, b.as_ptr(),
-                k as isize, 1, 1.0, 1.0, false, false, false, Parallelism::None,
+                m,
+                n,
+                k,
+                c.as_mut_ptr(),
+                1,
+                n as isize,
+                accumulate,
+                a.as_ptr(),
+                1,
+                k as isize,
+                b.as_ptr(),
+                k as isize,
+                1,
+                1.0,
+                1.0,
+                false,
+                false,
+                false,
+                Parallelism::None,
             )
         }
     }
@@ -172,22 +223,40 @@ mod tests {
 
     /// A(i, p) and B(p, j) of product `op` in its storage layout.
     fn elem_a(op: usize, a: &[f32], i: usize, p: usize, m: usize, k: usize) -> f32 {
-        if op == 1 { a[p * m + i] } else { a[i * k + p] }
+        if op == 1 {
+            a[p * m + i]
+        } else {
+            a[i * k + p]
+        }
     }
     fn elem_b(op: usize, b: &[f32], p: usize, j: usize, n: usize, k: usize) -> f32 {
-        if op == 2 { b[j * k + p] } else { b[p * n + j] }
+        if op == 2 {
+            b[j * k + p]
+        } else {
+            b[p * n + j]
+        }
     }
 
     /// f64 reference and a rigorous error bound (any summation order, with or without FMA):
     /// |fl − exact| ≤ γ · (|c₀| + Σ|a·b|) with γ = (k + 2)·ε_f32.
     #[allow(clippy::too_many_arguments)]
-    fn reference(op: usize, a: &[f32], b: &[f32], c0: &[f32], m: usize, n: usize, k: usize, acc: bool) -> (Vec<f64>, Vec<f64>) {
+    fn reference(
+        op: usize,
+        a: &[f32],
+        b: &[f32],
+        c0: &[f32],
+        m: usize,
+        n: usize,
+        k: usize,
+        acc: bool,
+    ) -> (Vec<f64>, Vec<f64>) {
         let gamma = (k as f64 + 2.0) * f32::EPSILON as f64;
         let mut want = vec![0.0; m * n];
         let mut bound = vec![0.0; m * n];
         for i in 0..m {
             for j in 0..n {
-                let (mut s, mut mag) = if acc { (c0[i * n + j] as f64, c0[i * n + j].abs() as f64) } else { (0.0, 0.0) };
+                let (mut s, mut mag) =
+                    if acc { (c0[i * n + j] as f64, c0[i * n + j].abs() as f64) } else { (0.0, 0.0) };
                 for p in 0..k {
                     let t = elem_a(op, a, i, p, m, k) as f64 * elem_b(op, b, p, j, n, k) as f64;
                     s += t;
@@ -202,7 +271,16 @@ mod tests {
 
     /// The main kernel path's exact result: c₀ + Σ_p a·b as one f32 FMA per p in increasing p.
     #[allow(clippy::too_many_arguments)]
-    fn sequential_fma(op: usize, a: &[f32], b: &[f32], c0: &[f32], m: usize, n: usize, k: usize, acc: bool) -> Vec<f32> {
+    fn sequential_fma(
+        op: usize,
+        a: &[f32],
+        b: &[f32],
+        c0: &[f32],
+        m: usize,
+        n: usize,
+        k: usize,
+        acc: bool,
+    ) -> Vec<f32> {
         let mut c = vec![0.0f32; m * n];
         for i in 0..m {
             for j in 0..n {
@@ -223,9 +301,15 @@ mod tests {
         crate::kernel::Avx512::detect_cpu()?;
         // The closures re-detect (a cached flag) so they can be plain fn pointers.
         let k: [Product; 3] = [
-            |c, a, b, m, n, k, acc| crate::kernel::matmul(crate::kernel::Avx512::detect_cpu().unwrap(), c, a, b, m, n, k, acc),
-            |c, a, b, m, n, k, acc| crate::kernel::matmul_at_b(crate::kernel::Avx512::detect_cpu().unwrap(), c, a, b, m, n, k, acc),
-            |c, a, b, m, n, k, acc| crate::kernel::matmul_a_bt(crate::kernel::Avx512::detect_cpu().unwrap(), c, a, b, m, n, k, acc),
+            |c, a, b, m, n, k, acc| {
+                crate::kernel::matmul(crate::kernel::Avx512::detect_cpu().unwrap(), c, a, b, m, n, k, acc)
+            },
+            |c, a, b, m, n, k, acc| {
+                crate::kernel::matmul_at_b(crate::kernel::Avx512::detect_cpu().unwrap(), c, a, b, m, n, k, acc)
+            },
+            |c, a, b, m, n, k, acc| {
+                crate::kernel::matmul_a_bt(crate::kernel::Avx512::detect_cpu().unwrap(), c, a, b, m, n, k, acc)
+            },
         ];
         Some(k[op])
     }
@@ -253,21 +337,31 @@ mod tests {
         for (label, got) in [("public", run(public)), ("gemm crate", old.clone())] {
             for idx in 0..m * n {
                 let (g, w, e) = (got[idx] as f64, want[idx], bound[idx]);
-                assert!((g - w).abs() <= e, "{label} {name} m={m} n={n} k={k} acc={acc} [{idx}]: got {g}, want {w} ± {e}");
+                assert!(
+                    (g - w).abs() <= e,
+                    "{label} {name} m={m} n={n} k={k} acc={acc} [{idx}]: got {g}, want {w} ± {e}"
+                );
             }
         }
         if let Some(kernel) = kernel_op(op) {
             let got = run(kernel);
             for idx in 0..m * n {
                 let (g, o, w, e) = (got[idx] as f64, old[idx] as f64, want[idx], bound[idx]);
-                assert!((g - w).abs() <= e, "kernel {name} m={m} n={n} k={k} acc={acc} [{idx}]: got {g}, want {w} ± {e}");
+                assert!(
+                    (g - w).abs() <= e,
+                    "kernel {name} m={m} n={n} k={k} acc={acc} [{idx}]: got {g}, want {w} ± {e}"
+                );
                 assert!((g - o).abs() <= 2.0 * e, "{name} m={m} n={n} k={k} [{idx}]: kernel {g} vs gemm crate {o}");
             }
             #[cfg(target_arch = "x86_64")]
             if op == 1 || n > crate::kernel::NARROW || k == 1 {
                 let exact = sequential_fma(op, &a, &b, &c0, m, n, k, acc);
                 for idx in 0..m * n {
-                    assert_eq!(got[idx].to_bits(), exact[idx].to_bits(), "{name} m={m} n={n} k={k} acc={acc} [{idx}]: not the sequential-FMA sum");
+                    assert_eq!(
+                        got[idx].to_bits(),
+                        exact[idx].to_bits(),
+                        "{name} m={m} n={n} k={k} acc={acc} [{idx}]: not the sequential-FMA sum"
+                    );
                 }
             }
         }
@@ -294,13 +388,34 @@ mod tests {
         // input-gradient (a·bᵀ) products for 23→256→256→{4,1}, with 512/256/244-row chunks, and k
         // across the KC = 128 block edges.
         let shapes = [
-            (0, 512, 256, 23), (0, 512, 256, 256), (0, 256, 256, 256), (0, 244, 256, 256), (0, 512, 4, 256),
-            (0, 512, 1, 256), (0, 244, 4, 256), (0, 37, 256, 300),
-            (1, 256, 256, 512), (1, 23, 256, 512), (1, 256, 4, 512), (1, 256, 1, 512), (1, 23, 256, 244),
-            (1, 256, 256, 244), (1, 256, 4, 244), (1, 70, 40, 300),
-            (2, 512, 256, 256), (2, 512, 256, 4), (2, 512, 256, 1), (2, 244, 256, 256), (2, 244, 256, 4), (2, 30, 23, 300),
+            (0, 512, 256, 23),
+            (0, 512, 256, 256),
+            (0, 256, 256, 256),
+            (0, 244, 256, 256),
+            (0, 512, 4, 256),
+            (0, 512, 1, 256),
+            (0, 244, 4, 256),
+            (0, 37, 256, 300),
+            (1, 256, 256, 512),
+            (1, 23, 256, 512),
+            (1, 256, 4, 512),
+            (1, 256, 1, 512),
+            (1, 23, 256, 244),
+            (1, 256, 256, 244),
+            (1, 256, 4, 244),
+            (1, 70, 40, 300),
+            (2, 512, 256, 256),
+            (2, 512, 256, 4),
+            (2, 512, 256, 1),
+            (2, 244, 256, 256),
+            (2, 244, 256, 4),
+            (2, 30, 23, 300),
             // B blocks wider than the packing scratch (panel-by-panel order), and small m.
-            (0, 30, 530, 130), (1, 30, 530, 130), (2, 30, 530, 130), (0, 24, 300, 140), (1, 24, 300, 140),
+            (0, 30, 530, 130),
+            (1, 30, 530, 130),
+            (2, 30, 530, 130),
+            (0, 24, 300, 140),
+            (1, 24, 300, 140),
         ];
         for (s, &(op, m, n, k)) in shapes.iter().enumerate() {
             for acc in [false, true] {
@@ -341,7 +456,10 @@ mod tests {
             let (top, bottom) = parts.split_at_mut(256 * n);
             matmul(top, &x, &w, 256, n, wide, false);
             matmul(bottom, &x[256 * wide..], &w, rows - 256, n, wide, false);
-            assert!(!kernel || full.iter().zip(&parts).all(|(p, q)| p.to_bits() == q.to_bits()), "a·b row chunks, n={n}");
+            assert!(
+                !kernel || full.iter().zip(&parts).all(|(p, q)| p.to_bits() == q.to_bits()),
+                "a·b row chunks, n={n}"
+            );
 
             let wt = data(n * wide, 9); // n×k for a·bᵀ
             let mut full = vec![0.0; rows * n];
@@ -350,7 +468,10 @@ mod tests {
             let (top, bottom) = parts.split_at_mut(244 * n);
             matmul_a_bt(top, &x, &wt, 244, n, wide, false);
             matmul_a_bt(bottom, &x[244 * wide..], &wt, rows - 244, n, wide, false);
-            assert!(!kernel || full.iter().zip(&parts).all(|(p, q)| p.to_bits() == q.to_bits()), "a·bᵀ row chunks, n={n}");
+            assert!(
+                !kernel || full.iter().zip(&parts).all(|(p, q)| p.to_bits() == q.to_bits()),
+                "a·bᵀ row chunks, n={n}"
+            );
 
             let d = data(rows * n, 10); // rows × n
             let mut one = data(wide * n, 11);
@@ -376,7 +497,10 @@ mod tests {
             let mut c = vec![0.0; rows * n];
             matmul(&mut c, &data(rows * wide, 7), &data(wide * n, 8), rows, n, wide, false);
             assert!(c.iter().zip(&on_other_thread.0).all(|(p, q)| p.to_bits() == q.to_bits()), "a·b across threads");
-            assert!(full.iter().zip(&on_other_thread.1).all(|(p, q)| p.to_bits() == q.to_bits()), "a·bᵀ across threads");
+            assert!(
+                full.iter().zip(&on_other_thread.1).all(|(p, q)| p.to_bits() == q.to_bits()),
+                "a·bᵀ across threads"
+            );
         }
     }
 

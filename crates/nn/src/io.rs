@@ -19,13 +19,28 @@ impl TensorWriter {
         Self::default()
     }
     pub fn f32(&mut self, name: &str, shape: &[usize], data: &[f32]) {
-        self.entries.push((name.into(), Dtype::F32, shape.to_vec(), data.iter().flat_map(|x| x.to_le_bytes()).collect()));
+        self.entries.push((
+            name.into(),
+            Dtype::F32,
+            shape.to_vec(),
+            data.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        ));
     }
     pub fn f64(&mut self, name: &str, data: &[f64]) {
-        self.entries.push((name.into(), Dtype::F64, vec![data.len()], data.iter().flat_map(|x| x.to_le_bytes()).collect()));
+        self.entries.push((
+            name.into(),
+            Dtype::F64,
+            vec![data.len()],
+            data.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        ));
     }
     pub fn u64(&mut self, name: &str, data: &[u64]) {
-        self.entries.push((name.into(), Dtype::U64, vec![data.len()], data.iter().flat_map(|x| x.to_le_bytes()).collect()));
+        self.entries.push((
+            name.into(),
+            Dtype::U64,
+            vec![data.len()],
+            data.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        ));
     }
     pub fn u8(&mut self, name: &str, data: &[u8]) {
         self.entries.push((name.into(), Dtype::U8, vec![data.len()], data.to_vec()));
@@ -81,7 +96,8 @@ impl TensorReader {
     }
     /// The metadata entry `key`.
     pub fn meta(&self, key: &str) -> Result<String, NnError> {
-        let (_, m) = SafeTensors::read_metadata(&self.bytes).map_err(|e| NnError::Format(format!("{}: {e}", self.name)))?;
+        let (_, m) =
+            SafeTensors::read_metadata(&self.bytes).map_err(|e| NnError::Format(format!("{}: {e}", self.name)))?;
         m.metadata()
             .as_ref()
             .and_then(|h| h.get(key).cloned())
@@ -91,7 +107,11 @@ impl TensorReader {
         let st = self.st()?;
         let t = st.tensor(name).map_err(|e| NnError::Format(format!("{}: tensor `{name}`: {e}", self.name)))?;
         if t.dtype() != dtype {
-            return Err(NnError::Format(format!("{}: tensor `{name}` has dtype {:?}, expected {dtype:?}", self.name, t.dtype())));
+            return Err(NnError::Format(format!(
+                "{}: tensor `{name}` has dtype {:?}, expected {dtype:?}",
+                self.name,
+                t.dtype()
+            )));
         }
         Ok((t.shape().to_vec(), t.data().to_vec()))
     }

@@ -74,8 +74,10 @@ mod x86 {
         /// rounding, so don't switch within a run that must resume bit-exactly).
         pub(crate) fn detect() -> Option<Self> {
             static USE: OnceLock<bool> = OnceLock::new();
-            USE.get_or_init(|| is_x86_feature_detected!("avx512f") && std::env::var_os("NN_KERNEL").is_none_or(|v| v != "gemm"))
-                .then_some(Avx512(()))
+            USE.get_or_init(|| {
+                is_x86_feature_detected!("avx512f") && std::env::var_os("NN_KERNEL").is_none_or(|v| v != "gemm")
+            })
+            .then_some(Avx512(()))
         }
 
         /// `Some` if the CPU has AVX-512F, whatever `NN_KERNEL` says (tests and benches).
@@ -115,7 +117,16 @@ mod x86 {
 
     /// `c (m×n) [+]= a (m×k) · b (k×n)`.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn matmul(_cpu: Avx512, c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: usize, accumulate: bool) {
+    pub(crate) fn matmul(
+        _cpu: Avx512,
+        c: &mut [f32],
+        a: &[f32],
+        b: &[f32],
+        m: usize,
+        n: usize,
+        k: usize,
+        accumulate: bool,
+    ) {
         assert!(c.len() >= m * n && a.len() >= m * k && b.len() >= k * n, "matmul: slice too short");
         if trivial(c, m, n, k, accumulate) {
             return;
@@ -143,14 +154,25 @@ mod x86 {
             with_scratch(PANEL_CAP, |panel| {
                 // SAFETY: AVX-512F is present; A(i,p) = a[i·k + p] (m×k), B(p,j) = b[p·n + j] (k×n),
                 // c is m×n, all asserted above; panel holds PANEL_CAP ≥ KC·NR floats, 64-byte aligned.
-                unsafe { blocked::<false>(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, BSrc::RowMajor, accumulate, panel) }
+                unsafe {
+                    blocked::<false>(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, BSrc::RowMajor, accumulate, panel)
+                }
             });
         }
     }
 
     /// `c (m×n) [+]= aᵀ · b` with a stored k×m and b stored k×n.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn matmul_at_b(_cpu: Avx512, c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: usize, accumulate: bool) {
+    pub(crate) fn matmul_at_b(
+        _cpu: Avx512,
+        c: &mut [f32],
+        a: &[f32],
+        b: &[f32],
+        m: usize,
+        n: usize,
+        k: usize,
+        accumulate: bool,
+    ) {
         assert!(c.len() >= m * n && a.len() >= k * m && b.len() >= k * n, "matmul_at_b: slice too short");
         if trivial(c, m, n, k, accumulate) {
             return;
@@ -166,14 +188,25 @@ mod x86 {
             with_scratch(PANEL_CAP, |panel| {
                 // SAFETY: AVX-512F is present; A(i,p) = a[p·m + i] (a is k×m), B(p,j) = b[p·n + j],
                 // c is m×n, all asserted above; panel holds PANEL_CAP ≥ KC·NR floats, 64-byte aligned.
-                unsafe { blocked::<true>(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, BSrc::RowMajor, accumulate, panel) }
+                unsafe {
+                    blocked::<true>(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, BSrc::RowMajor, accumulate, panel)
+                }
             });
         }
     }
 
     /// `c (m×n) [+]= a · bᵀ` with a stored m×k and b stored n×k.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn matmul_a_bt(_cpu: Avx512, c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: usize, accumulate: bool) {
+    pub(crate) fn matmul_a_bt(
+        _cpu: Avx512,
+        c: &mut [f32],
+        a: &[f32],
+        b: &[f32],
+        m: usize,
+        n: usize,
+        k: usize,
+        accumulate: bool,
+    ) {
         assert!(c.len() >= m * n && a.len() >= m * k && b.len() >= n * k, "matmul_a_bt: slice too short");
         if trivial(c, m, n, k, accumulate) {
             return;
@@ -191,7 +224,19 @@ mod x86 {
             with_scratch(PANEL_CAP, |panel| {
                 // SAFETY: AVX-512F is present; A(i,p) = a[i·k + p], B(p,j) = b[j·k + p] (b is n×k),
                 // c is m×n, all asserted above; panel holds PANEL_CAP ≥ KC·NR floats, 64-byte aligned.
-                unsafe { blocked::<false>(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, BSrc::Transposed, accumulate, panel) }
+                unsafe {
+                    blocked::<false>(
+                        c.as_mut_ptr(),
+                        a.as_ptr(),
+                        b.as_ptr(),
+                        m,
+                        n,
+                        k,
+                        BSrc::Transposed,
+                        accumulate,
+                        panel,
+                    )
+                }
             });
         }
     }
@@ -274,7 +319,13 @@ mod x86 {
             let kc = KC.min(k - p0);
             let load_c = accumulate || p0 > 0;
             // SAFETY: p0 < k, so these point inside a (A(0, p0)).
-            let a0 = unsafe { if AT { a.add(p0 * m) } else { a.add(p0) } };
+            let a0 = unsafe {
+                if AT {
+                    a.add(p0 * m)
+                } else {
+                    a.add(p0)
+                }
+            };
             // Geometry of column panel `jp`: (j0, width, masks).
             let geom = |jp: usize| {
                 let j0 = jp * NR;
@@ -299,7 +350,20 @@ mod x86 {
             let run = |i0: usize, jp: usize, bp: *const f32, ldb: usize| unsafe {
                 let (j0, w, masks) = geom(jp);
                 let ap = if AT { a0.add(i0) } else { a0.add(i0 * lda) };
-                tile_dyn::<AT>(MR.min(m - i0), w.div_ceil(16), !pack, kc, ap, lda, bp, ldb, c.add(i0 * n + j0), n, masks, load_c);
+                tile_dyn::<AT>(
+                    MR.min(m - i0),
+                    w.div_ceil(16),
+                    !pack,
+                    kc,
+                    ap,
+                    lda,
+                    bp,
+                    ldb,
+                    c.add(i0 * n + j0),
+                    n,
+                    masks,
+                    load_c,
+                );
             };
             if pack && kc * panels * NR <= PANEL_CAP && m > 2 * MR {
                 // Pack the whole KC-row block of B, then sweep C row block by row block: the row
@@ -348,7 +412,11 @@ mod x86 {
                 // SAFETY: masked lanes are < w, so inside row p of the block (vectors with no live
                 // lane are not loaded); panel row p has NR floats.
                 unsafe {
-                    let x = if mask != 0 { _mm512_maskz_loadu_ps(mask, src.add(p * ldb + 16 * v)) } else { _mm512_setzero_ps() };
+                    let x = if mask != 0 {
+                        _mm512_maskz_loadu_ps(mask, src.add(p * ldb + 16 * v))
+                    } else {
+                        _mm512_setzero_ps()
+                    };
                     _mm512_storeu_ps(panel.add(p * NR + 16 * v), x);
                 }
             }
@@ -370,13 +438,17 @@ mod x86 {
         let zero = _mm512_setzero_ps();
         // Column 16·v of the block; only formed where that column exists (mask ≠ 0).
         // SAFETY: 16·v < w for those, so the pointer is inside b.
-        let srcs: [*const f32; NV_MAX] = std::array::from_fn(|v| if masks[v] != 0 { unsafe { src.add(16 * v * ldb) } } else { src });
+        let srcs: [*const f32; NV_MAX] =
+            std::array::from_fn(|v| if masks[v] != 0 { unsafe { src.add(16 * v * ldb) } } else { src });
         for p in 0..kc {
             for v in 0..NV_MAX {
                 // SAFETY: gathered lanes j < w read src[j·ldb + p] (in bounds by the contract);
                 // masked lanes are not read; panel row p has NR floats.
                 unsafe {
-                    _mm512_storeu_ps(panel.add(p * NR + 16 * v), _mm512_mask_i32gather_ps::<4>(zero, masks[v], idx, srcs[v].add(p)));
+                    _mm512_storeu_ps(
+                        panel.add(p * NR + 16 * v),
+                        _mm512_mask_i32gather_ps::<4>(zero, masks[v], idx, srcs[v].add(p)),
+                    );
                 }
             }
         }
@@ -471,7 +543,13 @@ mod x86 {
             });
             for (i, row) in acc.iter_mut().enumerate() {
                 // SAFETY: A(i, p) with i < R, p < kc is a valid element by the contract.
-                let x = unsafe { if AT { *a.add(p * lda + i) } else { *rows[i].add(p) } };
+                let x = unsafe {
+                    if AT {
+                        *a.add(p * lda + i)
+                    } else {
+                        *rows[i].add(p)
+                    }
+                };
                 let av = _mm512_set1_ps(x);
                 for (x, &bb) in row.iter_mut().zip(&bv) {
                     *x = _mm512_fmadd_ps(av, bb, *x);
@@ -511,7 +589,14 @@ mod x86 {
     /// # Safety
     /// As [`dot_all`] with n = N.
     #[target_feature(enable = "avx512f")]
-    unsafe fn dot_rows<const R: usize, const N: usize>(c: *mut f32, a: *const f32, bt: *const f32, m: usize, k: usize, accumulate: bool) {
+    unsafe fn dot_rows<const R: usize, const N: usize>(
+        c: *mut f32,
+        a: *const f32,
+        bt: *const f32,
+        m: usize,
+        k: usize,
+        accumulate: bool,
+    ) {
         let mut i = 0;
         while i + R <= m {
             // SAFETY: rows i..i+R < m.
@@ -531,7 +616,13 @@ mod x86 {
     /// AVX-512F; a valid for R rows of k floats, bt for N rows of k, c for R rows of N.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    unsafe fn dot_tile<const R: usize, const N: usize>(c: *mut f32, a: *const f32, bt: *const f32, k: usize, accumulate: bool) {
+    unsafe fn dot_tile<const R: usize, const N: usize>(
+        c: *mut f32,
+        a: *const f32,
+        bt: *const f32,
+        k: usize,
+        accumulate: bool,
+    ) {
         let mut acc = [[_mm512_setzero_ps(); N]; R];
         let mut p = 0;
         while p < k {
@@ -565,7 +656,15 @@ mod x86 {
     /// # Safety
     /// AVX-512F; c valid for m·n, a for k·m, b for k·n floats; 1 ≤ n ≤ NARROW.
     #[target_feature(enable = "avx512f")]
-    unsafe fn at_b_narrow_all(c: *mut f32, a: *const f32, b: *const f32, m: usize, n: usize, k: usize, accumulate: bool) {
+    unsafe fn at_b_narrow_all(
+        c: *mut f32,
+        a: *const f32,
+        b: *const f32,
+        m: usize,
+        n: usize,
+        k: usize,
+        accumulate: bool,
+    ) {
         // SAFETY: forwarded contract, N = n.
         unsafe {
             match n {
@@ -588,7 +687,14 @@ mod x86 {
     /// # Safety
     /// As [`at_b_narrow_all`] with n = N.
     #[target_feature(enable = "avx512f")]
-    unsafe fn at_b_narrow<const N: usize, const IV: usize>(c: *mut f32, a: *const f32, b: *const f32, m: usize, k: usize, accumulate: bool) {
+    unsafe fn at_b_narrow<const N: usize, const IV: usize>(
+        c: *mut f32,
+        a: *const f32,
+        b: *const f32,
+        m: usize,
+        k: usize,
+        accumulate: bool,
+    ) {
         let idx = _mm512_mullo_epi32(
             _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
             _mm512_set1_epi32(N as i32),
@@ -606,7 +712,9 @@ mod x86 {
                     for (v, x) in accj.iter_mut().enumerate() {
                         if masks[v] != 0 {
                             // SAFETY: live lanes are rows i0 + 16v + l < m, column j < N.
-                            *x = unsafe { _mm512_mask_i32gather_ps::<4>(zero, masks[v], idx, c.add((i0 + 16 * v) * N + j)) };
+                            *x = unsafe {
+                                _mm512_mask_i32gather_ps::<4>(zero, masks[v], idx, c.add((i0 + 16 * v) * N + j))
+                            };
                         }
                     }
                 }

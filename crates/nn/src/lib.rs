@@ -89,7 +89,14 @@ pub struct NnConfig {
 
 impl Default for NnConfig {
     fn default() -> Self {
-        Self { actor_hidden: vec![256, 256], critic_hidden: vec![256, 256], activation: Activation::Relu, obs_clip: 10.0, obs_asinh_scale: Vec::new(), obs_std_min: Vec::new() }
+        Self {
+            actor_hidden: vec![256, 256],
+            critic_hidden: vec![256, 256],
+            activation: Activation::Relu,
+            obs_clip: 10.0,
+            obs_asinh_scale: Vec::new(),
+            obs_std_min: Vec::new(),
+        }
     }
 }
 

@@ -49,9 +49,7 @@ impl Mlp {
     /// A zero-initialised network. `sizes` = [inputs, hidden…, outputs], at least two entries, all > 0.
     pub fn new(sizes: &[usize], activation: Activation) -> Result<Self, NnError> {
         if sizes.len() < 2 || sizes.iter().any(|&s| s == 0) {
-            return Err(NnError::Shape(format!(
-                "layer sizes must have ≥ 2 entries, all > 0; got {sizes:?}"
-            )));
+            return Err(NnError::Shape(format!("layer sizes must have ≥ 2 entries, all > 0; got {sizes:?}")));
         }
         let mut offsets = Vec::with_capacity(sizes.len() - 1);
         let mut off = 0;
@@ -165,7 +163,15 @@ impl Mlp {
     /// Backward pass after [`Mlp::forward`] on the same `x`/`rows`/`work`: given `d_out`
     /// (rows × out, the loss gradient w.r.t. the outputs), adds (`accumulate`) or writes the
     /// parameter gradients into `grad` (same layout as `params`). The input gradient is not formed.
-    pub fn backward(&self, x: &[f32], rows: usize, work: &mut MlpWork, d_out: &[f32], grad: &mut [f32], accumulate: bool) {
+    pub fn backward(
+        &self,
+        x: &[f32],
+        rows: usize,
+        work: &mut MlpWork,
+        d_out: &[f32],
+        grad: &mut [f32],
+        accumulate: bool,
+    ) {
         assert_eq!(grad.len(), self.params.len(), "backward: gradient length");
         assert!(d_out.len() >= rows * self.out_dim(), "backward: d_out too short");
         let n = self.num_layers();
@@ -304,11 +310,8 @@ mod tests {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
         for (r, c) in [(4, 9), (9, 4), (6, 6)] {
             let q = orthogonal(r, c, &mut rng);
-            let (k, len, get): (usize, usize, Box<dyn Fn(usize, usize) -> f64>) = if r <= c {
-                (r, c, Box::new(|i, j| q[i * c + j]))
-            } else {
-                (c, r, Box::new(|i, j| q[j * c + i]))
-            };
+            let (k, len, get): (usize, usize, Box<dyn Fn(usize, usize) -> f64>) =
+                if r <= c { (r, c, Box::new(|i, j| q[i * c + j])) } else { (c, r, Box::new(|i, j| q[j * c + i])) };
             for i in 0..k {
                 for j in 0..k {
                     let d: f64 = (0..len).map(|t| get(i, t) * get(j, t)).sum();

@@ -37,7 +37,14 @@ pub fn compress(x: f32, s: f32) -> f32 {
 
 impl RunningNorm {
     pub fn new(dim: usize, clip: f32) -> Self {
-        Self { mean: vec![0.0; dim], var: vec![1.0; dim], count: 1e-4, clip, asinh_scale: Vec::new(), var_min: Vec::new() }
+        Self {
+            mean: vec![0.0; dim],
+            var: vec![1.0; dim],
+            count: 1e-4,
+            clip,
+            asinh_scale: Vec::new(),
+            var_min: Vec::new(),
+        }
     }
 
     /// The compression scale of dimension `j` (0: none).
@@ -96,7 +103,15 @@ impl RunningNorm {
 
 /// `out = clip((compress(raw) − mean)·inv_std, ±clip)` row by row; `asinh_scale` empty: no
 /// compression.
-pub fn normalise_with(mean: &[f32], inv_std: &[f32], clip: f32, asinh_scale: &[f32], raw: &[f32], out: &mut [f32], rows: usize) {
+pub fn normalise_with(
+    mean: &[f32],
+    inv_std: &[f32],
+    clip: f32,
+    asinh_scale: &[f32],
+    raw: &[f32],
+    out: &mut [f32],
+    rows: usize,
+) {
     let d = mean.len();
     for (o, x) in out[..rows * d].chunks_exact_mut(d).zip(raw[..rows * d].chunks_exact(d)) {
         if asinh_scale.is_empty() {
@@ -121,7 +136,12 @@ mod tests {
         let mut plain = RunningNorm::new(2, 10.0);
         let mut floored = RunningNorm::new(2, 10.0);
         floored.var_min = vec![0.0, 0.25];
-        let x: Vec<f32> = (0..200).flat_map(|i| { let e = 0.01 * if i % 2 == 0 { 1.0 } else { -1.0 }; [1.0 + e, 1.0 + e] }).collect();
+        let x: Vec<f32> = (0..200)
+            .flat_map(|i| {
+                let e = 0.01 * if i % 2 == 0 { 1.0 } else { -1.0 };
+                [1.0 + e, 1.0 + e]
+            })
+            .collect();
         plain.update(&x, 100);
         floored.update(&x, 100);
         assert!(plain.var[1] < 2e-4, "{}", plain.var[1]);

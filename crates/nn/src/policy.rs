@@ -77,7 +77,9 @@ impl GaussianPolicy {
                 )));
             }
             if p.obs_norm.clip != first.obs_norm.clip || p.obs_norm.asinh_scale != first.obs_norm.asinh_scale {
-                return Err(NnError::Shape(format!("average: policy {i} has another observation clip or obs_asinh_scale than policy 0")));
+                return Err(NnError::Shape(format!(
+                    "average: policy {i} has another observation clip or obs_asinh_scale than policy 0"
+                )));
             }
         }
         let n = policies.len() as f64;
@@ -178,7 +180,11 @@ impl GaussianPolicy {
         if r.has("obs_asinh_scale") {
             let (_, s) = r.f32("obs_asinh_scale")?;
             if s.len() != header.obs_dim || s.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-                return Err(NnError::Shape(format!("obs_asinh_scale: {} values (need {} finite, >= 0)", s.len(), header.obs_dim)));
+                return Err(NnError::Shape(format!(
+                    "obs_asinh_scale: {} values (need {} finite, >= 0)",
+                    s.len(),
+                    header.obs_dim
+                )));
             }
             obs_norm.asinh_scale = s;
         }

@@ -178,8 +178,7 @@ fn draw_line_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &LineCh
         .map_err(|e| e.to_string())?;
     for (i, s) in c.series.iter().enumerate() {
         let col = color(i);
-        let pts: Vec<(f64, f64)> =
-            s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+        let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
         // Dense, noisy series (training curves: thousands of iterations) are drawn 1 px wide:
         // plotters strokes wider lines with unlimited miter joins, and at the sharp turns of such
         // data the joins become spikes that run out of the chart, across the whole image
@@ -204,10 +203,13 @@ fn draw_line_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &LineCh
 }
 
 fn check_nonempty(path: &Path, charts: &[LineChart]) -> Result<(), PlotError> {
-    let any = charts
-        .iter()
-        .any(|c| c.series.iter().any(|s| s.points.iter().any(|p| p.0.is_finite() && p.1.is_finite())));
-    if any { Ok(()) } else { Err(PlotError::Empty(path.display().to_string())) }
+    let any =
+        charts.iter().any(|c| c.series.iter().any(|s| s.points.iter().any(|p| p.0.is_finite() && p.1.is_finite())));
+    if any {
+        Ok(())
+    } else {
+        Err(PlotError::Empty(path.display().to_string()))
+    }
 }
 
 /// Draws one line chart to `path` (.png or .svg), 900×540 px.
@@ -263,13 +265,7 @@ fn draw_projection<DB: DrawingBackend>(
         .y_label_area_size(48)
         .build_cartesian_2d((ca - half)..(ca + half), (cb - half)..(cb + half))
         .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc(la)
-        .y_desc(lb)
-        .label_style((FONT_NAME, 12))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    chart.configure_mesh().x_desc(la).y_desc(lb).label_style((FONT_NAME, 12)).draw().map_err(|e| e.to_string())?;
     // Many paths (e.g. 100 rollouts) are drawn thin; unnamed paths get no legend entry.
     let width = if p.paths.len() > 12 { 1 } else { 2 };
     for (i, q) in p.paths.iter().enumerate() {
@@ -278,7 +274,9 @@ fn draw_projection<DB: DrawingBackend>(
             .draw_series(LineSeries::new(q.points.iter().map(|v| (v[ia], v[ib])), col.stroke_width(width)))
             .map_err(|e| e.to_string())?;
         if !q.name.is_empty() {
-            drawn.label(q.name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+            drawn
+                .label(q.name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
         }
     }
     chart
@@ -318,11 +316,7 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &PathPlot) -> R
         pb.scale = 0.85;
         pb.into_matrix()
     });
-    chart
-        .configure_axes()
-        .label_style((FONT_NAME, 11))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    chart.configure_axes().label_style((FONT_NAME, 11)).draw().map_err(|e| e.to_string())?;
     let width = if p.paths.len() > 12 { 1 } else { 2 };
     for (i, q) in p.paths.iter().enumerate() {
         let col = color(i);
@@ -448,13 +442,25 @@ mod tests {
             &p,
             &PathPlot {
                 title: "p".into(),
-                paths: vec![Path3 { name: "a".into(), points: (0..20).map(|i| [i as f64, 0.5 * i as f64, 0.1 * i as f64]).collect() }],
+                paths: vec![Path3 {
+                    name: "a".into(),
+                    points: (0..20).map(|i| [i as f64, 0.5 * i as f64, 0.1 * i as f64]).collect(),
+                }],
                 markers: vec![[0.0, 0.0, 0.0]],
             },
         )
         .unwrap();
         let h = tmp("hist.png");
-        histogram(&h, &Histogram { title: "h".into(), x_label: "r".into(), samples: vec![("a".into(), vec![1.0, 1.1, 1.2, 2.0])], bins: 10 }).unwrap();
+        histogram(
+            &h,
+            &Histogram {
+                title: "h".into(),
+                x_label: "r".into(),
+                samples: vec![("a".into(), vec![1.0, 1.1, 1.2, 2.0])],
+                bins: 10,
+            },
+        )
+        .unwrap();
         assert!(std::fs::metadata(&h).unwrap().len() > 1000);
     }
 

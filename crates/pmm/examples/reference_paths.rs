@@ -18,7 +18,11 @@ fn main() {
     println!("| --- | --- | --- | --- | --- | --- |");
     for p in j["problems"].as_array().unwrap() {
         let wps: Vec<[f64; 3]> = p["waypoints"].as_array().unwrap().iter().map(vec3).collect();
-        let l = Limits { max_acc_norm_mps2: p["max_acc_norm"].as_f64().unwrap(), max_vel_mps: p["max_vel"].as_f64().unwrap(), g_mps2: p["g"].as_f64().unwrap_or(9.8066) };
+        let l = Limits {
+            max_acc_norm_mps2: p["max_acc_norm"].as_f64().unwrap(),
+            max_vel_mps: p["max_vel"].as_f64().unwrap(),
+            g_mps2: p["g"].as_f64().unwrap_or(9.8066),
+        };
         let r = p["reference_total_time_s"].as_f64().unwrap();
         let mut best = f64::INFINITY;
         let mut total = 0.0;
@@ -28,6 +32,14 @@ fn main() {
             best = best.min(t0.elapsed().as_secs_f64() * 1e6);
             total = tr.total_time_s();
         }
-        println!("| {} | {} | {:.4} | {:.4} | {:+.3} % | {:.0} µs |", p["id"].as_str().unwrap(), wps.len(), r, total, (total / r - 1.0) * 100.0, best);
+        println!(
+            "| {} | {} | {:.4} | {:.4} | {:+.3} % | {:.0} µs |",
+            p["id"].as_str().unwrap(),
+            wps.len(),
+            r,
+            total,
+            (total / r - 1.0) * 100.0,
+            best
+        );
     }
 }

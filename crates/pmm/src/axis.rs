@@ -243,7 +243,17 @@ pub fn fit_duration(p0: f64, v0: f64, p1: f64, v1: f64, b: &AxisBounds, duration
     let dd = d - v0 * t_total;
     // Constant velocity: k = 0.
     if w.abs() <= 1e-12 * (1.0 + v0.abs()) && dd.abs() <= 1e-10 * (1.0 + d.abs()) {
-        let p = AxisProfile { p0, v0, p1, v1, t1_s: 0.0, t2_s: t_total, t3_s: 0.0, a1_mps2: b.acc_hi_mps2, a3_mps2: b.acc_lo_mps2 };
+        let p = AxisProfile {
+            p0,
+            v0,
+            p1,
+            v1,
+            t1_s: 0.0,
+            t2_s: t_total,
+            t3_s: 0.0,
+            a1_mps2: b.acc_hi_mps2,
+            a3_mps2: b.acc_lo_mps2,
+        };
         return Some((p, 0.0));
     }
     let mut best: Option<(AxisProfile, f64)> = None;
@@ -320,7 +330,11 @@ mod tests {
         for (d, a) in [(1.0, 1.0), (10.0, 16.0), (-7.5, 3.0), (0.01, 30.0)] {
             let p = min_time(0.0, 0.0, d, 0.0, &sym(a, 1e3)).unwrap();
             let expect = 2.0 * (f64::abs(d) / a).sqrt();
-            assert!((p.duration_s() - expect).abs() < 1e-12 * (1.0 + expect), "d {d} a {a}: {} vs {expect}", p.duration_s());
+            assert!(
+                (p.duration_s() - expect).abs() < 1e-12 * (1.0 + expect),
+                "d {d} a {a}: {} vs {expect}",
+                p.duration_s()
+            );
             assert_eq!(p.t2_s, 0.0);
         }
     }

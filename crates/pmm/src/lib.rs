@@ -172,7 +172,9 @@ impl PmmConfig {
         let lim = Limits::from_config(self);
         lim.validate().map_err(|e| match e {
             PmmError::Invalid { field: "g", reason } => PmmError::Invalid { field: "pmm.g_mps2", reason },
-            PmmError::Invalid { field: "max_acc_norm", reason } => PmmError::Invalid { field: "pmm.max_acc_norm_mps2", reason },
+            PmmError::Invalid { field: "max_acc_norm", reason } => {
+                PmmError::Invalid { field: "pmm.max_acc_norm_mps2", reason }
+            }
             PmmError::Invalid { field: "max_vel", reason } => PmmError::Invalid { field: "pmm.max_vel_mps", reason },
             other => other,
         })?;

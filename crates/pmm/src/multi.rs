@@ -68,7 +68,13 @@ impl Trajectory {
 }
 
 /// Checks the inputs of [`plan`].
-fn validate(waypoints: &[[f64; 3]], start_vel: &[f64; 3], end_vel: &[f64; 3], limits: &Limits, opts: &PmmConfig) -> Result<(), PmmError> {
+fn validate(
+    waypoints: &[[f64; 3]],
+    start_vel: &[f64; 3],
+    end_vel: &[f64; 3],
+    limits: &Limits,
+    opts: &PmmConfig,
+) -> Result<(), PmmError> {
     limits.validate()?;
     opts.validate()?;
     if waypoints.len() < 2 {
@@ -88,7 +94,13 @@ fn validate(waypoints: &[[f64; 3]], start_vel: &[f64; 3], end_vel: &[f64; 3], li
 
 /// Plans a minimum-time trajectory through `waypoints` (start and end included) from `start_vel`
 /// to `end_vel` (which may be non-zero).
-pub fn plan(waypoints: &[[f64; 3]], start_vel: [f64; 3], end_vel: [f64; 3], limits: &Limits, opts: &PmmConfig) -> Result<Trajectory, PmmError> {
+pub fn plan(
+    waypoints: &[[f64; 3]],
+    start_vel: [f64; 3],
+    end_vel: [f64; 3],
+    limits: &Limits,
+    opts: &PmmConfig,
+) -> Result<Trajectory, PmmError> {
     validate(waypoints, &start_vel, &end_vel, limits, opts)?;
     // Merge consecutive duplicates (keep at least two points).
     let mut pts: Vec<[f64; 3]> = Vec::with_capacity(waypoints.len());
@@ -110,20 +122,56 @@ pub fn plan(waypoints: &[[f64; 3]], start_vel: [f64; 3], end_vel: [f64; 3], limi
 
     let mut vel = initial_velocities(&pts, &start_vel, &end_vel, limits, &box0);
     let solve_seg = |i: usize, vel: &[[f64; 3]], boxu: &[f64; 3], with_ltd: bool| -> Result<Solved, PmmError> {
-        segment::solve(&pts[i], &vel[i], &pts[i + 1], &vel[i + 1], limits, boxu, if with_ltd { Some(&ltd) } else { None })
+        segment::solve(
+            &pts[i],
+            &vel[i],
+            &pts[i + 1],
+            &vel[i + 1],
+            limits,
+            boxu,
+            if with_ltd { Some(&ltd) } else { None },
+        )
     };
     let mut segs: Vec<Solved> = (0..n - 1).map(|i| solve_seg(i, &vel, &box0, false)).collect::<Result<_, _>>()?;
     if n > 2 {
-        let run1 = Run { alpha: opts.run1_alpha, reduction: opts.run1_reduction, min_alpha: opts.run1_min_alpha, sweeps: opts.run1_sweeps };
-        descend(&mut vel, &mut segs, &run1, false, opts.dt_precision_s, limits, &|i, v, b| solve_seg(i, v, b, false), &box0)?;
+        let run1 = Run {
+            alpha: opts.run1_alpha,
+            reduction: opts.run1_reduction,
+            min_alpha: opts.run1_min_alpha,
+            sweeps: opts.run1_sweeps,
+        };
+        descend(
+            &mut vel,
+            &mut segs,
+            &run1,
+            false,
+            opts.dt_precision_s,
+            limits,
+            &|i, v, b| solve_seg(i, v, b, false),
+            &box0,
+        )?;
     }
     // Run 2: LTD on every segment, then descend.
     for (i, s) in segs.iter_mut().enumerate() {
         *s = solve_seg(i, &vel, &box0, true)?;
     }
     if n > 2 {
-        let run2 = Run { alpha: opts.run2_alpha, reduction: opts.run2_reduction, min_alpha: opts.run2_min_alpha, sweeps: opts.run2_sweeps };
-        descend(&mut vel, &mut segs, &run2, true, opts.dt_precision_s, limits, &|i, v, b| solve_seg(i, v, b, true), &box0)?;
+        let run2 = Run {
+            alpha: opts.run2_alpha,
+            reduction: opts.run2_reduction,
+            min_alpha: opts.run2_min_alpha,
+            sweeps: opts.run2_sweeps,
+        };
+        descend(
+            &mut vel,
+            &mut segs,
+            &run2,
+            true,
+            opts.dt_precision_s,
+            limits,
+            &|i, v, b| solve_seg(i, v, b, true),
+            &box0,
+        )?;
     }
 
     // Expand back to the input's waypoint list.
@@ -138,7 +186,13 @@ pub fn plan(waypoints: &[[f64; 3]], start_vel: [f64; 3], end_vel: [f64; 3], limi
             // Zero-length leg: a zero-duration segment holding the waypoint and its velocity.
             let mut s = Segment3::default();
             for i in 0..3 {
-                s.axes[i] = crate::axis::AxisProfile { p0: pts[a][i], v0: vel[a][i], p1: pts[a][i], v1: vel[a][i], ..Default::default() };
+                s.axes[i] = crate::axis::AxisProfile {
+                    p0: pts[a][i],
+                    v0: vel[a][i],
+                    p1: pts[a][i],
+                    v1: vel[a][i],
+                    ..Default::default()
+                };
             }
             segments.push(s);
         } else {
@@ -157,7 +211,13 @@ pub fn plan(waypoints: &[[f64; 3]], start_vel: [f64; 3], end_vel: [f64; 3], limi
     Ok(Trajectory { segments, starts_s, segment_times_s, waypoint_velocities })
 }
 
-fn initial_velocities(pts: &[[f64; 3]], v0: &[f64; 3], v1: &[f64; 3], limits: &Limits, box0: &[f64; 3]) -> Vec<[f64; 3]> {
+fn initial_velocities(
+    pts: &[[f64; 3]],
+    v0: &[f64; 3],
+    v1: &[f64; 3],
+    limits: &Limits,
+    box0: &[f64; 3],
+) -> Vec<[f64; 3]> {
     let n = pts.len();
     let mut vel = vec![[0.0; 3]; n];
     vel[0] = *v0;

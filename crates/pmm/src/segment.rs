@@ -132,14 +132,22 @@ pub(crate) struct Solved {
 }
 
 /// Synchronised solve in a fixed box.
-fn sync_in_box(p0: &[f64; 3], v0: &[f64; 3], p1: &[f64; 3], v1: &[f64; 3], boxu: &[f64; 3], limits: &Limits) -> Result<Solved, PmmError> {
+fn sync_in_box(
+    p0: &[f64; 3],
+    v0: &[f64; 3],
+    p1: &[f64; 3],
+    v1: &[f64; 3],
+    boxu: &[f64; 3],
+    limits: &Limits,
+) -> Result<Solved, PmmError> {
     #[cfg(test)]
     NSOLVES.with(|c| c.set(c.get() + 1));
     let b = bounds_of(boxu, limits);
     let mut tmin = [AxisProfile::default(); 3];
     let mut t = 0.0f64;
     for i in 0..3 {
-        tmin[i] = axis::min_time(p0[i], v0[i], p1[i], v1[i], &b[i]).ok_or(PmmError::NoSolution { what: "one-axis minimum-time profile" })?;
+        tmin[i] = axis::min_time(p0[i], v0[i], p1[i], v1[i], &b[i])
+            .ok_or(PmmError::NoSolution { what: "one-axis minimum-time profile" })?;
         t = t.max(tmin[i].duration_s());
     }
     let fit_axis = |i: usize, t: f64| -> Option<(AxisProfile, f64)> {
@@ -537,7 +545,14 @@ const NEWTON_STEPS: usize = 6;
 const NEWTON_REL_TOL: f64 = 1e-5;
 
 /// Minimum-time segment from `(p0, v0)` to `(p1, v1)` with LTD. Allocates nothing.
-pub fn segment(p0: [f64; 3], v0: [f64; 3], p1: [f64; 3], v1: [f64; 3], limits: &Limits, ltd: &LtdSettings) -> Result<Segment3, PmmError> {
+pub fn segment(
+    p0: [f64; 3],
+    v0: [f64; 3],
+    p1: [f64; 3],
+    v1: [f64; 3],
+    limits: &Limits,
+    ltd: &LtdSettings,
+) -> Result<Segment3, PmmError> {
     limits.validate()?;
     check_vec(&p0, "p0")?;
     check_vec(&p1, "p1")?;
@@ -557,7 +572,14 @@ pub const STATE_TO_STATE_PRECISION_MPS2: f64 = 0.001;
 /// with LTD to [`STATE_TO_STATE_PRECISION_MPS2`] (20 solves at most), started from the secant box
 /// ([`newton_box`]). Allocates nothing; `Segment3` is `Copy`.
 pub fn state_to_state(p0: [f64; 3], v0: [f64; 3], goal: [f64; 3], limits: &Limits) -> Result<Segment3, PmmError> {
-    segment(p0, v0, goal, [0.0; 3], limits, &LtdSettings { precision_mps2: STATE_TO_STATE_PRECISION_MPS2, ..LtdSettings::default() })
+    segment(
+        p0,
+        v0,
+        goal,
+        [0.0; 3],
+        limits,
+        &LtdSettings { precision_mps2: STATE_TO_STATE_PRECISION_MPS2, ..LtdSettings::default() },
+    )
 }
 
 #[cfg(test)]
@@ -605,7 +627,9 @@ mod tests {
             assert_eq!((e.p, e.v), ([0.0; 3], [0.0; 3]));
         }
         let (mo, mn) = (solves_old as f64 / n as f64, solves_new as f64 / n as f64);
-        println!("solves per call: old {mo:.2}, new {mn:.2}; longer {longer} (worst {worst:.1e}), shorter {shorter} of {n}");
+        println!(
+            "solves per call: old {mo:.2}, new {mn:.2}; longer {longer} (worst {worst:.1e}), shorter {shorter} of {n}"
+        );
         assert!(worst <= 2e-5, "a plan {worst:.2e} longer");
         assert!(longer * 100 <= n, "{longer} of {n} longer");
         assert!(shorter * 2 >= n, "only {shorter} of {n} shorter");

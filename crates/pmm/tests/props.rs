@@ -95,11 +95,15 @@ proptest! {
 #[test]
 fn seeded_problem_sets_respect_limits() {
     let cfg = PmmConfig::default();
-    for (seed, n_wp, span, vmax, f) in [(1u64, 4usize, 20.0, 90.0, 34.32), (2, 8, 10.0, 6.0, 20.0), (3, 6, 40.0, 15.0, 50.0)] {
+    for (seed, n_wp, span, vmax, f) in
+        [(1u64, 4usize, 20.0, 90.0, 34.32), (2, 8, 10.0, 6.0, 20.0), (3, 6, 40.0, 15.0, 50.0)]
+    {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
         let l = Limits { max_acc_norm_mps2: f, max_vel_mps: vmax, g_mps2: 9.8066 };
         for _ in 0..5 {
-            let wps: Vec<[f64; 3]> = (0..n_wp).map(|_| [rng.random_range(-span..span), rng.random_range(-span..span), rng.random_range(-span..span)]).collect();
+            let wps: Vec<[f64; 3]> = (0..n_wp)
+                .map(|_| [rng.random_range(-span..span), rng.random_range(-span..span), rng.random_range(-span..span)])
+                .collect();
             let v0 = [rng.random_range(-1.0..1.0) * vmax.min(5.0), 0.0, 0.0];
             let v1 = [0.0, rng.random_range(-1.0..1.0) * vmax.min(5.0), 0.0];
             let tr = plan(&wps, v0, v1, &l, &cfg).unwrap();

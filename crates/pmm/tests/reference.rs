@@ -85,7 +85,8 @@ fn reference_paths_no_longer_than_reference_and_within_limits() {
         let us = t0.elapsed().as_secs_f64() * 1e6;
         let ours = tr.total_time_s();
         let rel = (ours / p.reference_s - 1.0) * 100.0;
-        report += &format!("{:<14} ref {:>9.4} ours {:>9.4} ({:+.3} %) {:>8.0} us\n", p.id, p.reference_s, ours, rel, us);
+        report +=
+            &format!("{:<14} ref {:>9.4} ours {:>9.4} ({:+.3} %) {:>8.0} us\n", p.id, p.reference_s, ours, rel, us);
         if ours > p.reference_s * 1.001 {
             fails.push(format!("{}: {ours} > {} + 0.1 %", p.id, p.reference_s));
         }

@@ -21,7 +21,12 @@ fn main() {
         eprintln!("{path}: {e}");
         std::process::exit(1);
     });
-    println!("policy {:?} ({:?}), vehicle {}", policy.sizes(), policy.activation(), policy.metadata("aerodash.vehicle").unwrap_or("?"));
+    println!(
+        "policy {:?} ({:?}), vehicle {}",
+        policy.sizes(),
+        policy.activation(),
+        policy.metadata("aerodash.vehicle").unwrap_or("?")
+    );
     let mut obs = [0.0f32; OBS_DIM];
     // Rotation matrix body→world = identity (row-major at 3..12).
     obs[3] = 1.0;

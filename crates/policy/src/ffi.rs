@@ -30,7 +30,8 @@ struct ErrorSlot {
 // SAFETY: `inner` is only touched between acquiring and releasing `locked`.
 unsafe impl Sync for ErrorSlot {}
 
-static LAST_ERROR: ErrorSlot = ErrorSlot { locked: AtomicBool::new(false), inner: UnsafeCell::new((0, [0; ERROR_CAPACITY])) };
+static LAST_ERROR: ErrorSlot =
+    ErrorSlot { locked: AtomicBool::new(false), inner: UnsafeCell::new((0, [0; ERROR_CAPACITY])) };
 
 impl ErrorSlot {
     fn with<R>(&self, f: impl FnOnce(&mut (usize, [u8; ERROR_CAPACITY])) -> R) -> R {
@@ -127,7 +128,11 @@ pub unsafe extern "C" fn aerodash_policy_act(
     }
     // SAFETY: the caller guarantees a live handle and buffers of these lengths.
     let (p, obs, action) = unsafe {
-        (&mut (*policy).policy, core::slice::from_raw_parts(obs, OBS_DIM), core::slice::from_raw_parts_mut(action, ACT_DIM))
+        (
+            &mut (*policy).policy,
+            core::slice::from_raw_parts(obs, OBS_DIM),
+            core::slice::from_raw_parts_mut(action, ACT_DIM),
+        )
     };
     let mut scratch = [0.0f32; ACT_DIM];
     let norm: &mut [f32] = if action_normalised.is_null() {
@@ -211,7 +216,17 @@ mod tests {
         assert_eq!(small[..5].iter().map(|&c| c as u8).collect::<Vec<u8>>(), e.as_bytes()[..5]);
         assert!(unsafe { aerodash_policy_new(core::ptr::null(), 0) }.is_null());
         assert!(last_error().contains("NULL"));
-        assert_eq!(unsafe { aerodash_policy_act(core::ptr::null_mut(), [0.0; 23].as_ptr(), [0.0f32; 4].as_mut_ptr(), core::ptr::null_mut()) }, -1);
+        assert_eq!(
+            unsafe {
+                aerodash_policy_act(
+                    core::ptr::null_mut(),
+                    [0.0; 23].as_ptr(),
+                    [0.0f32; 4].as_mut_ptr(),
+                    core::ptr::null_mut(),
+                )
+            },
+            -1
+        );
         unsafe { aerodash_policy_free(core::ptr::null_mut()) };
     }
 
@@ -231,7 +246,11 @@ mod tests {
         let source = include_str!("ffi.rs");
         let exported: Vec<&str> = source
             .lines()
-            .filter_map(|l| l.trim_start().strip_prefix("pub unsafe extern \"C\" fn ").or_else(|| l.trim_start().strip_prefix("pub extern \"C\" fn ")))
+            .filter_map(|l| {
+                l.trim_start()
+                    .strip_prefix("pub unsafe extern \"C\" fn ")
+                    .or_else(|| l.trim_start().strip_prefix("pub extern \"C\" fn "))
+            })
             .filter_map(|rest| rest.split('(').next())
             .collect();
         assert_eq!(exported.len(), 4, "{exported:?}");

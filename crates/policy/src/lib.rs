@@ -234,15 +234,16 @@ impl<'a> TensorFile<'a> {
             .ok_or_else(|| bad("element count overflows".into()))?;
         let (begin, end) = offsets;
         if begin > end || end > self.data.len() {
-            return Err(bad(format!("data_offsets [{begin}, {end}] outside the {}-byte data section", self.data.len())));
+            return Err(bad(format!(
+                "data_offsets [{begin}, {end}] outside the {}-byte data section",
+                self.data.len()
+            )));
         }
         if count.checked_mul(4) != Some(end - begin) {
             return Err(bad(format!("{} data bytes for shape {shape:?} ({count} f32 values)", end - begin)));
         }
-        let values: Vec<f32> = self.data[begin..end]
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
+        let values: Vec<f32> =
+            self.data[begin..end].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         if let Some(i) = values.iter().position(|v| !v.is_finite()) {
             return Err(bad(format!("value {i} is not finite ({})", values[i])));
         }
@@ -257,7 +258,10 @@ impl<'a> TensorFile<'a> {
     fn vector(&self, name: &str, len: usize) -> Result<Vec<f32>, PolicyError> {
         let (shape, v) = self.required(name)?;
         if shape != [len] {
-            return Err(PolicyError::Tensor { name: name.to_string(), reason: format!("shape {shape:?}, expected [{len}]") });
+            return Err(PolicyError::Tensor {
+                name: name.to_string(),
+                reason: format!("shape {shape:?}, expected [{len}]"),
+            });
         }
         Ok(v)
     }
@@ -272,12 +276,16 @@ impl Policy {
         match meta(FORMAT_KEY) {
             Some(FORMAT) => {}
             Some(other) => {
-                return Err(PolicyError::Metadata { key: FORMAT_KEY, reason: format!("`{other}` is not supported (expected `{FORMAT}`)") })
+                return Err(PolicyError::Metadata {
+                    key: FORMAT_KEY,
+                    reason: format!("`{other}` is not supported (expected `{FORMAT}`)"),
+                })
             }
             None => {
                 return Err(PolicyError::Metadata {
                     key: FORMAT_KEY,
-                    reason: "missing: not an exported deployment file (use `aerodash export --format safetensors`)".into(),
+                    reason: "missing: not an exported deployment file (use `aerodash export --format safetensors`)"
+                        .into(),
                 })
             }
         }
@@ -285,7 +293,10 @@ impl Policy {
             Some("relu") => Activation::Relu,
             Some("tanh") => Activation::Tanh,
             Some(other) => {
-                return Err(PolicyError::Metadata { key: ACTIVATION_KEY, reason: format!("`{other}` (expected relu or tanh)") })
+                return Err(PolicyError::Metadata {
+                    key: ACTIVATION_KEY,
+                    reason: format!("`{other}` (expected relu or tanh)"),
+                })
             }
             None => return Err(PolicyError::Metadata { key: ACTIVATION_KEY, reason: "missing".into() }),
         };
@@ -298,7 +309,10 @@ impl Policy {
             let bname = format!("layer.{l}.bias");
             let (bs, bias) = file.required(&bname)?;
             if ws.len() != 2 || ws[0] == 0 || ws[1] == 0 {
-                return Err(PolicyError::Tensor { name: wname, reason: format!("shape {ws:?}, expected [inputs, outputs] > 0") });
+                return Err(PolicyError::Tensor {
+                    name: wname,
+                    reason: format!("shape {ws:?}, expected [inputs, outputs] > 0"),
+                });
             }
             if bs != [ws[1]] {
                 return Err(PolicyError::Tensor { name: bname, reason: format!("shape {bs:?}, expected [{}]", ws[1]) });
@@ -320,11 +334,21 @@ impl Policy {
         let obs_mean = file.vector("obs_mean", obs_dim)?;
         let obs_inv_std = file.vector("obs_inv_std", obs_dim)?;
         if let Some(i) = obs_inv_std.iter().position(|&v| v <= 0.0) {
-            return Err(PolicyError::Tensor { name: "obs_inv_std".into(), reason: format!("value {i} is not positive") });
+            return Err(PolicyError::Tensor {
+                name: "obs_inv_std".into(),
+                reason: format!("value {i} is not positive"),
+            });
         }
-        let obs_asinh_scale = if file.header.get("obs_asinh_scale").is_some() { file.vector("obs_asinh_scale", obs_dim)? } else { Vec::new() };
+        let obs_asinh_scale = if file.header.get("obs_asinh_scale").is_some() {
+            file.vector("obs_asinh_scale", obs_dim)?
+        } else {
+            Vec::new()
+        };
         if let Some(i) = obs_asinh_scale.iter().position(|&v| !(v >= 0.0 && v.is_finite())) {
-            return Err(PolicyError::Tensor { name: "obs_asinh_scale".into(), reason: format!("value {i} is not finite and >= 0") });
+            return Err(PolicyError::Tensor {
+                name: "obs_asinh_scale".into(),
+                reason: format!("value {i} is not finite and >= 0"),
+            });
         }
         let obs_clip = file.vector("obs_clip", 1)?[0];
         if obs_clip <= 0.0 {
@@ -398,7 +422,12 @@ impl Policy {
 
     /// As [`Policy::act`], also writing the sanitised network action in [−1, 1] (what the next
     /// observation's `prev_action` block holds) into `action_normalised`.
-    pub fn act_full(&mut self, obs: &[f32], action: &mut [f32], action_normalised: &mut [f32]) -> Result<(), PolicyError> {
+    pub fn act_full(
+        &mut self,
+        obs: &[f32],
+        action: &mut [f32],
+        action_normalised: &mut [f32],
+    ) -> Result<(), PolicyError> {
         let (d, a) = (self.obs_dim(), self.act_dim());
         if obs.len() != d {
             return Err(PolicyError::Length { what: "observation", expected: d, got: obs.len() });
@@ -411,7 +440,9 @@ impl Policy {
         }
         let clip = self.obs_clip;
         let scale = &self.obs_asinh_scale;
-        for (j, (((x, &o), &m), &s)) in self.buf_a.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_inv_std).enumerate() {
+        for (j, (((x, &o), &m), &s)) in
+            self.buf_a.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_inv_std).enumerate()
+        {
             let c = scale.get(j).copied().unwrap_or(0.0);
             let o = if c > 0.0 { c * math::asinh_f32(o / c) } else { o };
             *x = ((o - m) * s).clamp(-clip, clip);

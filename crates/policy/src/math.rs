@@ -56,7 +56,10 @@ fn ln_pos(x: f64) -> f64 {
     let (mut k, mut m) = if (bits >> 52) & 0x7ff == 0 {
         // Subnormal: scale into the normal range first.
         let y = x * f64::from_bits((1023u64 + 64) << 52);
-        (((y.to_bits() >> 52) & 0x7ff) as i64 - 1023 - 64, f64::from_bits((y.to_bits() & ((1u64 << 52) - 1)) | (1023u64 << 52)))
+        (
+            ((y.to_bits() >> 52) & 0x7ff) as i64 - 1023 - 64,
+            f64::from_bits((y.to_bits() & ((1u64 << 52) - 1)) | (1023u64 << 52)),
+        )
     } else {
         (((bits >> 52) & 0x7ff) as i64 - 1023, f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52)))
     };

@@ -26,7 +26,8 @@ impl Rng {
 type Tensors = Vec<(String, Vec<usize>, Vec<f32>)>;
 
 fn serialize(tensors: &Tensors, meta: &[(&str, &str)]) -> Vec<u8> {
-    let bytes: Vec<Vec<u8>> = tensors.iter().map(|(_, _, v)| v.iter().flat_map(|x| x.to_le_bytes()).collect()).collect();
+    let bytes: Vec<Vec<u8>> =
+        tensors.iter().map(|(_, _, v)| v.iter().flat_map(|x| x.to_le_bytes()).collect()).collect();
     let views: Vec<(String, TensorView<'_>)> = tensors
         .iter()
         .zip(&bytes)
@@ -77,7 +78,8 @@ fn reference(t: &Tensors, sizes: &[usize], tanh: bool, obs: &[f32]) -> (Vec<f64>
     for l in 0..n {
         let (w, b) = (get(t, &format!("layer.{l}.weight")), get(t, &format!("layer.{l}.bias")));
         let (fi, fo) = (sizes[l], sizes[l + 1]);
-        let mut y: Vec<f64> = (0..fo).map(|j| b[j] as f64 + (0..fi).map(|i| x[i] * w[i * fo + j] as f64).sum::<f64>()).collect();
+        let mut y: Vec<f64> =
+            (0..fo).map(|j| b[j] as f64 + (0..fi).map(|i| x[i] * w[i * fo + j] as f64).sum::<f64>()).collect();
         if l + 1 < n {
             y.iter_mut().for_each(|v| *v = if tanh { v.tanh() } else { v.max(0.0) });
         }
@@ -89,7 +91,9 @@ fn reference(t: &Tensors, sizes: &[usize], tanh: bool, obs: &[f32]) -> (Vec<f64>
     let phys = a
         .iter()
         .enumerate()
-        .map(|(j, &v)| (v.max(0.0) * sp[j] as f64 + v.min(0.0) * sn[j] as f64 + off[j] as f64).clamp(lo[j] as f64, hi[j] as f64))
+        .map(|(j, &v)| {
+            (v.max(0.0) * sp[j] as f64 + v.min(0.0) * sn[j] as f64 + off[j] as f64).clamp(lo[j] as f64, hi[j] as f64)
+        })
         .collect();
     (phys, a)
 }
@@ -111,7 +115,11 @@ fn check_against_reference(sizes: &[usize], activation: &str) {
         for j in 0..a {
             worst = worst.max((act[j] as f64 - want[j]).abs());
             worst_norm = worst_norm.max((norm[j] as f64 - want_norm[j]).abs());
-            if want_norm[j].abs() == 1.0 { clipped += 1 } else { interior += 1 }
+            if want_norm[j].abs() == 1.0 {
+                clipped += 1
+            } else {
+                interior += 1
+            }
         }
         let mut act2 = vec![0.0; a];
         p.act(&obs, &mut act2).unwrap();
@@ -120,7 +128,8 @@ fn check_against_reference(sizes: &[usize], activation: &str) {
     // f32 against f64: the network's f32 sums leave ~1e-7..1e-6 in the normalised action (this
     // test network's activations are O(1..5), harsher than a trained one's), which the action map
     // multiplies by its scale (≤ 13 here); then the output's own f32 rounding.
-    let max_scale = get(&t, "action_scale_pos").iter().chain(get(&t, "action_scale_neg")).fold(0.0f32, |m, &v| m.max(v)) as f64;
+    let max_scale =
+        get(&t, "action_scale_pos").iter().chain(get(&t, "action_scale_neg")).fold(0.0f32, |m, &v| m.max(v)) as f64;
     assert!(worst_norm <= 2e-6, "{sizes:?} {activation}: normalised action off by {worst_norm:e}");
     assert!(worst <= 2e-6 * max_scale + 4e-6, "{sizes:?} {activation}: action off by {worst:e}");
     // The data exercise both the interior and the clamped part of the action range.
@@ -217,16 +226,34 @@ fn bad_files_are_refused_naming_what_is_wrong() {
     assert!(err_of(&good, &meta("gelu")).contains("`gelu`"));
 
     let without = |name: &str| good.iter().filter(|(n, _, _)| n != name).cloned().collect::<Tensors>();
-    for name in
-        ["obs_mean", "obs_inv_std", "obs_clip", "action_scale_pos", "action_scale_neg", "action_offset", "action_min", "action_max", "layer.0.bias"]
-    {
+    for name in [
+        "obs_mean",
+        "obs_inv_std",
+        "obs_clip",
+        "action_scale_pos",
+        "action_scale_neg",
+        "action_offset",
+        "action_min",
+        "action_max",
+        "layer.0.bias",
+    ] {
         let e = err_of(&without(name), &meta("relu"));
         assert!(e.contains(&format!("`{name}` is missing")), "{name}: {e}");
     }
     assert!(err_of(&without("layer.0.weight"), &meta("relu")).contains("layer.0.weight"));
 
     let with = |name: &str, shape: Vec<usize>, v: Vec<f32>| {
-        good.iter().map(|(n, s, x)| if n == name { (n.clone(), shape.clone(), v.clone()) } else { (n.clone(), s.clone(), x.clone()) }).collect::<Tensors>()
+        good.iter()
+            .map(
+                |(n, s, x)| {
+                    if n == name {
+                        (n.clone(), shape.clone(), v.clone())
+                    } else {
+                        (n.clone(), s.clone(), x.clone())
+                    }
+                },
+            )
+            .collect::<Tensors>()
     };
     let e = err_of(&with("obs_mean", vec![22], vec![0.0; 22]), &meta("relu"));
     assert!(e.contains("obs_mean") && e.contains("expected [23]"), "{e}");
@@ -262,10 +289,14 @@ fn wrong_buffer_lengths_are_errors() {
 fn f64_dtype_is_refused_by_name() {
     let mut t = random_tensors(&[23, 8, 4], 5);
     t.retain(|(n, _, _)| n != "obs_clip");
-    let mut bytes_of: Vec<Vec<u8>> = t.iter().map(|(_, _, v)| v.iter().flat_map(|x| x.to_le_bytes()).collect()).collect();
+    let mut bytes_of: Vec<Vec<u8>> =
+        t.iter().map(|(_, _, v)| v.iter().flat_map(|x| x.to_le_bytes()).collect()).collect();
     bytes_of.push(1.0f64.to_le_bytes().to_vec());
-    let mut views: Vec<(String, TensorView<'_>)> =
-        t.iter().zip(&bytes_of).map(|((n, s, _), b)| (n.clone(), TensorView::new(Dtype::F32, s.clone(), b).unwrap())).collect();
+    let mut views: Vec<(String, TensorView<'_>)> = t
+        .iter()
+        .zip(&bytes_of)
+        .map(|((n, s, _), b)| (n.clone(), TensorView::new(Dtype::F32, s.clone(), b).unwrap()))
+        .collect();
     views.push(("obs_clip".into(), TensorView::new(Dtype::F64, vec![1], bytes_of.last().unwrap()).unwrap()));
     let m: HashMap<String, String> = meta("relu").iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
     let bytes = safetensors::tensor::serialize(views, Some(m)).unwrap();

@@ -112,7 +112,10 @@ impl PpoConfig {
             return bad("rollout_steps", "must be ≥ 1".into());
         }
         if self.num_envs.saturating_mul(self.rollout_steps) > 200_000_000 {
-            return bad("rollout_steps", format!("× num_envs = {} samples is too large a batch", self.num_envs * self.rollout_steps));
+            return bad(
+                "rollout_steps",
+                format!("× num_envs = {} samples is too large a batch", self.num_envs * self.rollout_steps),
+            );
         }
         if self.total_env_steps == 0 {
             return bad("total_env_steps", "must be ≥ 1".into());
@@ -125,7 +128,11 @@ impl PpoConfig {
         }
         let unit = |f: &str, v: f64, lo_open: bool| -> Result<(), PpoError> {
             let ok = v.is_finite() && v <= 1.0 && if lo_open { v > 0.0 } else { v >= 0.0 };
-            if ok { Ok(()) } else { Err(PpoError::Config(format!("ppo.{f} must be in {}0, 1], got {v}", if lo_open { "(" } else { "[" }))) }
+            if ok {
+                Ok(())
+            } else {
+                Err(PpoError::Config(format!("ppo.{f} must be in {}0, 1], got {v}", if lo_open { "(" } else { "[" })))
+            }
         };
         unit("gamma", self.gamma, true)?;
         unit("gae_lambda", self.gae_lambda, false)?;
@@ -154,10 +161,16 @@ impl PpoConfig {
             return bad("log_std_init", format!("must be in [-10, 5], got {}", self.log_std_init));
         }
         if !(self.log_std_min.is_finite() && self.log_std_min <= self.log_std_init) {
-            return bad("log_std_min", format!("must be finite and ≤ log_std_init = {}, got {}", self.log_std_init, self.log_std_min));
+            return bad(
+                "log_std_min",
+                format!("must be finite and ≤ log_std_init = {}, got {}", self.log_std_init, self.log_std_min),
+            );
         }
         if !(self.log_std_max.is_finite() && self.log_std_max >= self.log_std_min) {
-            return bad("log_std_max", format!("must be finite and ≥ log_std_min = {}, got {}", self.log_std_min, self.log_std_max));
+            return bad(
+                "log_std_max",
+                format!("must be finite and ≥ log_std_min = {}, got {}", self.log_std_min, self.log_std_max),
+            );
         }
         self.pointmass.validate()
     }

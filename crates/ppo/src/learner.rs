@@ -160,7 +160,8 @@ impl Learner {
         let (od, ad) = (self.obs_dim(), self.act_dim());
         let chunks = rows.div_ceil(FORWARD_CHUNK_ROWS);
         while self.fwd.len() < chunks {
-            self.fwd.push(FwdSlot { aw: self.actor.work(FORWARD_CHUNK_ROWS), cw: self.critic.work(FORWARD_CHUNK_ROWS) });
+            self.fwd
+                .push(FwdSlot { aw: self.actor.work(FORWARD_CHUNK_ROWS), cw: self.critic.work(FORWARD_CHUNK_ROWS) });
         }
         let (actor, critic) = (&self.actor, &self.critic);
         self.fwd[..chunks]
@@ -318,7 +319,13 @@ mod tests {
     fn data(rows: usize, od: usize, ad: usize, seed: u64) -> Data {
         let mut r = Pcg64Mcg::seed_from_u64(seed);
         let mut g = |n: usize, s: f32| (0..n).map(|_| s * r.sample::<f32, _>(StandardNormal)).collect::<Vec<f32>>();
-        Data { obs: g(rows * od, 1.0), act: g(rows * ad, 1.0), old: g(rows, 0.3).iter().map(|x| x - 4.0).collect(), adv: g(rows, 1.0), ret: g(rows, 1.0) }
+        Data {
+            obs: g(rows * od, 1.0),
+            act: g(rows * ad, 1.0),
+            old: g(rows, 0.3).iter().map(|x| x - 4.0).collect(),
+            adv: g(rows, 1.0),
+            ret: g(rows, 1.0),
+        }
     }
 
     fn mb(d: &Data) -> Minibatch<'_> {
@@ -458,7 +465,11 @@ mod cpu_time_bench {
                 l.apply_gradients(1e-5, 0.5);
             }
             let (cpu, wall) = (cpu_s() - c0, t0.elapsed().as_secs_f64());
-            eprintln!("update: {:.0} samples per CPU-s, {:.0} per wall-s", (reps * m) as f64 / cpu, (reps * m) as f64 / wall);
+            eprintln!(
+                "update: {:.0} samples per CPU-s, {:.0} per wall-s",
+                (reps * m) as f64 / cpu,
+                (reps * m) as f64 / wall
+            );
             let mut mu = vec![0.0; 500 * 4];
             let mut v = vec![0.0; 500];
             let (c0, t0) = (cpu_s(), std::time::Instant::now());

@@ -69,7 +69,10 @@ pub struct IterationRecord {
 impl IterationRecord {
     /// The value of a fixed column by name.
     pub fn get(&self, column: &str) -> Option<f64> {
-        METRIC_COLUMNS.iter().position(|c| *c == column).map(|i| self.values[i])
+        METRIC_COLUMNS
+            .iter()
+            .position(|c| *c == column)
+            .map(|i| self.values[i])
             .or_else(|| self.env_metrics.iter().find(|(n, _)| n == column).map(|(_, v)| *v))
     }
 }
@@ -209,7 +212,11 @@ impl Trainer {
     /// checkpoint's tensors are shaped by cannot change: `ppo.num_envs` is refused here, and the
     /// network (the stored `nn` config is kept) is checked by the tensor lengths. Without an
     /// amendment the run continues bit for bit as if never stopped.
-    pub fn resume_amended(run_dir: &Path, env: Box<dyn VecEnv>, amended: Option<(PpoConfig, String)>) -> Result<Self, PpoError> {
+    pub fn resume_amended(
+        run_dir: &Path,
+        env: Box<dyn VecEnv>,
+        amended: Option<(PpoConfig, String)>,
+    ) -> Result<Self, PpoError> {
         let path = run_dir.join(CHECKPOINT_FILE);
         let r = TensorReader::open(&path)?;
         let json = |k: &str| -> Result<String, PpoError> { Ok(r.meta(k)?) };
@@ -232,7 +239,11 @@ impl Trainer {
         // Build a trainer skeleton without touching the run directory's files.
         let mut t = Self::skeleton(cfg, nn_cfg, env, run_dir, &config_toml)?;
         let len_check = |name: &str, got: usize, want: usize| {
-            if got == want { Ok(()) } else { Err(PpoError::Checkpoint(format!("{name}: length {got}, expected {want}"))) }
+            if got == want {
+                Ok(())
+            } else {
+                Err(PpoError::Checkpoint(format!("{name}: length {got}, expected {want}")))
+            }
         };
         let l = &mut t.learner;
         for (name, dst) in [
@@ -288,15 +299,34 @@ impl Trainer {
         Ok(t)
     }
 
-    fn skeleton(cfg: PpoConfig, nn_cfg: NnConfig, env: Box<dyn VecEnv>, run_dir: &Path, config_toml: &str) -> Result<Self, PpoError> {
+    fn skeleton(
+        cfg: PpoConfig,
+        nn_cfg: NnConfig,
+        env: Box<dyn VecEnv>,
+        run_dir: &Path,
+        config_toml: &str,
+    ) -> Result<Self, PpoError> {
         cfg.validate()?;
         nn_cfg.validate()?;
         if env.num_envs() != cfg.num_envs {
-            return Err(PpoError::Config(format!("ppo.num_envs is {} but the environment has {} envs", cfg.num_envs, env.num_envs())));
+            return Err(PpoError::Config(format!(
+                "ppo.num_envs is {} but the environment has {} envs",
+                cfg.num_envs,
+                env.num_envs()
+            )));
         }
         let (od, ad, n) = (env.obs_dim(), env.act_dim(), cfg.num_envs);
         let mut rng = Pcg64Mcg::seed_from_u64(cfg.seed);
-        let mut learner = Learner::new(od, ad, &nn_cfg.actor_hidden, &nn_cfg.critic_hidden, nn_cfg.activation, cfg.log_std_init as f32, nn_cfg.obs_clip, &mut rng)?;
+        let mut learner = Learner::new(
+            od,
+            ad,
+            &nn_cfg.actor_hidden,
+            &nn_cfg.critic_hidden,
+            nn_cfg.activation,
+            cfg.log_std_init as f32,
+            nn_cfg.obs_clip,
+            &mut rng,
+        )?;
         if !nn_cfg.obs_asinh_scale.is_empty() {
             if nn_cfg.obs_asinh_scale.len() != od {
                 return Err(PpoError::Config(format!(
@@ -438,7 +468,8 @@ impl Trainer {
     /// updates; appends one row to `metrics.csv`.
     pub fn train_iteration(&mut self) -> Result<IterationRecord, PpoError> {
         let t_start = Instant::now();
-        let (n, od, ad, steps) = (self.cfg.num_envs, self.learner.obs_dim(), self.learner.act_dim(), self.cfg.rollout_steps);
+        let (n, od, ad, steps) =
+            (self.cfg.num_envs, self.learner.obs_dim(), self.learner.act_dim(), self.cfg.rollout_steps);
         let gamma = self.cfg.gamma;
         let mut finished_returns = Vec::new();
         let mut finished_lengths = Vec::new();
@@ -454,7 +485,11 @@ impl Trainer {
                     let eps: f32 = self.rng.sample(StandardNormal);
                     acts[e * ad + j] = b.mean[e * ad + j] + self.learner.log_std[j].exp() * eps;
                 }
-                b.log_prob[s0 + e] = nn::gaussian_log_prob(&b.mean[e * ad..(e + 1) * ad], &self.learner.log_std, &acts[e * ad..(e + 1) * ad]);
+                b.log_prob[s0 + e] = nn::gaussian_log_prob(
+                    &b.mean[e * ad..(e + 1) * ad],
+                    &self.learner.log_std,
+                    &acts[e * ad..(e + 1) * ad],
+                );
             }
             self.env.step(acts, &mut self.step);
             let st = &self.step;
@@ -496,7 +531,17 @@ impl Trainer {
             let mut x = vec![0.0; n * od];
             self.learner.obs_norm.normalise(&raw, &mut x, n);
             self.learner.forward(&x, n, &mut b.mean, &mut b.last_values);
-            compute_gae(&b.rewards, &b.values, &b.dones, &b.last_values, n, gamma, self.cfg.gae_lambda, &mut b.advantages, &mut b.returns);
+            compute_gae(
+                &b.rewards,
+                &b.values,
+                &b.dones,
+                &b.last_values,
+                n,
+                gamma,
+                self.cfg.gae_lambda,
+                &mut b.advantages,
+                &mut b.returns,
+            );
         }
         let t_update = Instant::now();
         let lr = self.cfg.learning_rate(self.env_steps) as f32;
@@ -625,7 +670,8 @@ impl Trainer {
             s.push_str(&cols.join(","));
             s.push('\n');
         }
-        let vals: Vec<String> = rec.values.iter().chain(rec.env_metrics.iter().map(|(_, v)| v)).map(|v| format!("{v}")).collect();
+        let vals: Vec<String> =
+            rec.values.iter().chain(rec.env_metrics.iter().map(|(_, v)| v)).map(|v| format!("{v}")).collect();
         s.push_str(&vals.join(","));
         s.push('\n');
         f.write_all(s.as_bytes()).map_err(|e| io_err(&path, e))
@@ -636,7 +682,12 @@ impl Trainer {
         let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
         let mut out = String::new();
         for (i, line) in text.lines().enumerate() {
-            let keep = i == 0 || line.split(',').next().and_then(|v| v.parse::<f64>().ok()).is_some_and(|it| it <= self.iteration as f64);
+            let keep = i == 0
+                || line
+                    .split(',')
+                    .next()
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .is_some_and(|it| it <= self.iteration as f64);
             if keep {
                 out.push_str(line);
                 out.push('\n');
@@ -708,7 +759,8 @@ pub fn plot_curves(run_dir: &Path) -> Result<(), PpoError> {
         let mut lines = text.lines();
         let Some(header) = lines.next() else { return Ok(()) };
         let cols: Vec<&str> = header.split(',').collect();
-        let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
+        let rows: Vec<Vec<f64>> =
+            lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
         let col = |name: &str| cols.iter().position(|c| *c == name);
         let xi = col("env_steps").expect("fixed column");
         let series = |name: &str| {
@@ -798,7 +850,11 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
     };
     let vr = var(&mut returns.iter().map(|&r| r as f64));
     let vd = var(&mut returns.iter().zip(values).map(|(&r, &v)| (r - v) as f64));
-    if vr == 0.0 { f64::NAN } else { 1.0 - vd / vr }
+    if vr == 0.0 {
+        f64::NAN
+    } else {
+        1.0 - vd / vr
+    }
 }
 
 #[cfg(test)]
@@ -916,9 +972,18 @@ mod tests {
         assert_eq!(a.env_steps(), c.env_steps());
         // metrics.csv matches row for row except the timing columns.
         let strip = |p: &Path| -> Vec<String> {
-            std::fs::read_to_string(p).unwrap().lines().map(|l| {
-                l.split(',').enumerate().filter(|(i, _)| ![2usize, 3, 16].contains(i)).map(|(_, v)| v).collect::<Vec<_>>().join(",")
-            }).collect()
+            std::fs::read_to_string(p)
+                .unwrap()
+                .lines()
+                .map(|l| {
+                    l.split(',')
+                        .enumerate()
+                        .filter(|(i, _)| ![2usize, 3, 16].contains(i))
+                        .map(|(_, v)| v)
+                        .collect::<Vec<_>>()
+                        .join(",")
+                })
+                .collect()
         };
         assert_eq!(strip(&straight_dir.join(METRICS_FILE)), strip(&dir.join(METRICS_FILE)));
         // A second fresh run into a run directory is refused.

@@ -48,7 +48,14 @@ fn main() {
     let mut h: u64 = 0;
     for q in &b.vehicles {
         let s = q.state;
-        for v in s.pos_world.iter().chain(&s.quat_body_to_world).chain(&s.vel_world).chain(&s.omega_body).chain(&s.motor_speed_rad_s) {
+        for v in s
+            .pos_world
+            .iter()
+            .chain(&s.quat_body_to_world)
+            .chain(&s.vel_world)
+            .chain(&s.omega_body)
+            .chain(&s.motor_speed_rad_s)
+        {
             h = h.rotate_left(5) ^ v.to_bits();
         }
     }

@@ -6,8 +6,11 @@ use std::time::Instant;
 
 fn main() {
     let p = VehicleParams::a300();
-    let mut qs: Vec<Quadrotor> = (0..500).map(|_| Quadrotor::new(p, RateControllerConfig::default(), State::hover_at([0.0; 3], &p))).collect();
-    let cmds: Vec<Ctbr> = (0..500).map(|i| Ctbr { thrust_mps2: 9.8 + 0.1 * (i as f64).sin(), rates_body_rad_s: [0.1, -0.1, 0.05] }).collect();
+    let mut qs: Vec<Quadrotor> =
+        (0..500).map(|_| Quadrotor::new(p, RateControllerConfig::default(), State::hover_at([0.0; 3], &p))).collect();
+    let cmds: Vec<Ctbr> = (0..500)
+        .map(|i| Ctbr { thrust_mps2: 9.8 + 0.1 * (i as f64).sin(), rates_body_rad_s: [0.1, -0.1, 0.05] })
+        .collect();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let mut batch = Batch::new(qs.clone());
     let mut status = vec![Ok(()); qs.len()];
@@ -52,8 +55,18 @@ fn main() {
         best_cpu = best_cpu.min((cpu_ns() - c0) / (500.0 * 10.0 * 40.0));
     }
     let cpu = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    println!("one at a time: best wall {:.1} ns/step ({:.2} M steps/s), on-CPU {:.1} ns/step", best * 1e9, 1e-6 / best, best_cpu);
-    println!("Batch, 1 thread: best wall {:.1} ns/step ({:.2} M steps/s), on-CPU {:.1} ns/step", best_b * 1e9, 1e-6 / best_b, best_b_cpu);
+    println!(
+        "one at a time: best wall {:.1} ns/step ({:.2} M steps/s), on-CPU {:.1} ns/step",
+        best * 1e9,
+        1e-6 / best,
+        best_cpu
+    );
+    println!(
+        "Batch, 1 thread: best wall {:.1} ns/step ({:.2} M steps/s), on-CPU {:.1} ns/step",
+        best_b * 1e9,
+        1e-6 / best_b,
+        best_b_cpu
+    );
     println!("loadavg {}", cpu.trim());
 }
 

@@ -30,13 +30,26 @@ pub const LANES: usize = 4;
 /// that keep their vehicles in their own parallel loop (the RL environment).
 ///
 /// Panics if the slices differ in length or exceed `LANES` (a programming error, not bad input).
-pub fn step_ctbr_chunk(quads: &mut [Quadrotor], cmds: &[Ctbr], n_substeps: usize, dt_s: f64, status: &mut [Result<(), SimError>]) {
-    assert!(quads.len() <= LANES && cmds.len() == quads.len() && status.len() == quads.len(), "step_ctbr_chunk: slice lengths");
+pub fn step_ctbr_chunk(
+    quads: &mut [Quadrotor],
+    cmds: &[Ctbr],
+    n_substeps: usize,
+    dt_s: f64,
+    status: &mut [Result<(), SimError>],
+) {
+    assert!(
+        quads.len() <= LANES && cmds.len() == quads.len() && status.len() == quads.len(),
+        "step_ctbr_chunk: slice lengths"
+    );
     step_ctbr_lanes::<LANES>(quads, cmds, n_substeps, dt_s, status);
 }
 
 fn check(field: &'static str, expected: usize, got: usize) -> Result<(), SimError> {
-    if expected == got { Ok(()) } else { Err(SimError::BatchSize { field, expected, got }) }
+    if expected == got {
+        Ok(())
+    } else {
+        Err(SimError::BatchSize { field, expected, got })
+    }
 }
 
 impl Batch {
@@ -63,7 +76,13 @@ impl Batch {
     /// Holds `cmds[i]` for `n_substeps` steps of `dt_s` [s] on vehicle i (controller + RK4 each
     /// step), in parallel. `status[i]` receives that vehicle's result; a vehicle stops at its
     /// first error and keeps its last finite state. No allocation. Errs only on slice lengths.
-    pub fn step_ctbr(&mut self, cmds: &[Ctbr], n_substeps: usize, dt_s: f64, status: &mut [Result<(), SimError>]) -> Result<(), SimError> {
+    pub fn step_ctbr(
+        &mut self,
+        cmds: &[Ctbr],
+        n_substeps: usize,
+        dt_s: f64,
+        status: &mut [Result<(), SimError>],
+    ) -> Result<(), SimError> {
         let n = self.vehicles.len();
         check("cmds", n, cmds.len())?;
         check("status", n, status.len())?;
@@ -76,18 +95,21 @@ impl Batch {
     }
 
     /// As [`Batch::step_ctbr`] with motor speed commands [rad/s] instead.
-    pub fn step_motor_cmd(&mut self, cmds: &[[f64; 4]], n_substeps: usize, dt_s: f64, status: &mut [Result<(), SimError>]) -> Result<(), SimError> {
+    pub fn step_motor_cmd(
+        &mut self,
+        cmds: &[[f64; 4]],
+        n_substeps: usize,
+        dt_s: f64,
+        status: &mut [Result<(), SimError>],
+    ) -> Result<(), SimError> {
         let n = self.vehicles.len();
         check("cmds", n, cmds.len())?;
         check("status", n, status.len())?;
-        self.vehicles
-            .par_iter_mut()
-            .zip(cmds.par_iter())
-            .zip(status.par_iter_mut())
-            .with_min_len(MIN_CHUNK)
-            .for_each(|((q, c), s)| {
+        self.vehicles.par_iter_mut().zip(cmds.par_iter()).zip(status.par_iter_mut()).with_min_len(MIN_CHUNK).for_each(
+            |((q, c), s)| {
                 *s = (0..n_substeps).try_for_each(|_| q.step_motor_cmd(*c, dt_s));
-            });
+            },
+        );
         Ok(())
     }
 }

@@ -156,13 +156,20 @@ const SZ: [f64; 4] = [1.0, -1.0, 1.0, -1.0];
 /// demands may lower the collective but never raise it (see the module docs).
 #[inline(always)]
 pub fn allocate(
-    thrust_n: f64, torque_nm: &[f64; 3], arm_m: f64, kappa_m: f64, f_min: f64, f_max: f64, airmode: bool,
+    thrust_n: f64,
+    torque_nm: &[f64; 3],
+    arm_m: f64,
+    kappa_m: f64,
+    f_min: f64,
+    f_max: f64,
+    airmode: bool,
 ) -> [f64; 4] {
     let inv4a = std::f64::consts::SQRT_2 / (4.0 * arm_m);
     let inv4k = 1.0 / (4.0 * kappa_m);
     let v = |x: f64| V([x]);
     let am = [if airmode { !0 } else { 0 }];
-    let f = allocate_lanes(v(thrust_n), &torque_nm.map(v), v(inv4a), v(inv4k), v(f_min), v(f_max), v(f_max - f_min), am);
+    let f =
+        allocate_lanes(v(thrust_n), &torque_nm.map(v), v(inv4a), v(inv4k), v(f_min), v(f_max), v(f_max - f_min), am);
     f.map(|x| x.0[0])
 }
 
@@ -188,7 +195,13 @@ pub fn allocate(
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn allocate_lanes<const L: usize>(
-    thrust_n: V<L>, torque_nm: &[V<L>; 3], inv4a: V<L>, inv4k: V<L>, f_min: V<L>, f_max: V<L>, range: V<L>,
+    thrust_n: V<L>,
+    torque_nm: &[V<L>; 3],
+    inv4a: V<L>,
+    inv4k: V<L>,
+    f_min: V<L>,
+    f_max: V<L>,
+    range: V<L>,
     airmode: M<L>,
 ) -> [V<L>; 4] {
     let (tx, ty) = (torque_nm[0] * inv4a, torque_nm[1] * inv4a);
@@ -287,8 +300,23 @@ impl<const L: usize> Default for CtrlConsts<L> {
     fn default() -> Self {
         let z = V::default();
         Self {
-            kp: [z; 3], ki: [z; 3], kd: [z; 3], integral_limit: [z; 3], gyro_ff: [0; L], airmode: [0; L], inertia: [z; 3],
-            mass: z, inv4a: z, inv4k: z, f_min: z, f_max: z, range: z, inv_cf: z, lead: z, lo: z, hi: z,
+            kp: [z; 3],
+            ki: [z; 3],
+            kd: [z; 3],
+            integral_limit: [z; 3],
+            gyro_ff: [0; L],
+            airmode: [0; L],
+            inertia: [z; 3],
+            mass: z,
+            inv4a: z,
+            inv4k: z,
+            f_min: z,
+            f_max: z,
+            range: z,
+            inv_cf: z,
+            lead: z,
+            lo: z,
+            hi: z,
         }
     }
 }
@@ -381,8 +409,14 @@ impl<const L: usize> CtrlMemory<L> {
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn motor_commands_lanes<const L: usize>(
-    k: &CtrlConsts<L>, mem: &CtrlMemory<L>, thrust_mps2: V<L>, rates: &[V<L>; 3], omega: &[V<L>; 3], motor: &[V<L>; 4],
-    dt_s: f64, inv_dt: f64,
+    k: &CtrlConsts<L>,
+    mem: &CtrlMemory<L>,
+    thrust_mps2: V<L>,
+    rates: &[V<L>; 3],
+    omega: &[V<L>; 3],
+    motor: &[V<L>; 4],
+    dt_s: f64,
+    inv_dt: f64,
 ) -> ([V<L>; 4], CtrlMemory<L>) {
     let w = omega;
     let j = &k.inertia;
@@ -446,8 +480,14 @@ impl RateController {
         mem.set_lane(0, &self.state);
         let v = |x: f64| V([x]);
         let (out, mem) = motor_commands_lanes(
-            &k, &mem, v(cmd.thrust_mps2), &cmd.rates_body_rad_s.map(v), &s.omega_body.map(v), &s.motor_speed_rad_s.map(v),
-            dt_s, 1.0 / dt_s,
+            &k,
+            &mem,
+            v(cmd.thrust_mps2),
+            &cmd.rates_body_rad_s.map(v),
+            &s.omega_body.map(v),
+            &s.motor_speed_rad_s.map(v),
+            dt_s,
+            1.0 / dt_s,
         );
         self.state = mem.lane(0);
         Ok(out.map(|x| x.0[0]))

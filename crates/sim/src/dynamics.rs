@@ -80,11 +80,7 @@ impl Consts {
 #[inline(always)]
 pub fn torque_from_thrusts(f: &[f64; 4], arm_m: f64, kappa_m: f64) -> [f64; 3] {
     let a = arm_m * std::f64::consts::FRAC_1_SQRT_2;
-    [
-        a * (f[0] - f[1] - f[2] + f[3]),
-        a * (-f[0] - f[1] + f[2] + f[3]),
-        kappa_m * (f[0] - f[1] + f[2] - f[3]),
-    ]
+    [a * (f[0] - f[1] - f[2] + f[3]), a * (-f[0] - f[1] + f[2] + f[3]), kappa_m * (f[0] - f[1] + f[2] - f[3])]
 }
 
 /// Packs a [`State`] into the integrator's layout `[p, q, v, ω, Ω]`.
@@ -177,10 +173,19 @@ pub fn derivative_lanes<const L: usize>(c: &ConstsN<L>, x: &[V<L>; N_X], omega_c
 
     let k = c.inv_kmot;
     [
-        vx, vy, vz,
-        dqw, dqx, dqy, dqz,
-        ax, ay, az,
-        dwx, dwy, dwz,
+        vx,
+        vy,
+        vz,
+        dqw,
+        dqx,
+        dqy,
+        dqz,
+        ax,
+        ay,
+        az,
+        dwx,
+        dwy,
+        dwz,
         (omega_cmd[0] - o[0]) * k,
         (omega_cmd[1] - o[1]) * k,
         (omega_cmd[2] - o[2]) * k,
@@ -227,7 +232,12 @@ pub(crate) fn lane_error(u_ok: bool, y: &[f64; N_X]) -> SimError {
 /// The caller commits a lane only when both hold. Each lane's arithmetic is exactly that of the
 /// one-vehicle [`rk4_step`].
 #[inline(always)]
-pub(crate) fn rk4_lanes<const L: usize>(c: &ConstsN<L>, x: &[V<L>; N_X], omega_cmd: &[V<L>; 4], dt_s: f64) -> ([V<L>; N_X], M<L>, M<L>) {
+pub(crate) fn rk4_lanes<const L: usize>(
+    c: &ConstsN<L>,
+    x: &[V<L>; N_X],
+    omega_cmd: &[V<L>; 4],
+    dt_s: f64,
+) -> ([V<L>; N_X], M<L>, M<L>) {
     let mut u = [V::default(); 4];
     let mut u_ok = [!0; L];
     for i in 0..4 {
@@ -263,7 +273,13 @@ pub(crate) fn rk4_lanes<const L: usize>(c: &ConstsN<L>, x: &[V<L>; N_X], omega_c
 /// `p` must be the parameters `c` was made from (kept in the signature for callers' clarity).
 /// On a non-finite result `x` is left unchanged and the error names the first bad component.
 #[inline(always)]
-pub fn rk4_step(c: &Consts, _p: &VehicleParams, x: &mut [f64; N_X], omega_cmd: &[f64; 4], dt_s: f64) -> Result<(), SimError> {
+pub fn rk4_step(
+    c: &Consts,
+    _p: &VehicleParams,
+    x: &mut [f64; N_X],
+    omega_cmd: &[f64; 4],
+    dt_s: f64,
+) -> Result<(), SimError> {
     let (y, u_ok, ok) = rk4_lanes(c, &x.map(|v| V([v])), &omega_cmd.map(|v| V([v])), dt_s);
     let y = lane_of(&y, 0);
     if !(is_set(&u_ok, 0) && is_set(&ok, 0)) {

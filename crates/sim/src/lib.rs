@@ -136,10 +136,7 @@ impl SimConfig {
             return Err(invalid("sim.dt_s", format!("must be in (0, 0.1] s, got {}", self.dt_s)));
         }
         if !(self.gravity_mps2.is_finite() && self.gravity_mps2 >= 0.0) {
-            return Err(invalid(
-                "sim.gravity_mps2",
-                format!("must be finite and >= 0, got {}", self.gravity_mps2),
-            ));
+            return Err(invalid("sim.gravity_mps2", format!("must be finite and >= 0, got {}", self.gravity_mps2)));
         }
         if self.vehicle.trim().is_empty() {
             return Err(invalid("sim.vehicle", "must name a preset or a .toml file"));

@@ -130,20 +130,16 @@ impl VehicleParams {
 
     /// Parses and validates a vehicle TOML text; `origin` names it in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SimError> {
-        let p: Self = toml::from_str(text).map_err(|e| SimError::VehicleFile {
-            path: origin.to_string(),
-            message: e.to_string(),
-        })?;
+        let p: Self = toml::from_str(text)
+            .map_err(|e| SimError::VehicleFile { path: origin.to_string(), message: e.to_string() })?;
         p.validate()?;
         Ok(p)
     }
 
     /// Reads, parses and validates a vehicle TOML file.
     pub fn from_toml_file(path: &Path) -> Result<Self, SimError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SimError::Io { path: path.display().to_string(), message: e.to_string() })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 

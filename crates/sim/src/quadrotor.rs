@@ -1,6 +1,8 @@
 //! One vehicle: true parameters, state, rate controller.
 
-use crate::controller::{check_ctbr, motor_commands_lanes, Ctbr, CtrlConsts, CtrlMemory, RateController, RateControllerConfig};
+use crate::controller::{
+    check_ctbr, motor_commands_lanes, Ctbr, CtrlConsts, CtrlMemory, RateController, RateControllerConfig,
+};
 use crate::dynamics::{lane_error, lane_of, pack, rk4_lanes, rk4_step, unpack, Consts, ConstsN, N_X};
 use crate::lanes::{and, is_set, V};
 use crate::{SimError, State, VehicleParams};
@@ -104,7 +106,13 @@ impl Quadrotor {
 /// inverse, `1/c_f`, lead gain, thrust limits, ...) are computed once per call here rather than
 /// once per step.
 #[inline(always)]
-pub(crate) fn step_ctbr_lanes<const L: usize>(qs: &mut [Quadrotor], cmds: &[Ctbr], n: usize, dt_s: f64, status: &mut [Result<(), SimError>]) {
+pub(crate) fn step_ctbr_lanes<const L: usize>(
+    qs: &mut [Quadrotor],
+    cmds: &[Ctbr],
+    n: usize,
+    dt_s: f64,
+    status: &mut [Result<(), SimError>],
+) {
     let nv = qs.len();
     debug_assert!(nv >= 1 && nv <= L && cmds.len() == nv && status.len() == nv);
     if n == 0 {

@@ -70,8 +70,13 @@ impl State {
 
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.pos_world.iter().chain(&self.quat_body_to_world).chain(&self.vel_world)
-            .chain(&self.omega_body).chain(&self.motor_speed_rad_s).all(|x| x.is_finite())
+        self.pos_world
+            .iter()
+            .chain(&self.quat_body_to_world)
+            .chain(&self.vel_world)
+            .chain(&self.omega_body)
+            .chain(&self.motor_speed_rad_s)
+            .all(|x| x.is_finite())
     }
 }
 

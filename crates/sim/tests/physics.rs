@@ -2,7 +2,7 @@
 
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
-use sim::{Batch, Ctbr, Quadrotor, RateControllerConfig, Randomization, SimConfig, SimError, State, VehicleParams};
+use sim::{Batch, Ctbr, Quadrotor, Randomization, RateControllerConfig, SimConfig, SimError, State, VehicleParams};
 
 const DT: f64 = 0.001;
 
@@ -122,7 +122,13 @@ fn torque_free_spin_keeps_angular_momentum_and_unit_quaternion() {
 }
 
 /// Time after which `|ω_axis − target|` stays within 5 % of the step.
-fn settle_time(p: VehicleParams, ctrl: RateControllerConfig, nominal: VehicleParams, axis: usize, step: f64) -> (f64, f64) {
+fn settle_time(
+    p: VehicleParams,
+    ctrl: RateControllerConfig,
+    nominal: VehicleParams,
+    axis: usize,
+    step: f64,
+) -> (f64, f64) {
     let mut q = Quadrotor::new(nominal, ctrl, State::hover_at([0.0; 3], &p));
     q.reset(State::hover_at([0.0; 3], &p), p);
     let mut rates = [0.0; 3];
@@ -187,7 +193,10 @@ fn random_batch(n: usize, seed: u64) -> (Batch, Vec<Ctbr>) {
         q.reset(s, p);
         vehicles.push(q);
         let k = i as f64;
-        cmds.push(Ctbr { thrust_mps2: 8.0 + (k * 0.37).sin() * 4.0, rates_body_rad_s: [(k * 0.1).sin(), (k * 0.2).cos(), 0.5 * (k * 0.3).sin()] });
+        cmds.push(Ctbr {
+            thrust_mps2: 8.0 + (k * 0.37).sin() * 4.0,
+            rates_body_rad_s: [(k * 0.1).sin(), (k * 0.2).cos(), 0.5 * (k * 0.3).sin()],
+        });
     }
     (Batch::new(vehicles), cmds)
 }
@@ -224,7 +233,10 @@ fn batch_equals_serial_and_ignores_thread_count() {
 fn batch_reports_sizes_and_errors_per_vehicle() {
     let (mut b, mut cmds) = random_batch(4, 1);
     let mut status = vec![Ok(()); 3];
-    assert_eq!(b.step_ctbr(&cmds, 1, DT, &mut status), Err(SimError::BatchSize { field: "status", expected: 4, got: 3 }));
+    assert_eq!(
+        b.step_ctbr(&cmds, 1, DT, &mut status),
+        Err(SimError::BatchSize { field: "status", expected: 4, got: 3 })
+    );
     let mut status = vec![Ok(()); 4];
     cmds[2].rates_body_rad_s[1] = f64::NAN;
     let before = b.vehicles[2];

@@ -68,7 +68,11 @@ pub struct ActionMap {
 /// Replaces a non-finite action component by 0 and clamps to [−1, 1].
 #[inline]
 pub fn sanitize(a: f64) -> f64 {
-    if a.is_finite() { a.clamp(-1.0, 1.0) } else { 0.0 }
+    if a.is_finite() {
+        a.clamp(-1.0, 1.0)
+    } else {
+        0.0
+    }
 }
 
 impl ActionMap {
@@ -96,7 +100,10 @@ impl ActionMap {
         }
         for r in cfg.rate_max_body_rad_s {
             if !(r.is_finite() && r > 0.0) {
-                return Err(Invalid { field: "task.action.rate_max_body_rad_s", reason: format!("must be > 0, got {r}") });
+                return Err(Invalid {
+                    field: "task.action.rate_max_body_rad_s",
+                    reason: format!("must be > 0, got {r}"),
+                });
             }
         }
         Ok(Self {
@@ -134,8 +141,12 @@ mod tests {
     use super::*;
 
     fn map() -> ActionMap {
-        ActionMap::new(&ActionConfig { thrust_max_mps2: 30.0, thrust_map: ThrustMap::Piecewise, ..Default::default() }, 60.0, 9.8)
-            .unwrap()
+        ActionMap::new(
+            &ActionConfig { thrust_max_mps2: 30.0, thrust_map: ThrustMap::Piecewise, ..Default::default() },
+            60.0,
+            9.8,
+        )
+        .unwrap()
     }
 
     #[test]
@@ -177,7 +188,8 @@ mod tests {
         assert!(e.to_string().contains("thrust_max_mps2"));
         let e = ActionMap::new(&ActionConfig { thrust_max_mps2: 70.0, ..Default::default() }, 60.0, 9.8).unwrap_err();
         assert!(e.to_string().contains("exceeds"));
-        let e = ActionMap::new(&ActionConfig { rate_max_body_rad_s: [1.0, 0.0, 1.0], ..Default::default() }, 60.0, 9.8).unwrap_err();
+        let e = ActionMap::new(&ActionConfig { rate_max_body_rad_s: [1.0, 0.0, 1.0], ..Default::default() }, 60.0, 9.8)
+            .unwrap_err();
         assert!(e.to_string().contains("rate_max"));
     }
 }

@@ -39,10 +39,16 @@ impl CurriculumConfig {
             return Err(Invalid { field: "task.curriculum.ranges_m", reason: "needs at least one stage".into() });
         }
         if self.ranges_m.iter().any(|r| !r.is_finite() || *r < 0.0) {
-            return Err(Invalid { field: "task.curriculum.ranges_m", reason: format!("must be finite and ≥ 0, got {:?}", self.ranges_m) });
+            return Err(Invalid {
+                field: "task.curriculum.ranges_m",
+                reason: format!("must be finite and ≥ 0, got {:?}", self.ranges_m),
+            });
         }
         if !(self.promote_rmse_m.is_finite() && self.promote_rmse_m > 0.0) {
-            return Err(Invalid { field: "task.curriculum.promote_rmse_m", reason: format!("must be > 0, got {}", self.promote_rmse_m) });
+            return Err(Invalid {
+                field: "task.curriculum.promote_rmse_m",
+                reason: format!("must be > 0, got {}", self.promote_rmse_m),
+            });
         }
         if self.window_episodes == 0 {
             return Err(Invalid { field: "task.curriculum.window_episodes", reason: "must be ≥ 1".into() });

@@ -247,7 +247,8 @@ impl Slot {
         self.ref_start_step = 0;
         // Drawn only when switching is on, so that runs without it keep their random streams.
         let gs = &cfg.goal_switch;
-        self.switches_left = if gs.share > 0.0 && self.rng.random_range(0.0..1.0) < gs.share { gs.max_switches } else { 0 };
+        self.switches_left =
+            if gs.share > 0.0 && self.rng.random_range(0.0..1.0) < gs.share { gs.max_switches } else { 0 };
         // Likewise drawn only when the range is > 0.
         let gh = cfg.start.goal_heading_range_rad;
         self.goal_yaw_offset_rad = if gh > 0.0 { self.rng.random_range(-gh..=gh) } else { 0.0 };
@@ -434,10 +435,12 @@ impl VecEnv for QuadEnv {
     fn reset_all(&mut self, obs: &mut [f32]) {
         let sh = shared!(self);
         let cfg = &self.cfg;
-        self.slots.par_iter_mut().zip(self.quads.par_iter_mut()).zip(obs.par_chunks_mut(OBS_DIM)).for_each(|((slot, quad), o)| {
-            slot.reset(quad, &sh);
-            slot.observe(quad, cfg, o);
-        });
+        self.slots.par_iter_mut().zip(self.quads.par_iter_mut()).zip(obs.par_chunks_mut(OBS_DIM)).for_each(
+            |((slot, quad), o)| {
+                slot.reset(quad, &sh);
+                slot.observe(quad, cfg, o);
+            },
+        );
     }
 
     fn step(&mut self, actions: &[f32], out: &mut StepBuffers) {
@@ -789,7 +792,8 @@ mod tests {
         e.reset_all(&mut obs);
         let offsets: Vec<f64> = e.slots.iter().map(|s| s.goal_yaw_offset_rad).collect();
         assert!(offsets.iter().all(|o| o.abs() <= 1.0), "{offsets:?}");
-        let spread = offsets.iter().cloned().fold(f64::MIN, f64::max) - offsets.iter().cloned().fold(f64::MAX, f64::min);
+        let spread =
+            offsets.iter().cloned().fold(f64::MIN, f64::max) - offsets.iter().cloned().fold(f64::MAX, f64::min);
         assert!(spread > 1.0, "goal headings not spread over ±1 rad: {offsets:?}");
         // Observation 18 is the heading relative to this episode's goal heading.
         for (i, (s, q)) in e.slots.iter().zip(&e.quads).enumerate() {

@@ -158,7 +158,10 @@ impl TaskConfig {
         if !(self.bounds_half_extent_m.is_finite() && self.bounds_half_extent_m > max_range) {
             return Err(Invalid {
                 field: "task.bounds_half_extent_m",
-                reason: format!("must exceed the largest curriculum range {max_range} m, got {}", self.bounds_half_extent_m),
+                reason: format!(
+                    "must exceed the largest curriculum range {max_range} m, got {}",
+                    self.bounds_half_extent_m
+                ),
             });
         }
         if self.goal_world.iter().any(|v| !v.is_finite()) || !self.goal_yaw_rad.is_finite() {
@@ -176,14 +179,23 @@ impl TaskConfig {
             }
         }
         if !(0.0..=1.0).contains(&s.at_goal_share) {
-            return Err(Invalid { field: "task.start.at_goal_share", reason: format!("must be in [0, 1], got {}", s.at_goal_share) });
+            return Err(Invalid {
+                field: "task.start.at_goal_share",
+                reason: format!("must be in [0, 1], got {}", s.at_goal_share),
+            });
         }
         let g = &self.goal_switch;
         if !(0.0..=1.0).contains(&g.share) {
-            return Err(Invalid { field: "task.goal_switch.share", reason: format!("must be in [0, 1], got {}", g.share) });
+            return Err(Invalid {
+                field: "task.goal_switch.share",
+                reason: format!("must be in [0, 1], got {}", g.share),
+            });
         }
         if !(g.radius_m.is_finite() && g.radius_m > 0.0) {
-            return Err(Invalid { field: "task.goal_switch.radius_m", reason: format!("must be > 0, got {}", g.radius_m) });
+            return Err(Invalid {
+                field: "task.goal_switch.radius_m",
+                reason: format!("must be > 0, got {}", g.radius_m),
+            });
         }
         if s.tilt_range_rad >= std::f64::consts::FRAC_PI_2 {
             return Err(Invalid { field: "task.start.tilt_range_rad", reason: "must be below π/2".into() });

@@ -89,17 +89,8 @@ impl Default for RewardConfig {
 }
 
 /// Names of the reward terms, in the order of [`RewardTerms::as_array`]; used as metric names.
-pub const TERM_NAMES: [&str; 9] = [
-    "r_goal",
-    "r_heading",
-    "r_stay",
-    "r_acc",
-    "r_omega",
-    "r_thrust_smooth",
-    "r_rate_smooth",
-    "r_pmm",
-    "r_crash",
-];
+pub const TERM_NAMES: [&str; 9] =
+    ["r_goal", "r_heading", "r_stay", "r_acc", "r_omega", "r_thrust_smooth", "r_rate_smooth", "r_pmm", "r_crash"];
 
 /// The value of every term for one step (already scaled, before `scale`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -468,7 +459,13 @@ mod tests {
         assert!((t3.crash + 500.0).abs() < EPS);
         // 10 m from the PMM reference: the step costs −30 (+ the distance term); crashing with k
         // steps left costs that step's reward for the discounted remainder as well.
-        let far = StepInputs { crashed: true, steps_left: 300, pos_world: [10.0, 0.0, 0.0], prev_pos_world: [10.0, 0.0, 0.0], ..s };
+        let far = StepInputs {
+            crashed: true,
+            steps_left: 300,
+            pos_world: [10.0, 0.0, 0.0],
+            prev_pos_world: [10.0, 0.0, 0.0],
+            ..s
+        };
         let t4 = cfg.terms(&far);
         let other = t4.total() - t4.crash;
         assert!(other < -29.0);

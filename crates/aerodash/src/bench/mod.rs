@@ -65,7 +65,11 @@ pub fn median(xs: &mut [f64]) -> f64 {
     }
     xs.sort_by(|a, b| a.total_cmp(b));
     let n = xs.len();
-    if n % 2 == 1 { xs[n / 2] } else { 0.5 * (xs[n / 2 - 1] + xs[n / 2]) }
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
 }
 
 pub fn run(args: BenchArgs, global: &Global) -> Result<()> {

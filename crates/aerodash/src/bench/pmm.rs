@@ -12,9 +12,30 @@ use anyhow::Result;
 use pmm::{plan, state_to_state, Limits};
 use std::time::Instant;
 
-const CUBOID: &[[f64; 3]] = &[[0.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 10.0, 5.0], [10.0, 0.0, 5.0], [0.0, 0.0, 0.0], [5.0, 5.0, 2.5]];
+const CUBOID: &[[f64; 3]] =
+    &[[0.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 10.0, 5.0], [10.0, 0.0, 5.0], [0.0, 0.0, 0.0], [5.0, 5.0, 2.5]];
 
-const RACE: &[[f64; 3]] = &[[-5.0, 4.5, 1.2], [-0.9, -1.27, 3.48], [9.09, 6.26, 1.08], [9.27, -3.46, 1.17], [-4.0, -6.25, 3.4], [-4.48, -5.94, 1.05], [4.45, -0.8, 1.09], [-2.65, 6.51, 1.3], [-0.9, -1.27, 3.48], [9.09, 6.26, 1.08], [9.27, -3.46, 1.17], [-4.0, -6.25, 3.4], [-4.48, -5.94, 1.05], [4.45, -0.8, 1.09], [-2.65, 6.51, 1.3], [-0.9, -1.27, 3.48], [9.09, 6.26, 1.08], [9.27, -3.46, 1.17], [-2.5, -6.0, 4.0]];
+const RACE: &[[f64; 3]] = &[
+    [-5.0, 4.5, 1.2],
+    [-0.9, -1.27, 3.48],
+    [9.09, 6.26, 1.08],
+    [9.27, -3.46, 1.17],
+    [-4.0, -6.25, 3.4],
+    [-4.48, -5.94, 1.05],
+    [4.45, -0.8, 1.09],
+    [-2.65, 6.51, 1.3],
+    [-0.9, -1.27, 3.48],
+    [9.09, 6.26, 1.08],
+    [9.27, -3.46, 1.17],
+    [-4.0, -6.25, 3.4],
+    [-4.48, -5.94, 1.05],
+    [4.45, -0.8, 1.09],
+    [-2.65, 6.51, 1.3],
+    [-0.9, -1.27, 3.48],
+    [9.09, 6.26, 1.08],
+    [9.27, -3.46, 1.17],
+    [-2.5, -6.0, 4.0],
+];
 
 fn few_waypoint_problems() -> Vec<(&'static str, Vec<[f64; 3]>)> {
     vec![
@@ -56,7 +77,12 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
             sink += state_to_state(*p, *v, [0.0; 3], &lim).map(|s| s.duration_s()).unwrap_or(0.0);
         }
     }) / starts.len() as f64;
-    figs.push(Figure::new("pmm_two_waypoint_us", two, "us", "median time of one state_to_state call (to the goal at rest)"));
+    figs.push(Figure::new(
+        "pmm_two_waypoint_us",
+        two,
+        "us",
+        "median time of one state_to_state call (to the goal at rest)",
+    ));
 
     let reps = if quick { 3 } else { 51 };
     let mut per = Vec::new();
@@ -65,17 +91,32 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
             sink += plan(&wps, [0.0; 3], [0.0; 3], &lim, &cfg.pmm).map(|t| t.total_time_s()).unwrap_or(0.0);
         });
         let total = plan(&wps, [0.0; 3], [0.0; 3], &lim, &cfg.pmm)?.total_time_s();
-        figs.push(Figure::new(format!("pmm_{}_us", name.to_lowercase()), t, "us", format!("median plan time, {} waypoints, total {total:.4} s", wps.len())));
+        figs.push(Figure::new(
+            format!("pmm_{}_us", name.to_lowercase()),
+            t,
+            "us",
+            format!("median plan time, {} waypoints, total {total:.4} s", wps.len()),
+        ));
         per.push(t);
     }
-    figs.push(Figure::new("pmm_multi_waypoint_us", median(&mut per), "us", "median over the 3-5 waypoint problems of their median plan times"));
+    figs.push(Figure::new(
+        "pmm_multi_waypoint_us",
+        median(&mut per),
+        "us",
+        "median over the 3-5 waypoint problems of their median plan times",
+    ));
     let reps = if quick { 3 } else { 21 };
     for (name, wps) in [("cuboid", CUBOID), ("race", RACE)] {
         let t = time_us(reps, || {
             sink += plan(wps, [0.0; 3], [0.0; 3], &lim, &cfg.pmm).map(|t| t.total_time_s()).unwrap_or(0.0);
         });
         let total = plan(wps, [0.0; 3], [0.0; 3], &lim, &cfg.pmm)?.total_time_s();
-        figs.push(Figure::new(format!("pmm_{name}_us"), t, "us", format!("median plan time, {} waypoints, total {total:.4} s", wps.len())));
+        figs.push(Figure::new(
+            format!("pmm_{name}_us"),
+            t,
+            "us",
+            format!("median plan time, {} waypoints, total {total:.4} s", wps.len()),
+        ));
     }
     std::hint::black_box(sink);
     Ok(figs)

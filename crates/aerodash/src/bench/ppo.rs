@@ -83,7 +83,10 @@ fn forward_rate(cfg: &Config, reps: usize, calls_per_rep: usize) -> Result<f64> 
 pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
     let (reps, fwd_reps, fwd_calls) = if quick { (1, 3, 20) } else { (7, 7, 400) };
     let mut out = Vec::new();
-    let nets = format!("actor {:?} + critic {:?} {:?}, obs {OBS_DIM}, act {ACT_DIM}", cfg.nn.actor_hidden, cfg.nn.critic_hidden, cfg.nn.activation);
+    let nets = format!(
+        "actor {:?} + critic {:?} {:?}, obs {OBS_DIM}, act {ACT_DIM}",
+        cfg.nn.actor_hidden, cfg.nn.critic_hidden, cfg.nn.activation
+    );
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("thread pool")?;
         for m in [4096usize, 16_384, 65_536] {
@@ -105,7 +108,17 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
     }
     // Headline keys on the global pool (--threads; default one per core).
     let t = rayon::current_num_threads();
-    out.push(Figure::new("ppo_update_samples_per_s", update_rate(cfg, 16_384, reps)?, "samples/s", format!("PPO update at minibatch 16384 on {t} thread(s)")));
-    out.push(Figure::new("policy_forward_batch500_per_s", forward_rate(cfg, fwd_reps, fwd_calls)?, "calls/s", format!("rollout forward, 500 envs, {t} thread(s)")));
+    out.push(Figure::new(
+        "ppo_update_samples_per_s",
+        update_rate(cfg, 16_384, reps)?,
+        "samples/s",
+        format!("PPO update at minibatch 16384 on {t} thread(s)"),
+    ));
+    out.push(Figure::new(
+        "policy_forward_batch500_per_s",
+        forward_rate(cfg, fwd_reps, fwd_calls)?,
+        "calls/s",
+        format!("rollout forward, 500 envs, {t} thread(s)"),
+    ));
     Ok(out)
 }

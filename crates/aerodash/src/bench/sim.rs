@@ -68,7 +68,10 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
     let one = measure(cfg, 1, quick)?;
     let two = measure(cfg, 2, quick)?;
     let what = |t: usize| {
-        format!("{N_VEHICLES} vehicles x {N_SUBSTEPS} substeps, rate controller + RK4 at {} s, {t} thread(s)", cfg.sim.dt_s)
+        format!(
+            "{N_VEHICLES} vehicles x {N_SUBSTEPS} substeps, rate controller + RK4 at {} s, {t} thread(s)",
+            cfg.sim.dt_s
+        )
     };
     Ok(vec![
         Figure::new("sim_steps_per_s", two, "steps/s", what(2)),

@@ -54,14 +54,16 @@ pub fn runtime_for(path: &Path) -> Result<Runtime> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("onnx")) {
         return Ok(Runtime::Tract);
     }
-    let r = nn::io::TensorReader::open(path)
-        .with_context(|| format!("--policy {}: neither a directory, an .onnx file nor a safetensors file", path.display()))?;
+    let r = nn::io::TensorReader::open(path).with_context(|| {
+        format!("--policy {}: neither a directory, an .onnx file nor a safetensors file", path.display())
+    })?;
     Ok(if r.meta(aerodash_policy::FORMAT_KEY).is_ok() { Runtime::PolicyCrate } else { Runtime::Nn })
 }
 
 /// Reads the observations CSV: `rows × 23` values, row-major. Errors name the line and column.
 pub fn read_obs_csv(path: &Path) -> Result<(Vec<f32>, usize)> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the observations file {}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the observations file {}", path.display()))?;
     parse_obs_csv(&text).with_context(|| format!("observations file {}", path.display()))
 }
 
@@ -119,11 +121,17 @@ pub fn tract_actions(model_path: &Path, obs: &[f32], rows: usize) -> Result<Vec<
         .and_then(|m| m.into_runnable())
         .map_err(|e| anyhow!("tract cannot load {}: {e:#}", model_path.display()))?;
     let input = Tensor::from_shape(&[rows, task::OBS_DIM], obs)?;
-    let outputs = model.run(tvec!(input.into())).map_err(|e| anyhow!("tract cannot run {}: {e:#}", model_path.display()))?;
+    let outputs =
+        model.run(tvec!(input.into())).map_err(|e| anyhow!("tract cannot run {}: {e:#}", model_path.display()))?;
     let first = outputs.first().ok_or_else(|| anyhow!("{}: the model has no output", model_path.display()))?;
     let view = first.to_plain_array_view::<f32>()?;
     if view.shape() != [rows, task::ACT_DIM] {
-        bail!("{}: first output has shape {:?}, expected [{rows}, {}]", model_path.display(), view.shape(), task::ACT_DIM);
+        bail!(
+            "{}: first output has shape {:?}, expected [{rows}, {}]",
+            model_path.display(),
+            view.shape(),
+            task::ACT_DIM
+        );
     }
     Ok(view.iter().copied().collect())
 }
@@ -165,13 +173,20 @@ pub fn run(args: ActArgs, global: &Global) -> Result<()> {
         Runtime::Nn => {
             let lp = load_policy(global, &args.policy)?;
             if lp.policy.obs_dim() != task::OBS_DIM || lp.policy.act_dim() != task::ACT_DIM {
-                bail!("the policy maps {} → {}, expected {} → {}", lp.policy.obs_dim(), lp.policy.act_dim(), task::OBS_DIM, task::ACT_DIM);
+                bail!(
+                    "the policy maps {} → {}, expected {} → {}",
+                    lp.policy.obs_dim(),
+                    lp.policy.act_dim(),
+                    task::OBS_DIM,
+                    task::ACT_DIM
+                );
             }
             reference_actions(&lp.policy, &lp.action_map, &obs, rows)
         }
         Runtime::Tract => tract_actions(&args.policy, &obs, rows)?,
         Runtime::PolicyCrate => {
-            let bytes = std::fs::read(&args.policy).with_context(|| format!("cannot read {}", args.policy.display()))?;
+            let bytes =
+                std::fs::read(&args.policy).with_context(|| format!("cannot read {}", args.policy.display()))?;
             crate_actions(&bytes, &obs, rows).with_context(|| format!("{}", args.policy.display()))?
         }
     };

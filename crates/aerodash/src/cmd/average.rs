@@ -54,7 +54,11 @@ fn run_window(run: &Path, from: u64, to: u64) -> Result<Vec<PathBuf>> {
         .collect();
     found.sort();
     if found.is_empty() {
-        bail!("--run {}: no snapshot in {} within --from-steps {from} .. --to-steps {to}", run.display(), dir.display());
+        bail!(
+            "--run {}: no snapshot in {} within --from-steps {from} .. --to-steps {to}",
+            run.display(),
+            dir.display()
+        );
     }
     Ok(found.into_iter().map(|(_, p)| p).collect())
 }
@@ -84,7 +88,8 @@ pub fn run(args: AverageArgs, _global: &Global) -> Result<()> {
     let averaged = nn::GaussianPolicy::average(&policies)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     averaged.save(&args.out.join("policy.safetensors"))?;
-    std::fs::write(args.out.join("config.resolved.toml"), &text).with_context(|| format!("cannot write into {}", args.out.display()))?;
+    std::fs::write(args.out.join("config.resolved.toml"), &text)
+        .with_context(|| format!("cannot write into {}", args.out.display()))?;
     let record = serde_json::json!({
         "method": "element-wise mean of actor weights, log_std and observation normaliser (SWA)",
         "config_from": config.display().to_string(),

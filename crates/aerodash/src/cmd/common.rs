@@ -89,7 +89,8 @@ pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> 
             Ok((
                 substeps,
                 Box::new(move || {
-                    Ok(Box::new(eval::NmpcController::new(&mcfg, model.clone(), limits, pcfg.clone())?) as Box<dyn Controller>)
+                    Ok(Box::new(eval::NmpcController::new(&mcfg, model.clone(), limits, pcfg.clone())?)
+                        as Box<dyn Controller>)
                 }),
             ))
         }
@@ -103,7 +104,10 @@ pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> 
             eval::PolicyController::new(policy.clone(), map, frame, radius)?;
             Ok((
                 cfg.task.substeps,
-                Box::new(move || Ok(Box::new(eval::PolicyController::new(policy.clone(), map, frame, radius)?) as Box<dyn Controller>)),
+                Box::new(move || {
+                    Ok(Box::new(eval::PolicyController::new(policy.clone(), map, frame, radius)?)
+                        as Box<dyn Controller>)
+                }),
             ))
         }
     }
@@ -122,7 +126,11 @@ pub struct LoadedPolicy {
 
 /// The weights file of a policy path: the path itself when it is a file, else DIR/policy.safetensors.
 pub fn policy_file(path: &Path) -> PathBuf {
-    if path.is_file() { path.to_path_buf() } else { path.join("policy.safetensors") }
+    if path.is_file() {
+        path.to_path_buf()
+    } else {
+        path.join("policy.safetensors")
+    }
 }
 
 /// The `nn` policy at a policy path ([`policy_file`]), with the file named in the error.

@@ -25,7 +25,7 @@ pub struct EvalArgs {
     /// Seed of the random tasks and vehicles.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Results JSON.
+    /// Results JSON; the resolved config goes beside it as `STEM.config.resolved.toml`.
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
     /// Also draw the flown paths of the first `--plot-n` tasks (top, side and 3-D views; PNG or SVG by
@@ -41,7 +41,8 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
     let cfg = resolve_config(global, &args.ctl)?;
     let tasks = match (&args.tasks, args.random) {
         (Some(path), _) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the tasks file {}", path.display()))?;
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read the tasks file {}", path.display()))?;
             eval::parse_tasks(&text).with_context(|| format!("{}", path.display()))?
         }
         (None, Some(n)) => {
@@ -77,7 +78,9 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
     if let Some(dir) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    std::fs::write(&args.out, serde_json::to_string_pretty(&doc)?).with_context(|| format!("cannot write {}", args.out.display()))?;
+    std::fs::write(&args.out, serde_json::to_string_pretty(&doc)?)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    cfg.write_resolved_beside(&args.out)?;
     if let Some(plot_path) = &args.plot_paths {
         let n_ok = results.iter().take(record).filter(|r| r.success).count();
         let plot = plot::PathPlot {

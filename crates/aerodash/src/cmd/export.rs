@@ -97,7 +97,12 @@ impl Deployment {
     }
 
     /// The deployment of `policy` with action map `map`; `config` and `vehicle` fill the metadata.
-    pub fn new(policy: &nn::GaussianPolicy, map: &task::ActionMap, config: &Config, vehicle: &sim::VehicleParams) -> Result<Self> {
+    pub fn new(
+        policy: &nn::GaussianPolicy,
+        map: &task::ActionMap,
+        config: &Config,
+        vehicle: &sim::VehicleParams,
+    ) -> Result<Self> {
         if policy.obs_dim() != task::OBS_DIM || policy.act_dim() != task::ACT_DIM {
             bail!(
                 "the policy maps {} observations to {} actions; the task (and the export) needs {} → {}",
@@ -200,7 +205,8 @@ impl Deployment {
     pub fn to_onnx(&self) -> onnx::Model {
         let mut g = Graph::default();
         let scalar = |name: &str, v: f32| onnx::Tensor { name: name.into(), dims: vec![], data: vec![v] };
-        let vector = |name: &str, v: &[f32]| onnx::Tensor { name: name.into(), dims: vec![v.len() as i64], data: v.to_vec() };
+        let vector =
+            |name: &str, v: &[f32]| onnx::Tensor { name: name.into(), dims: vec![v.len() as i64], data: v.to_vec() };
         g.init.push(vector("obs_mean", &self.obs_mean));
         g.init.push(vector("obs_inv_std", &self.obs_inv_std));
         g.init.push(scalar("obs_clip_min", -self.obs_clip));
@@ -228,7 +234,11 @@ impl Deployment {
         for l in 0..n {
             let (fi, fo) = (self.sizes[l], self.sizes[l + 1]);
             let (w, b) = (format!("layer.{l}.weight"), format!("layer.{l}.bias"));
-            g.init.push(onnx::Tensor { name: w.clone(), dims: vec![fi as i64, fo as i64], data: self.weights[l].clone() });
+            g.init.push(onnx::Tensor {
+                name: w.clone(),
+                dims: vec![fi as i64, fo as i64],
+                data: self.weights[l].clone(),
+            });
             g.init.push(vector(&b, &self.biases[l]));
             let (mm, lin) = (format!("layer.{l}.matmul"), format!("layer.{l}.linear"));
             g.node("MatMul", &[&x, &w], &mm);
@@ -389,7 +399,11 @@ pub fn action_coefficients(map: &task::ActionMap) -> Result<Coefficients> {
         let got = apply_map(&c, applied.map(|x| x as f32));
         for j in 0..4 {
             if (got[j] as f64 - want[j]).abs() > 1e-4 * (1.0 + want[j].abs()) {
-                bail!("the action map {map:?} cannot be exported: at a = {a}, output {j} is {} instead of {}", got[j], want[j]);
+                bail!(
+                    "the action map {map:?} cannot be exported: at a = {a}, output {j} is {} instead of {}",
+                    got[j],
+                    want[j]
+                );
             }
         }
     }
@@ -483,4 +497,3 @@ pub fn run(args: ExportArgs, global: &Global) -> Result<()> {
     }
     Ok(())
 }
-

@@ -29,7 +29,8 @@ pub struct FlyArgs {
     /// Seed of the randomised vehicle.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// CSV of the flight (state, reference, command) at the control rate.
+    /// CSV of the flight (state, reference, command) at the control rate; the resolved config goes
+    /// beside it as `STEM.config.resolved.toml`.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Plot of the flight (.png or .svg): path against the reference, speed over time.
@@ -119,18 +120,23 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     }
     if let Some(path) = &args.out {
         eval::flight::write_log_csv(path, &log).with_context(|| format!("cannot write {}", path.display()))?;
-        cfg.write_resolved(path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new(".")))?;
+        cfg.write_resolved_beside(path)?;
     }
     if let Some(path) = &args.plot {
-        let flown = plot::Path3 { name: format!("{} (flown)", controller.name()), points: log.iter().map(|l| l.state.pos_world).collect() };
+        let flown = plot::Path3 {
+            name: format!("{} (flown)", controller.name()),
+            points: log.iter().map(|l| l.state.pos_world).collect(),
+        };
         let mut paths = vec![flown];
         let refs: Vec<[f64; 3]> = log.iter().map(|l| l.ref_pos_world).filter(|p| p[0].is_finite()).collect();
         if !refs.is_empty() {
             paths.push(plot::Path3 { name: "PMM reference".into(), points: refs });
         }
-        let speed = plot::Series::new(controller.name(), log.iter().map(|l| (l.t_s, norm(l.state.vel_world))).collect());
+        let speed =
+            plot::Series::new(controller.name(), log.iter().map(|l| (l.t_s, norm(l.state.vel_world))).collect());
         let mut series = vec![speed];
-        let ref_speed: Vec<(f64, f64)> = log.iter().filter(|l| l.ref_vel_world[0].is_finite()).map(|l| (l.t_s, norm(l.ref_vel_world))).collect();
+        let ref_speed: Vec<(f64, f64)> =
+            log.iter().filter(|l| l.ref_vel_world[0].is_finite()).map(|l| (l.t_s, norm(l.ref_vel_world))).collect();
         if !ref_speed.is_empty() {
             series.push(plot::Series::new("PMM reference", ref_speed));
         }

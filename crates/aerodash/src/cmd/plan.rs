@@ -83,7 +83,9 @@ pub fn run(args: PlanArgs, global: &Global) -> Result<()> {
         let Some(out) = &args.out else { bail!("--problems needs --out") };
         return batch(input, out, &cfg.pmm);
     }
-    let Some(wps) = &args.waypoints else { bail!("give either --problems IN.json --out OUT.json or --waypoints \"x,y,z;...\"") };
+    let Some(wps) = &args.waypoints else {
+        bail!("give either --problems IN.json --out OUT.json or --waypoints \"x,y,z;...\"")
+    };
     single(wps, &args, &cfg.pmm)
 }
 
@@ -176,12 +178,15 @@ fn plan_problem(raw: &serde_json::Value, cfg: &PmmConfig) -> ResultOut {
 }
 
 fn batch(input: &Path, out: &Path, cfg: &PmmConfig) -> Result<()> {
-    let text = std::fs::read_to_string(input).with_context(|| format!("cannot read problem file {}", input.display()))?;
-    let file: ProblemFile = serde_json::from_str(&text).with_context(|| format!("malformed problem file {} (expected {{\"problems\": [...]}})", input.display()))?;
+    let text =
+        std::fs::read_to_string(input).with_context(|| format!("cannot read problem file {}", input.display()))?;
+    let file: ProblemFile = serde_json::from_str(&text)
+        .with_context(|| format!("malformed problem file {} (expected {{\"problems\": [...]}})", input.display()))?;
     let results: Vec<ResultOut> = file.problems.iter().map(|p| plan_problem(p, cfg)).collect();
     let n_bad = results.iter().filter(|r| !r.ok).count();
     let json = serde_json::json!({ "results": results });
-    std::fs::write(out, serde_json::to_string_pretty(&json)?).with_context(|| format!("cannot write {}", out.display()))?;
+    std::fs::write(out, serde_json::to_string_pretty(&json)?)
+        .with_context(|| format!("cannot write {}", out.display()))?;
     eprintln!("planned {} problems ({} failed) -> {}", results.len(), n_bad, out.display());
     for r in results.iter().filter(|r| !r.ok) {
         eprintln!("  problem {}: {}", r.id, r.error.as_deref().unwrap_or(""));
@@ -243,7 +248,11 @@ fn write_csv(path: &Path, tr: &Trajectory) -> Result<()> {
     let mut w = std::io::BufWriter::new(f);
     writeln!(w, "t,px,py,pz,vx,vy,vz,ax,ay,az")?;
     for (t, s) in samples_1ms(tr) {
-        writeln!(w, "{t:.3},{},{},{},{},{},{},{},{},{}", s.p[0], s.p[1], s.p[2], s.v[0], s.v[1], s.v[2], s.a[0], s.a[1], s.a[2])?;
+        writeln!(
+            w,
+            "{t:.3},{},{},{},{},{},{},{},{},{}",
+            s.p[0], s.p[1], s.p[2], s.v[0], s.v[1], s.v[2], s.a[0], s.a[1], s.a[2]
+        )?;
     }
     w.flush()?;
     Ok(())
@@ -270,7 +279,10 @@ fn write_plot(path: &Path, tr: &Trajectory, wps: &[[f64; 3]], g_mps2: f64) -> Re
         y_label: "m/s^2".into(),
         series: vec![
             plot::Series::new("|a|", pts.iter().map(|(t, s)| (*t, norm(&s.a))).collect()),
-            plot::Series::new("thrust |a - g|", pts.iter().map(|(t, s)| (*t, norm(&[s.a[0], s.a[1], s.a[2] + g_mps2]))).collect()),
+            plot::Series::new(
+                "thrust |a - g|",
+                pts.iter().map(|(t, s)| (*t, norm(&[s.a[0], s.a[1], s.a[2] + g_mps2]))).collect(),
+            ),
         ],
     };
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("traj");

@@ -178,7 +178,8 @@ struct Rollouts {
 /// Flies `n` random tasks (±`range_m`, seed) with the policy in `dir` (its own config unless
 /// `--config`), recording every path.
 fn rollouts(global: &Global, dir: &Path, n: usize, range_m: f64, seed: u64) -> Result<Rollouts> {
-    let args = ControllerArgs { controller: ControllerKind::Policy, policy: Some(dir.to_path_buf()), pmm_max_vel: None };
+    let args =
+        ControllerArgs { controller: ControllerKind::Policy, policy: Some(dir.to_path_buf()), pmm_max_vel: None };
     let cfg = resolve_config(global, &args)?;
     let (substeps, make) = factory(&cfg, &args)?;
     let tasks = eval::random_tasks(n, range_m, seed);
@@ -212,13 +213,18 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
         bail!("--policy {}: no such file or directory", args.policy.display());
     }
     let sizes = Sizes::from_args(&args)?;
-    let pol_args = ControllerArgs { controller: ControllerKind::Policy, policy: Some(args.policy.clone()), pmm_max_vel: None };
+    let pol_args =
+        ControllerArgs { controller: ControllerKind::Policy, policy: Some(args.policy.clone()), pmm_max_vel: None };
     let nmpc_args = ControllerArgs { controller: ControllerKind::Nmpc, policy: None, pmm_max_vel: None };
     let cfg = resolve_config(global, &pol_args)?;
 
     // Training runs: an explicit --main-run or --ablation must be readable; the default main run
     // (the policy directory) may lack metrics.csv.
-    let policy_dir = if args.policy.is_dir() { args.policy.clone() } else { args.policy.parent().map(Path::to_path_buf).unwrap_or_default() };
+    let policy_dir = if args.policy.is_dir() {
+        args.policy.clone()
+    } else {
+        args.policy.parent().map(Path::to_path_buf).unwrap_or_default()
+    };
     let main_run = match &args.main_run {
         Some(d) => Some(read_run(d, "--main-run")?),
         None => read_run(&policy_dir, "--policy").ok(),
@@ -270,7 +276,12 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
     for (name, sub, make) in [("policy", pol_sub, &pol_make), ("nmpc", nmpc_sub, &nmpc_make)] {
         for randomized in [false, true] {
             let results = eval::evaluate(gen_tasks, make.as_ref(), &setup(sub, randomized))?;
-            gen.push(GenRow { controller: name, randomized_dynamics: randomized, summary: eval::summarize(&results), results });
+            gen.push(GenRow {
+                controller: name,
+                randomized_dynamics: randomized,
+                summary: eval::summarize(&results),
+                results,
+            });
         }
     }
     eprintln!("report: generalisation done ({:.1} s)", t0.elapsed().as_secs_f64());
@@ -299,7 +310,12 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
                     .map(|r| eval::summarize(&r))
                     .map_err(|e| e.to_string())
             };
-            RobustRow { perturbation: *p, label: p.label(), policy: go(pol_sub, &pol_make), nmpc: go(nmpc_sub, &nmpc_make) }
+            RobustRow {
+                perturbation: *p,
+                label: p.label(),
+                policy: go(pol_sub, &pol_make),
+                nmpc: go(nmpc_sub, &nmpc_make),
+            }
         })
         .collect();
     robust.extend(perturbed);
@@ -314,7 +330,8 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
     write_rollouts(&mut md, &figs, &main_rollouts, abl_rollouts.as_ref(), ablation.is_some(), &sizes, &command)?;
     write_generalisation(&mut md, &figs, &gen, &sizes, args.seed, &command)?;
     write_robustness(&mut md, &robust, &sizes, &command);
-    std::fs::write(args.out.join("README.md"), md).with_context(|| format!("cannot write {}", args.out.join("README.md").display()))?;
+    std::fs::write(args.out.join("README.md"), md)
+        .with_context(|| format!("cannot write {}", args.out.join("README.md").display()))?;
     let doc = serde_json::json!({
         "seed": args.seed,
         "random_tasks": sizes.gen_tasks,
@@ -325,7 +342,8 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
         "robustness": robust,
     });
     let json_path = args.out.join("report.json");
-    std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?).with_context(|| format!("cannot write {}", json_path.display()))?;
+    std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)
+        .with_context(|| format!("cannot write {}", json_path.display()))?;
 
     for r in &rows {
         println!(
@@ -357,7 +375,12 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
 /// velocity limit lowered to the policy's top speed on that shape. The reduced flight lasts as long
 /// as the others (`2 × pmm_time + 3 s` with the unreduced PMM time, as `aerodash fly
 /// --pmm-max-vel`), and its time ratio is against the unreduced PMM time.
-fn fly_shapes(shapes: &[FlightTask], cfg: &Config, policy: (usize, &Factory), nmpc: (usize, &Factory)) -> Result<(Vec<ShapeRow>, Vec<ShapeLogs>)> {
+fn fly_shapes(
+    shapes: &[FlightTask],
+    cfg: &Config,
+    policy: (usize, &Factory),
+    nmpc: (usize, &Factory),
+) -> Result<(Vec<ShapeRow>, Vec<ShapeLogs>)> {
     let limits = pmm::Limits::from_config(&cfg.pmm);
     let pmm_times: Vec<f64> = shapes.iter().map(|t| eval::pmm_time(t, &limits, &cfg.pmm)).collect::<Result<_, _>>()?;
     let vehicle = cfg.sim.resolve_vehicle()?;
@@ -376,7 +399,8 @@ fn fly_shapes(shapes: &[FlightTask], cfg: &Config, policy: (usize, &Factory), nm
     let reduced: Vec<(f64, f64)> = (0..shapes.len())
         .map(|i| {
             let top = flown[2 * i].as_ref().map(|f| f.result.max_speed_mps).unwrap_or(0.0);
-            let v = if top.is_finite() { top.clamp(MIN_REDUCED_VEL_MPS, cfg.pmm.max_vel_mps) } else { cfg.pmm.max_vel_mps };
+            let v =
+                if top.is_finite() { top.clamp(MIN_REDUCED_VEL_MPS, cfg.pmm.max_vel_mps) } else { cfg.pmm.max_vel_mps };
             let lim = pmm::Limits { max_vel_mps: v, ..limits };
             Ok((v, eval::pmm_time(&shapes[i], &lim, &cfg.pmm)?))
         })
@@ -384,7 +408,8 @@ fn fly_shapes(shapes: &[FlightTask], cfg: &Config, policy: (usize, &Factory), nm
     let reduced_flown: Vec<Flown> = (0..shapes.len())
         .into_par_iter()
         .map(|i| {
-            let args = ControllerArgs { controller: ControllerKind::Nmpc, policy: None, pmm_max_vel: Some(reduced[i].0) };
+            let args =
+                ControllerArgs { controller: ControllerKind::Nmpc, policy: None, pmm_max_vel: Some(reduced[i].0) };
             let (sub, make) = factory(cfg, &args)?;
             fly_one(&shapes[i], (sub, &make), pmm_times[i])
         })
@@ -439,7 +464,10 @@ fn command_line() -> String {
             format!("'{}'", a.replace('\'', "'\\''"))
         }
     };
-    std::iter::once("aerodash".to_string()).chain(std::env::args().skip(1).map(|a| quote(&a))).collect::<Vec<_>>().join(" ")
+    std::iter::once("aerodash".to_string())
+        .chain(std::env::args().skip(1).map(|a| quote(&a)))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 fn f3(x: Option<f64>) -> String {
@@ -447,11 +475,19 @@ fn f3(x: Option<f64>) -> String {
 }
 
 fn f2(x: f64) -> String {
-    if x.is_finite() { format!("{x:.2}") } else { "—".into() }
+    if x.is_finite() {
+        format!("{x:.2}")
+    } else {
+        "—".into()
+    }
 }
 
 fn pct(x: f64) -> String {
-    if x.is_finite() { format!("{:.1} %", 100.0 * x) } else { "—".into() }
+    if x.is_finite() {
+        format!("{:.1} %", 100.0 * x)
+    } else {
+        "—".into()
+    }
 }
 
 /// A flight time with its outcome: `2.040` (settled), `2.040 (not settled)`, `—` (never arrived).
@@ -464,7 +500,10 @@ fn time_cell(r: &FlightResult) -> String {
 }
 
 fn source(md: &mut String, command: &str, what: &str) {
-    let _ = writeln!(md, "\n<sub>{what}: produced by `{command}` with [`config.resolved.toml`](config.resolved.toml).</sub>\n");
+    let _ = writeln!(
+        md,
+        "\n<sub>{what}: produced by `{command}` with [`config.resolved.toml`](config.resolved.toml).</sub>\n"
+    );
 }
 
 fn write_header(md: &mut String, command: &str, args: &ReportArgs, cfg: &Config, s: &Sizes) {
@@ -583,7 +622,17 @@ fn write_table2(md: &mut String, rows: &[ShapeRow], command: &str) {
     let _ = writeln!(md, "| shape (theirs) | RL | PMM+NMPC | PMM+NMPC reduced vel. | RL top speed | PMM+NMPC top speed | reduced top speed | RL / PMM+NMPC time |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     for (name, t, v) in PAPER_TABLE2 {
-        let _ = writeln!(md, "| {name} | {:.3} | {:.3} | {:.3} | {:.1} | {:.1} | {:.1} | {:.2} |", t[0], t[1], t[2], v[0], v[1], v[2], t[0] / t[1]);
+        let _ = writeln!(
+            md,
+            "| {name} | {:.3} | {:.3} | {:.3} | {:.1} | {:.1} | {:.1} | {:.2} |",
+            t[0],
+            t[1],
+            t[2],
+            v[0],
+            v[1],
+            v[2],
+            t[0] / t[1]
+        );
     }
     source(md, command, "Table 2 (ours)");
 }
@@ -601,7 +650,14 @@ fn speed_series(name: &str, log: &[LogRow], reference: bool) -> plot::Series {
     plot::Series::new(name, pts)
 }
 
-fn write_speed_and_paths(md: &mut String, figs: &Figures, rows: &[ShapeRow], logs: &[ShapeLogs], shapes: &[FlightTask], command: &str) -> Result<()> {
+fn write_speed_and_paths(
+    md: &mut String,
+    figs: &Figures,
+    rows: &[ShapeRow],
+    logs: &[ShapeLogs],
+    shapes: &[FlightTask],
+    command: &str,
+) -> Result<()> {
     let charts: Vec<plot::LineChart> = rows
         .iter()
         .zip(logs)
@@ -627,7 +683,8 @@ fn write_speed_and_paths(md: &mut String, figs: &Figures, rows: &[ShapeRow], log
     );
     source(md, command, &format!("Fig. 4 (`{f}`)"));
     let _ = writeln!(md, "## Fig. 5–6: paths\n");
-    let _ = writeln!(md, "Top view (x–y), side view (x–z) and 3-D view of each shape's flights; dots are the waypoints.\n");
+    let _ =
+        writeln!(md, "Top view (x–y), side view (x–z) and 3-D view of each shape's flights; dots are the waypoints.\n");
     for ((r, [p, n, _]), task) in rows.iter().zip(logs).zip(shapes) {
         let path = |name: &str, log: &[LogRow], reference: bool| plot::Path3 {
             name: name.into(),
@@ -653,7 +710,13 @@ fn file_safe(s: &str) -> String {
     s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
 }
 
-fn write_ablation(md: &mut String, figs: &Figures, main: Option<&Run>, ablation: Option<&Run>, command: &str) -> Result<()> {
+fn write_ablation(
+    md: &mut String,
+    figs: &Figures,
+    main: Option<&Run>,
+    ablation: Option<&Run>,
+    command: &str,
+) -> Result<()> {
     let _ = writeln!(md, "## Fig. 2–3: curriculum ablation\n");
     let describe = |r: &Run, what: &str| {
         let steps = r.metrics.last("env_steps").map(|s| format!("{:.1} M", s / 1e6)).unwrap_or_else(|| "?".into());
@@ -674,13 +737,16 @@ fn write_ablation(md: &mut String, figs: &Figures, main: Option<&Run>, ablation:
         let _ = writeln!(md, "{}", describe(m, "With curriculum (main run)"));
         let starts = m.metrics.stage_starts();
         if !starts.is_empty() {
-            let list: Vec<String> = starts.iter().map(|(stage, steps)| format!("stage {stage} from {:.2} M steps", steps / 1e6)).collect();
+            let list: Vec<String> =
+                starts.iter().map(|(stage, steps)| format!("stage {stage} from {:.2} M steps", steps / 1e6)).collect();
             let _ = writeln!(md, "  - curriculum stages reached: {}", list.join(", "));
         }
     }
     let (Some(m), Some(a)) = (main, ablation) else {
         let missing = match (main, ablation) {
-            (None, None) => "neither a main run (`--main-run`, or metrics.csv in the policy directory) nor `--ablation` was given",
+            (None, None) => {
+                "neither a main run (`--main-run`, or metrics.csv in the policy directory) nor `--ablation` was given"
+            }
             (None, Some(_)) => "no main run: give `--main-run DIR` (or a policy directory with metrics.csv)",
             _ => "no run without curriculum was given (`--ablation DIR_NOCURR`)",
         };
@@ -689,7 +755,10 @@ fn write_ablation(md: &mut String, figs: &Figures, main: Option<&Run>, ablation:
     };
     let _ = writeln!(md, "{}", describe(a, "Without curriculum (ablation)"));
     if a.curriculum == Some(true) || m.curriculum == Some(false) {
-        let _ = writeln!(md, "\n**Warning:** the runs' configs do not match their labels (see the curriculum settings above).");
+        let _ = writeln!(
+            md,
+            "\n**Warning:** the runs' configs do not match their labels (see the curriculum settings above)."
+        );
     }
     if let (Some(mc), Some(ac)) = (&m.config, &a.config) {
         let diffs = config_differences(mc, ac);
@@ -748,7 +817,15 @@ fn config_differences(a: &toml::Table, b: &toml::Table) -> Vec<(String, String, 
     out
 }
 
-fn write_rollouts(md: &mut String, figs: &Figures, main: &Rollouts, abl: Option<&Rollouts>, have_ablation: bool, s: &Sizes, command: &str) -> Result<()> {
+fn write_rollouts(
+    md: &mut String,
+    figs: &Figures,
+    main: &Rollouts,
+    abl: Option<&Rollouts>,
+    have_ablation: bool,
+    s: &Sizes,
+    command: &str,
+) -> Result<()> {
     let _ = writeln!(
         md,
         "### Fig. 3: rollouts\n\n{} flights of each policy from random starts in ±{} m per axis (heading in ±π, at rest) to a \
@@ -757,12 +834,24 @@ fn write_rollouts(md: &mut String, figs: &Figures, main: &Rollouts, abl: Option<
     );
     let mut draw = |r: &Rollouts, label: &str, stem: &str| -> Result<()> {
         let plot_def = plot::PathPlot {
-            title: format!("{label}: {} rollouts from ±{} m (success {}/{})", r.paths.len(), s.range_m, r.successes, r.paths.len()),
+            title: format!(
+                "{label}: {} rollouts from ±{} m (success {}/{})",
+                r.paths.len(),
+                s.range_m,
+                r.successes,
+                r.paths.len()
+            ),
             paths: r.paths.iter().map(|points| plot::Path3 { name: String::new(), points: points.clone() }).collect(),
             markers: vec![[0.0; 3]],
         };
         let f = figs.draw(stem, |p| plot::path_views(p, &plot_def))?;
-        let _ = writeln!(md, "![{label} rollouts]({f})\n\n{label} (`{}`): success {} of {}.", r.policy.display(), r.successes, r.paths.len());
+        let _ = writeln!(
+            md,
+            "![{label} rollouts]({f})\n\n{label} (`{}`): success {} of {}.",
+            r.policy.display(),
+            r.successes,
+            r.paths.len()
+        );
         source(md, command, &format!("Fig. 3, {label} (`{f}`)"));
         Ok(())
     };
@@ -779,7 +868,14 @@ fn write_rollouts(md: &mut String, figs: &Figures, main: &Rollouts, abl: Option<
     Ok(())
 }
 
-fn write_generalisation(md: &mut String, figs: &Figures, gen: &[GenRow], s: &Sizes, seed: u64, command: &str) -> Result<()> {
+fn write_generalisation(
+    md: &mut String,
+    figs: &Figures,
+    gen: &[GenRow],
+    s: &Sizes,
+    seed: u64,
+    command: &str,
+) -> Result<()> {
     let _ = writeln!(md, "## Generalisation (our addition)\n");
     let _ = writeln!(
         md,
@@ -788,7 +884,10 @@ fn write_generalisation(md: &mut String, figs: &Figures, gen: &[GenRow], s: &Siz
          vehicle per task for both controllers). Time ratios over the tasks that arrived.\n",
         s.gen_tasks, s.range_m
     );
-    let _ = writeln!(md, "| controller | dynamics | tasks | success | arrived | out of bounds | time ratio median | time ratio p90 |");
+    let _ = writeln!(
+        md,
+        "| controller | dynamics | tasks | success | arrived | out of bounds | time ratio median | time ratio p90 |"
+    );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     for g in gen {
         let sm = &g.summary;
@@ -844,7 +943,11 @@ fn write_robustness(md: &mut String, rows: &[RobustRow], s: &Sizes, command: &st
     let _ = writeln!(md, "| vehicle | policy success | policy arrived | policy time ratio median (p90) | NMPC success | NMPC arrived | NMPC time ratio median (p90) |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     let cells = |r: &Result<Summary, String>| match r {
-        Ok(sm) => [pct(sm.success_rate), pct(sm.arrived_rate), format!("{} ({})", f3(sm.median_time_ratio), f3(sm.p90_time_ratio))],
+        Ok(sm) => [
+            pct(sm.success_rate),
+            pct(sm.arrived_rate),
+            format!("{} ({})", f3(sm.median_time_ratio), f3(sm.p90_time_ratio)),
+        ],
         Err(e) => [format!("n/a: {e}"), "—".into(), "—".into()],
     };
     for r in rows {
@@ -861,7 +964,10 @@ mod tests {
 
     #[test]
     fn config_differences_lists_changed_added_and_removed_leaves() {
-        let a: toml::Table = "[task.reward]\nk_acc = -0.05\nscale = 0.02\n[task.curriculum]\nenabled = true\n[ppo]\nseed = 1\n".parse().unwrap();
+        let a: toml::Table =
+            "[task.reward]\nk_acc = -0.05\nscale = 0.02\n[task.curriculum]\nenabled = true\n[ppo]\nseed = 1\n"
+                .parse()
+                .unwrap();
         let b: toml::Table = "[task.reward]\nk_acc = -0.15\nscale = 0.02\n[task.curriculum]\nenabled = false\n[ppo]\nseed = 1\nextra = [1, 2]\n".parse().unwrap();
         let d = config_differences(&a, &b);
         let keys: Vec<&str> = d.iter().map(|(k, _, _)| k.as_str()).collect();

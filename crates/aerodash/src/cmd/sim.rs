@@ -22,10 +22,12 @@ use std::path::{Path, PathBuf};
 /// body→world (w, x, y, z). Motors: 1 front-left, 2 front-right, 3 rear-right, 4 rear-left; 1 and
 /// 3 spin clockwise seen from above, 2 and 4 counter-clockwise (see docs/SIM.md).
 #[derive(Debug, clap::Args)]
-#[command(after_help = "Command CSV headers: `t,omega_cmd_1,omega_cmd_2,omega_cmd_3,omega_cmd_4` (motor speeds, rad/s) \
+#[command(
+    after_help = "Command CSV headers: `t,omega_cmd_1,omega_cmd_2,omega_cmd_3,omega_cmd_4` (motor speeds, rad/s) \
 or `t,thrust,wx,wy,wz` (CTBR: m/s^2, body rad/s). Each row holds until the next. Output columns: \
 t,px,py,pz,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz,o1,o2,o3,o4 (world m, m/s; body rad/s; motor rad/s). \
-Motors: 1 front-left, 2 front-right, 3 rear-right, 4 rear-left; 1 and 3 clockwise from above.")]
+Motors: 1 front-left, 2 front-right, 3 rear-right, 4 rear-left; 1 and 3 clockwise from above."
+)]
 pub struct SimArgs {
     /// Command CSV (motor speeds or CTBR, detected by the header).
     #[arg(long, value_name = "FILE")]
@@ -90,7 +92,11 @@ pub fn parse_commands(text: &str, origin: &str) -> Result<Commands> {
         !t.is_empty() && !t.starts_with('#')
     });
     let Some((hl, header)) = lines.next() else {
-        bail!("{origin}: empty command file (expected a header `{}` or `{}`)", MOTOR_HEADER.join(","), CTBR_HEADER.join(","));
+        bail!(
+            "{origin}: empty command file (expected a header `{}` or `{}`)",
+            MOTOR_HEADER.join(","),
+            CTBR_HEADER.join(",")
+        );
     };
     let cols: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
     let names = if cols == MOTOR_HEADER {
@@ -115,7 +121,9 @@ pub fn parse_commands(text: &str, origin: &str) -> Result<Commands> {
         }
         let mut v = [0.0; 5];
         for (k, f) in fields.iter().enumerate() {
-            let x: f64 = f.parse().map_err(|_| anyhow::anyhow!("{origin} line {n}, column `{}`: `{f}` is not a number", names[k]))?;
+            let x: f64 = f
+                .parse()
+                .map_err(|_| anyhow::anyhow!("{origin} line {n}, column `{}`: `{f}` is not a number", names[k]))?;
             if !x.is_finite() {
                 bail!("{origin} line {n}, column `{}`: value `{f}` is not finite", names[k]);
             }
@@ -137,7 +145,11 @@ pub fn parse_commands(text: &str, origin: &str) -> Result<Commands> {
     Ok(if names == MOTOR_HEADER {
         Commands::Motor(rows)
     } else {
-        Commands::Ctbr(rows.into_iter().map(|(t, r)| (t, Ctbr { thrust_mps2: r[0], rates_body_rad_s: [r[1], r[2], r[3]] })).collect())
+        Commands::Ctbr(
+            rows.into_iter()
+                .map(|(t, r)| (t, Ctbr { thrust_mps2: r[0], rates_body_rad_s: [r[1], r[2], r[3]] }))
+                .collect(),
+        )
     })
 }
 
@@ -168,7 +180,11 @@ fn initial_state(args: &SimArgs, p: &sim::VehicleParams) -> Result<State> {
     s.quat_body_to_world = q.map(|x| x / n);
     s.omega_body = parse_vec::<3>("--omega", &args.omega)?;
     if let Some(m) = &args.motor_speed {
-        s.motor_speed_rad_s = if m.contains(',') { parse_vec::<4>("--motor-speed", m)? } else { [parse_vec::<1>("--motor-speed", m)?[0]; 4] };
+        s.motor_speed_rad_s = if m.contains(',') {
+            parse_vec::<4>("--motor-speed", m)?
+        } else {
+            [parse_vec::<1>("--motor-speed", m)?[0]; 4]
+        };
         if s.motor_speed_rad_s.iter().any(|x| *x < 0.0) {
             bail!("--motor-speed: must be >= 0 rad/s");
         }
@@ -178,7 +194,14 @@ fn initial_state(args: &SimArgs, p: &sim::VehicleParams) -> Result<State> {
 
 fn write_row(w: &mut impl Write, t: f64, s: &State) -> std::io::Result<()> {
     write!(w, "{t}")?;
-    for x in s.pos_world.iter().chain(&s.quat_body_to_world).chain(&s.vel_world).chain(&s.omega_body).chain(&s.motor_speed_rad_s) {
+    for x in s
+        .pos_world
+        .iter()
+        .chain(&s.quat_body_to_world)
+        .chain(&s.vel_world)
+        .chain(&s.omega_body)
+        .chain(&s.motor_speed_rad_s)
+    {
         write!(w, ",{x}")?;
     }
     writeln!(w)
@@ -233,7 +256,14 @@ pub fn replay(args: &SimArgs, global: &Global) -> Result<usize> {
         Ok(())
     })?;
     let p = q.state.pos_world;
-    eprintln!("sim: {n_steps} steps of {dt} s on `{}`; final position [{:.4}, {:.4}, {:.4}] m; wrote {}", sc.vehicle, p[0], p[1], p[2], args.out.display());
+    eprintln!(
+        "sim: {n_steps} steps of {dt} s on `{}`; final position [{:.4}, {:.4}, {:.4}] m; wrote {}",
+        sc.vehicle,
+        p[0],
+        p[1],
+        p[2],
+        args.out.display()
+    );
     Ok(n_steps)
 }
 
@@ -260,7 +290,8 @@ mod tests {
 
     #[test]
     fn parses_both_kinds_and_rejects_bad_rows() {
-        let m = parse_commands("t,omega_cmd_1,omega_cmd_2,omega_cmd_3,omega_cmd_4\n0,1,2,3,4\n0.5,5,6,7,8\n", "m").unwrap();
+        let m =
+            parse_commands("t,omega_cmd_1,omega_cmd_2,omega_cmd_3,omega_cmd_4\n0,1,2,3,4\n0.5,5,6,7,8\n", "m").unwrap();
         assert!(matches!(m, Commands::Motor(ref v) if v.len() == 2 && v[1].1 == [5.0, 6.0, 7.0, 8.0]));
         let c = parse_commands("# comment\nt, thrust, wx, wy, wz\n0, 9.8, 0, 0.5, 0\n", "c").unwrap();
         assert!(matches!(c, Commands::Ctbr(ref v) if v[0].1.rates_body_rad_s[1] == 0.5));

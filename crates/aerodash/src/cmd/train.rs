@@ -95,7 +95,8 @@ fn record_amendment(dir: &std::path::Path, iteration: u64, env_steps: u64, sets:
         .open(&path)
         .with_context(|| format!("cannot write {}", path.display()))?;
     for s in sets {
-        writeln!(f, "iteration {iteration}, env_steps {env_steps}: --set {s}").with_context(|| format!("cannot write {}", path.display()))?;
+        writeln!(f, "iteration {iteration}, env_steps {env_steps}: --set {s}")
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
 }
@@ -145,7 +146,8 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
         };
         let env = build_env(&cfg)?;
         let was_amended = amended.is_some();
-        let t = ppo::Trainer::resume_amended(dir, env, amended).with_context(|| format!("cannot resume {}", dir.display()))?;
+        let t = ppo::Trainer::resume_amended(dir, env, amended)
+            .with_context(|| format!("cannot resume {}", dir.display()))?;
         if was_amended {
             record_amendment(dir, t.iteration(), t.env_steps(), &global.set)?;
         }
@@ -154,7 +156,8 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
     } else {
         let cfg = global.config()?;
         let out = args.out.clone().unwrap_or_else(|| {
-            let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+            let secs =
+                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
             PathBuf::from(format!("runs/{}-{secs}", cfg.train.env))
         });
         let env = build_env(&cfg)?;

@@ -65,10 +65,18 @@ impl Default for PointMassConfig {
 impl PointMassConfig {
     pub fn validate(&self) -> Result<(), PpoError> {
         let pos = |f: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(PpoError::Config(format!("ppo.pointmass.{f} must be finite and > 0, got {v}"))) }
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(PpoError::Config(format!("ppo.pointmass.{f} must be finite and > 0, got {v}")))
+            }
         };
         let nonneg = |f: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(PpoError::Config(format!("ppo.pointmass.{f} must be finite and ≥ 0, got {v}"))) }
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(PpoError::Config(format!("ppo.pointmass.{f} must be finite and ≥ 0, got {v}")))
+            }
         };
         pos("dt_s", self.dt_s)?;
         pos("max_accel_m_s2", self.max_accel_m_s2)?;
@@ -82,7 +90,10 @@ impl PointMassConfig {
         if self.max_steps == 0 {
             return Err(PpoError::Config("ppo.pointmass.max_steps must be ≥ 1".into()));
         }
-        if !(self.goal_max_dist_m.is_finite() && self.goal_max_dist_m >= self.goal_min_dist_m && self.goal_max_dist_m < self.bound_m) {
+        if !(self.goal_max_dist_m.is_finite()
+            && self.goal_max_dist_m >= self.goal_min_dist_m
+            && self.goal_max_dist_m < self.bound_m)
+        {
             return Err(PpoError::Config(format!(
                 "ppo.pointmass.goal_max_dist_m must be in [goal_min_dist_m, bound_m), got {}",
                 self.goal_max_dist_m
