@@ -31,6 +31,9 @@ fn batch_plans_good_problems_and_reports_bad_ones() {
     .unwrap();
     let o = bin().args(["plan", "--problems"]).arg(&input).arg("--out").arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out
+        .with_file_name(format!("{}.config.resolved.toml", out.file_stem().unwrap().to_string_lossy()))
+        .is_file());
     let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let r = j["results"].as_array().unwrap();
     assert_eq!(r.len(), 5);

@@ -79,6 +79,10 @@ fn motor_replay_falls_at_minimum_speed_with_lol_vehicle_file() {
     let last = rows.last().unwrap();
     assert!(last[10] < -1.0, "falling: vz = {}", last[10]);
     assert!(last[15] < 400.0 && last[15] >= 349.0, "motor decays toward Ω_min: {}", last[15]);
+    // The resolved config beside the states records the vehicle as flown (--vehicle included).
+    let resolved =
+        std::fs::read_to_string(d.join("s.config.resolved.toml")).expect("resolved config beside the states");
+    assert!(resolved.contains("lol.toml"), "the resolved config lacks the --vehicle file: {resolved}");
     std::fs::remove_dir_all(&d).ok();
 }
 

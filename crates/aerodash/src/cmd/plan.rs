@@ -81,7 +81,9 @@ pub fn run(args: PlanArgs, global: &Global) -> Result<()> {
     cfg.pmm.validate().context("invalid [pmm] configuration")?;
     if let Some(input) = &args.problems {
         let Some(out) = &args.out else { bail!("--problems needs --out") };
-        return batch(input, out, &cfg.pmm);
+        batch(input, out, &cfg.pmm)?;
+        cfg.write_resolved_beside(out)?;
+        return Ok(());
     }
     let Some(wps) = &args.waypoints else {
         bail!("give either --problems IN.json --out OUT.json or --waypoints \"x,y,z;...\"")

@@ -255,6 +255,10 @@ pub fn replay(args: &SimArgs, global: &Global) -> Result<usize> {
         }
         Ok(())
     })?;
+    // The resolved config beside the states, with --vehicle and --dt as flown.
+    let mut flown_cfg = cfg.clone();
+    flown_cfg.sim = sc.clone();
+    flown_cfg.write_resolved_beside(&args.out)?;
     let p = q.state.pos_world;
     eprintln!(
         "sim: {n_steps} steps of {dt} s on `{}`; final position [{:.4}, {:.4}, {:.4}] m; wrote {}",
