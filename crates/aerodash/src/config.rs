@@ -91,15 +91,14 @@ impl Config {
     }
 
     /// Writes the resolved tree beside the output file `out`, as `STEM.config.resolved.toml`
-    /// (`flight.csv` → `flight.config.resolved.toml`), and returns that path. A per-file name, so that
+    /// (`flight.csv` → `flight.config.resolved.toml`). A per-file name, so that
     /// an output written into a policy or run directory never replaces that directory's own
     /// `config.resolved.toml` (the policy's training config), and two outputs in one directory keep
     /// a config each.
-    pub fn write_resolved_beside(&self, out: &Path) -> Result<std::path::PathBuf> {
+    pub fn write_resolved_beside(&self, out: &Path) -> Result<()> {
         let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
         let path = out.with_file_name(format!("{stem}.config.resolved.toml"));
-        std::fs::write(&path, self.to_toml()?).with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(path)
+        std::fs::write(&path, self.to_toml()?).with_context(|| format!("cannot write {}", path.display()))
     }
 }
 
