@@ -251,3 +251,66 @@ fn a_heading_frame_policy_flies_in_the_frame_it_was_trained_in() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn an_integral_observation_policy_trains_flies_exports_and_acts_with_26_inputs() {
+    let dir = tmp("obs_integral");
+    let out = bin()
+        .arg("train")
+        .args(TINY)
+        .args(["--set", "train.env=quadrotor", "--set", "task.obs_integral.radius_m=1.0", "--quiet", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let fly = |extra: &[&str]| {
+        bin()
+            .args(extra)
+            .args(["fly", "--controller", "policy", "--waypoints", "0,0,0;0.3,0,0", "--policy"])
+            .arg(&dir)
+            .output()
+            .unwrap()
+    };
+    let own = fly(&[]);
+    assert!(own.status.success(), "{}", String::from_utf8_lossy(&own.stderr));
+    // Flown without the option, the 26-wide network is refused by name.
+    let off = fly(&["--set", "task.obs_integral.radius_m=0"]);
+    assert!(!off.status.success() && String::from_utf8_lossy(&off.stderr).contains("obs_integral"));
+    // Exported and read back by the policy crate; the metadata says how to keep the integral.
+    let st = dir.join("p.safetensors");
+    let out =
+        bin().args(["export", "--format", "safetensors", "--policy"]).arg(&dir).arg("--out").arg(&st).output().unwrap();
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && log.contains("[26, 16, 4]") && log.contains("read back"), "{log}");
+    let bytes = std::fs::read(&st).unwrap();
+    assert!(String::from_utf8_lossy(&bytes).contains("aerodash.obs_integral"));
+    // `act` takes 26 columns for it, from the directory and the deployment file alike, and refuses 23.
+    let row = |n: usize| vec!["0.01"; n].join(",");
+    let csv26 = dir.join("obs26.csv");
+    std::fs::write(&csv26, format!("{}\n{}\n", row(26), row(26))).unwrap();
+    for policy in [dir.clone(), st.clone()] {
+        let out = bin()
+            .args(["act", "--obs"])
+            .arg(&csv26)
+            .arg("--policy")
+            .arg(&policy)
+            .args(["--out", "-"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}: {}", policy.display(), String::from_utf8_lossy(&out.stderr));
+        assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 3);
+    }
+    let csv23 = dir.join("obs23.csv");
+    std::fs::write(&csv23, format!("{}\n", row(23))).unwrap();
+    let out = bin().args(["act", "--obs"]).arg(&csv23).arg("--policy").arg(&dir).args(["--out", "-"]).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("23 observations"));
+    // The width cannot change on --resume.
+    let out = bin()
+        .args(["train", "--resume"])
+        .arg(&dir)
+        .args(["--set", "task.obs_integral.radius_m=0", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("task.obs_integral"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -7,7 +7,7 @@
 
 use crate::action::ActionMap;
 use crate::curriculum::Curriculum;
-use crate::obs::{observe, quat_from_yaw, ObsInputs, ACT_DIM, OBS_DIM};
+use crate::obs::{observe, quat_from_yaw, ObsInputs, PosErrorIntegral, ACT_DIM, OBS_DIM};
 use crate::reward::{StepInputs, TERM_NAMES};
 use crate::{TaskConfig, TaskError};
 use ppo::{StepBuffers, VecEnv};
@@ -46,6 +46,10 @@ struct Slot {
     /// `task.start.goal_heading_range_rad`; 0 when that is 0) [rad].
     #[serde(default)]
     goal_yaw_offset_rad: f64,
+    /// The integrated position error (`task.obs_integral`; stays 0 when that is off), reset with
+    /// the episode and at a goal switch.
+    #[serde(default)]
+    integral: PosErrorIntegral,
     /// Undiscounted return so far.
     ep_return: f64,
 }
@@ -148,6 +152,7 @@ impl QuadEnv {
                 ref_start_step: 0,
                 switches_left: 0,
                 goal_yaw_offset_rad: 0.0,
+                integral: PosErrorIntegral::default(),
                 ep_return: 0.0,
             })
             .collect();
@@ -255,6 +260,7 @@ impl Slot {
         self.replan(sh.limits, cfg.goal_world);
         self.steps = 0;
         self.prev_action = [0.0; 4];
+        self.integral = PosErrorIntegral::default();
         self.stage = sh.stage;
         self.ep_return = 0.0;
     }
@@ -291,6 +297,7 @@ impl Slot {
         self.start_vel_world = quad.state.vel_world;
         self.ref_start_step = self.steps;
         self.switches_left -= 1;
+        self.integral = PosErrorIntegral::default();
         let goal = self.goal(sh.cfg);
         self.replan(sh.limits, goal);
     }
@@ -310,6 +317,9 @@ impl Slot {
             },
             out,
         );
+        if cfg.obs_integral.enabled() {
+            self.integral.observe(&cfg.obs_integral, cfg.obs_frame, s.quat_body_to_world, &mut out[OBS_DIM..]);
+        }
         // A diverged state never reaches the policy as NaN: such episodes terminate, and their
         // final observation is zeroed where non-finite.
         for o in out.iter_mut() {
@@ -353,6 +363,9 @@ impl Slot {
         let crashed = crashed || !finite;
         let out_of_bounds = finite && rel.iter().any(|d| d.abs() > cfg.bounds_half_extent_m);
         let terminated = crashed || out_of_bounds;
+        if cfg.obs_integral.enabled() {
+            self.integral.update(&cfg.obs_integral, rel, dt * cfg.substeps as f64);
+        }
         let reference = self.reference.sample(t);
         let mut terms = if finite {
             cfg.reward
@@ -425,7 +438,7 @@ impl VecEnv for QuadEnv {
     }
 
     fn obs_dim(&self) -> usize {
-        OBS_DIM
+        self.cfg.obs_dim()
     }
 
     fn act_dim(&self) -> usize {
@@ -435,7 +448,8 @@ impl VecEnv for QuadEnv {
     fn reset_all(&mut self, obs: &mut [f32]) {
         let sh = shared!(self);
         let cfg = &self.cfg;
-        self.slots.par_iter_mut().zip(self.quads.par_iter_mut()).zip(obs.par_chunks_mut(OBS_DIM)).for_each(
+        let od = cfg.obs_dim();
+        self.slots.par_iter_mut().zip(self.quads.par_iter_mut()).zip(obs.par_chunks_mut(od)).for_each(
             |((slot, quad), o)| {
                 slot.reset(quad, &sh);
                 slot.observe(quad, cfg, o);
@@ -453,12 +467,13 @@ impl VecEnv for QuadEnv {
             const L: usize = sim::batch::LANES;
             let substeps = self.cfg.substeps;
             let dt = self.sim_cfg.dt_s;
+            let od = self.cfg.obs_dim();
             self.quads
                 .par_chunks_mut(L)
                 .zip(self.slots.par_chunks_mut(L))
                 .zip(actions.par_chunks(L * ACT_DIM))
-                .zip(out.obs.par_chunks_mut(L * OBS_DIM))
-                .zip(out.final_obs.par_chunks_mut(L * OBS_DIM))
+                .zip(out.obs.par_chunks_mut(L * od))
+                .zip(out.final_obs.par_chunks_mut(L * od))
                 .zip(self.outcomes.par_chunks_mut(L))
                 .with_min_len(2)
                 .for_each(|(((((quads, slots), a), o), fo), oc)| {
@@ -479,8 +494,8 @@ impl VecEnv for QuadEnv {
                             &status[j],
                             applied[j],
                             prev_pos[j],
-                            &mut o[j * OBS_DIM..(j + 1) * OBS_DIM],
-                            &mut fo[j * OBS_DIM..(j + 1) * OBS_DIM],
+                            &mut o[j * od..(j + 1) * od],
+                            &mut fo[j * od..(j + 1) * od],
                         );
                     }
                 });
@@ -591,7 +606,7 @@ mod tests {
 
     fn run(e: &mut QuadEnv, steps: usize, from: usize, wild: bool) -> Vec<u32> {
         let n = e.num_envs();
-        let mut out = StepBuffers::new(n, OBS_DIM);
+        let mut out = StepBuffers::new(n, e.obs_dim());
         let mut bits = Vec::new();
         for k in from..from + steps {
             e.step(&actions(n, k, wild), &mut out);
@@ -844,5 +859,62 @@ mod tests {
         cfg.reward.k_goal = f64::NAN;
         assert!(QuadEnv::new(2, &cfg, &sim_cfg, lim).err().unwrap().to_string().contains("k_goal"));
         assert!(QuadEnv::new(0, &TaskConfig::default(), &sim_cfg, lim).is_err());
+    }
+
+    #[test]
+    fn integral_observation_sums_the_position_error_resets_per_episode_and_resumes_bit_for_bit() {
+        use crate::obs::{ObsIntegralConfig, INTEGRAL_DIM};
+        // A radius beyond the box: the error is integrated at every step; a limit that never clamps.
+        let limit = 1e6;
+        let cfg = TaskConfig {
+            seed: 9,
+            obs_integral: ObsIntegralConfig { radius_m: 100.0, limit_m_s: limit },
+            ..Default::default()
+        };
+        let sim_cfg = sim::SimConfig::default();
+        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let n = 6;
+        let mut e = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
+        let od = OBS_DIM + INTEGRAL_DIM;
+        assert_eq!(e.obs_dim(), od);
+        e.curriculum.stage = 1; // ±5 m starts: errors of metres, integrals of tens of m·s
+        let mut obs = vec![0f32; n * od];
+        e.reset_all(&mut obs);
+        assert!(obs.chunks(od).all(|o| o[OBS_DIM..] == [0.0; 3]), "0 at the start");
+        let dt = sim_cfg.dt_s * cfg.substeps as f64;
+        let mut sum = vec![[0f64; 3]; n];
+        let mut out = StepBuffers::new(n, od);
+        let (mut ends, mut checked) = (0, 0);
+        for k in 0..560 {
+            e.step(&actions(n, k, false), &mut out);
+            for i in 0..n {
+                let o = if out.terminated[i] || out.truncated[i] { &out.final_obs } else { &out.obs };
+                let o = &o[i * od..(i + 1) * od];
+                for a in 0..3 {
+                    sum[i][a] += o[12 + a] as f64 * dt;
+                    let got = o[OBS_DIM + a] as f64 * limit;
+                    assert!(
+                        (got - sum[i][a]).abs() < 1e-4 * (1.0 + sum[i][a].abs()),
+                        "step {k} env {i}: {got} vs {}",
+                        sum[i][a]
+                    );
+                    checked += (sum[i][a].abs() > 1.0) as usize;
+                }
+                if out.terminated[i] || out.truncated[i] {
+                    ends += 1;
+                    sum[i] = [0.0; 3];
+                    assert_eq!(&out.obs[i * od + OBS_DIM..(i + 1) * od], &[0.0; 3], "reset with the episode");
+                }
+            }
+        }
+        assert!(ends >= n && checked > 100, "{ends} episode ends, {checked} checks of an integral above 1 m·s");
+        // Resume: the integrals travel in the saved state.
+        let saved = e.save_state();
+        let tail_a = run(&mut e, 50, 560, false);
+        let mut b = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
+        b.load_state(&saved).unwrap();
+        assert_eq!(tail_a, run(&mut b, 50, 560, false));
+        // Off (the default), the same environment observes the paper's 23 values.
+        assert_eq!(env(2, 9).obs_dim(), OBS_DIM);
     }
 }

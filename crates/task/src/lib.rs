@@ -3,7 +3,8 @@
 //! A vectorised environment ([`QuadEnv`], implementing [`ppo::VecEnv`]) of many quadrotors in the
 //! `sim` simulator. Each control step (100 Hz by default: 10 simulator steps of 1 ms) the policy's
 //! action in [−1, 1]⁴ is mapped to a collective-thrust-and-body-rates command ([`action`]) for the
-//! simulator's rate controller. The observation is the paper's 23 values ([`obs`]). The reward is
+//! simulator's rate controller. The observation is the paper's 23 values ([`obs`]), or 26 with the
+//! integrated position error (`task.obs_integral`, off by default). The reward is
 //! the sum of the paper's terms ([`reward`]), including the PMM proxy: at every episode reset a
 //! minimum-time point-mass trajectory from the start state to the goal at rest is planned
 //! (`pmm::state_to_state`, allocation-free) and sampled at the elapsed time. Start positions come
@@ -21,7 +22,9 @@ pub mod reward;
 pub use action::{ActionConfig, ActionMap, ThrustMap};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use env::QuadEnv;
-pub use obs::{ObsFrame, ACT_DIM, OBS_DIM, OBS_LAYOUT};
+pub use obs::{
+    ObsFrame, ObsIntegralConfig, PosErrorIntegral, ACT_DIM, INTEGRAL_DIM, INTEGRAL_LAYOUT, OBS_DIM, OBS_LAYOUT,
+};
 pub use reward::{RewardConfig, RewardTerms, TERM_NAMES};
 
 use serde::{Deserialize, Serialize};
@@ -110,6 +113,9 @@ pub struct TaskConfig {
     /// `"heading"` (turned about world z by the vehicle's heading; see `task::obs`; trained worse
     /// in two runs, docs/TASK.md).
     pub obs_frame: obs::ObsFrame,
+    /// The integrated position error as three more observations (`[task.obs_integral]`; off by
+    /// default, the paper's 23 values; see `task::obs`).
+    pub obs_integral: obs::ObsIntegralConfig,
     /// Seed of the environments' random draws (each env derives its own stream from it).
     pub seed: u64,
     /// Start distribution.
@@ -133,6 +139,7 @@ impl Default for TaskConfig {
             goal_world: [0.0; 3],
             goal_yaw_rad: 0.0,
             obs_frame: obs::ObsFrame::World,
+            obs_integral: obs::ObsIntegralConfig::default(),
             seed: 0,
             start: StartConfig::default(),
             action: ActionConfig::default(),
@@ -144,9 +151,24 @@ impl Default for TaskConfig {
 }
 
 impl TaskConfig {
+    /// The observation width: [`OBS_DIM`] (23, the paper), or 26 with `task.obs_integral`.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_integral.obs_dim()
+    }
+
+    /// The observation layout: (name, first index, length, frame and unit) of each block.
+    pub fn obs_layout(&self) -> Vec<(&'static str, usize, usize, &'static str)> {
+        let mut l = OBS_LAYOUT.to_vec();
+        if self.obs_integral.enabled() {
+            l.push(INTEGRAL_LAYOUT);
+        }
+        l
+    }
+
     /// Checks every value, naming the offending field.
     pub fn validate(&self) -> Result<(), TaskError> {
         use TaskError::Invalid;
+        self.obs_integral.validate()?;
         if self.substeps == 0 {
             return Err(Invalid { field: "task.substeps", reason: "must be ≥ 1".into() });
         }

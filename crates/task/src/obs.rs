@@ -12,6 +12,21 @@
 //! The heading ψ is the yaw of the body x axis projected on the world x–y plane:
 //! `ψ = atan2(R[1][0], R[0][0])`.
 //!
+//! ## Integral of the position error (`[task.obs_integral]`; not in the paper, off by default)
+//! With `task.obs_integral.radius_m` > 0 three values follow the 23 (26 in all):
+//!
+//! | index | values | frame / unit |
+//! | --- | --- | --- |
+//! | 23..26 | `I / I_max`, the clamped integral of `p − p_goal` ([`PosErrorIntegral`]) | as `p − p_goal`; in [−1, 1] |
+//!
+//! `I` starts at 0 with every episode (and every new goal), and each control step
+//! `I ← clamp(I + (p − p_goal)·Δt, ±I_max)` per axis while `‖p − p_goal‖ < radius_m`, `I ← 0`
+//! beyond it; `I_max = task.obs_integral.limit_m_s` [m·s]. Why: every policy trained on the 23
+//! values comes to rest at its own constant point 0.1–0.4 m off the goal (docs/TASK.md, "Integral
+//! of the position error"). A network that reacts to `I` can remove such an offset as the I term
+//! of a PID controller does: at rest `I` stops changing only where `p = p_goal` (or at the clamp).
+//! The radius keeps `I` from winding up on the way in; the clamp bounds it if the policy ignores it.
+//!
 //! ## Frame of the vectors (`task.obs_frame`)
 //! - `world` (the paper): `v`, `R` and `p − p_goal` as above.
 //! - `heading`: the same three expressed in the vehicle's *heading frame*, the world frame turned
@@ -34,9 +49,104 @@
 //!   the default stays `world`; docs/TASK.md has the numbers.
 
 use crate::reward::wrap_pi;
+use serde::{Deserialize, Serialize};
 
-/// Number of observation values.
+/// Number of observation values of the paper's observation (without the integral option).
 pub const OBS_DIM: usize = 23;
+/// Number of values the integral option adds (indices 23..26).
+pub const INTEGRAL_DIM: usize = 3;
+/// The layout entry of the integral block (after [`OBS_LAYOUT`] when the option is on).
+pub const INTEGRAL_LAYOUT: (&str, usize, usize, &str) =
+    ("pos_err_integral", OBS_DIM, INTEGRAL_DIM, "clamped ∫(p − p_goal)dt / I_max, frame of pos_rel_goal, [−1, 1]");
+
+/// The `[task.obs_integral]` table: an observation of the integrated position error (module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObsIntegralConfig {
+    /// The error is integrated while the vehicle is within this distance of the goal, and the
+    /// integral is 0 beyond it [m]; 0 turns the option off (23 observations, the paper).
+    pub radius_m: f64,
+    /// Clamp of each axis of the integral, and its scale in the observation [m·s].
+    pub limit_m_s: f64,
+}
+
+impl Default for ObsIntegralConfig {
+    fn default() -> Self {
+        Self { radius_m: 0.0, limit_m_s: 0.5 }
+    }
+}
+
+impl ObsIntegralConfig {
+    /// Whether the three values are observed.
+    pub fn enabled(&self) -> bool {
+        self.radius_m > 0.0
+    }
+
+    /// The observation width with this setting: 23 or 26.
+    pub fn obs_dim(&self) -> usize {
+        if self.enabled() {
+            OBS_DIM + INTEGRAL_DIM
+        } else {
+            OBS_DIM
+        }
+    }
+
+    /// Checks both fields, naming the offending one.
+    pub fn validate(&self) -> Result<(), crate::TaskError> {
+        if !(self.radius_m.is_finite() && self.radius_m >= 0.0) {
+            return Err(crate::TaskError::Invalid {
+                field: "task.obs_integral.radius_m",
+                reason: format!("must be finite and ≥ 0, got {}", self.radius_m),
+            });
+        }
+        if !(self.limit_m_s.is_finite() && self.limit_m_s > 0.0) {
+            return Err(crate::TaskError::Invalid {
+                field: "task.obs_integral.limit_m_s",
+                reason: format!("must be finite and > 0, got {}", self.limit_m_s),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The clamped integral of the position error (module docs), one per episode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PosErrorIntegral {
+    /// `∫(p − p_goal)dt` per world axis, clamped to ±`limit_m_s` [m·s].
+    pub value_world_m_s: [f64; 3],
+}
+
+impl PosErrorIntegral {
+    /// One control step of `dt_s` [s] with the position error `rel_world = p − p_goal` [m].
+    pub fn update(&mut self, cfg: &ObsIntegralConfig, rel_world: [f64; 3], dt_s: f64) {
+        let d = (rel_world[0] * rel_world[0] + rel_world[1] * rel_world[1] + rel_world[2] * rel_world[2]).sqrt();
+        if d < cfg.radius_m {
+            for (v, e) in self.value_world_m_s.iter_mut().zip(rel_world) {
+                *v = (*v + e * dt_s).clamp(-cfg.limit_m_s, cfg.limit_m_s);
+            }
+        } else {
+            // Also for a non-finite error (NaN fails `d < r`): the integral never turns NaN.
+            self.value_world_m_s = [0.0; 3];
+        }
+    }
+
+    /// Writes the three observed values `I / I_max` into `out` (length [`INTEGRAL_DIM`]), turned
+    /// into the heading frame when `frame` is `Heading` (as the position error is).
+    pub fn observe(&self, cfg: &ObsIntegralConfig, frame: ObsFrame, quat_body_to_world: [f64; 4], out: &mut [f32]) {
+        debug_assert_eq!(out.len(), INTEGRAL_DIM);
+        let i = self.value_world_m_s.map(|v| v / cfg.limit_m_s);
+        let i = match frame {
+            ObsFrame::World => i,
+            ObsFrame::Heading => {
+                let (sn, c) = heading_twist_rad(quat_body_to_world).sin_cos();
+                [c * i[0] + sn * i[1], -sn * i[0] + c * i[1], i[2]]
+            }
+        };
+        for k in 0..INTEGRAL_DIM {
+            out[k] = i[k] as f32;
+        }
+    }
+}
 /// Number of action values.
 pub const ACT_DIM: usize = 4;
 
@@ -113,10 +223,11 @@ pub struct ObsInputs {
     pub prev_action: [f64; 4],
 }
 
-/// Writes the observation into `out` (length [`OBS_DIM`]). Non-finite inputs give non-finite values;
-/// the environment terminates such episodes before observing (see `env`).
+/// Writes the 23 values into `out[..OBS_DIM]` (the integral option's values after them are written
+/// by [`PosErrorIntegral::observe`]). Non-finite inputs give non-finite values; the environment
+/// terminates such episodes before observing (see `env`).
 pub fn observe(s: &ObsInputs, out: &mut [f32]) {
-    debug_assert_eq!(out.len(), OBS_DIM);
+    debug_assert!(out.len() >= OBS_DIM);
     let r = rotation_matrix(s.quat_body_to_world);
     let dp = [s.pos_world[0] - s.goal_world[0], s.pos_world[1] - s.goal_world[1], s.pos_world[2] - s.goal_world[2]];
     let (v, p, rf) = match s.frame {
@@ -192,6 +303,42 @@ mod tests {
         // 90° − (−90°) = 180° → wraps to ±π.
         assert!((o[18].abs() - std::f32::consts::PI).abs() < 1e-5, "{}", o[18]);
         assert_eq!(&o[19..23], &[0.5, -0.5, 0.25, -0.25]);
+    }
+
+    #[test]
+    fn integral_accumulates_inside_the_radius_clamps_and_resets_outside() {
+        let cfg = ObsIntegralConfig { radius_m: 1.0, limit_m_s: 0.5 };
+        assert!(cfg.enabled() && cfg.obs_dim() == 26 && ObsIntegralConfig::default().obs_dim() == OBS_DIM);
+        let mut i = PosErrorIntegral::default();
+        for _ in 0..10 {
+            i.update(&cfg, [0.2, -0.1, 0.05], 0.01);
+        }
+        let want = [0.02, -0.01, 0.005];
+        for k in 0..3 {
+            assert!((i.value_world_m_s[k] - want[k]).abs() < 1e-12, "{:?}", i.value_world_m_s);
+        }
+        // Clamped per axis at ±limit.
+        for _ in 0..1000 {
+            i.update(&cfg, [0.6, -0.6, 0.0], 0.01);
+        }
+        assert_eq!(i.value_world_m_s[0], 0.5);
+        assert_eq!(i.value_world_m_s[1], -0.5);
+        assert!((i.value_world_m_s[2] - 0.005).abs() < 1e-12);
+        let mut o = [0f32; INTEGRAL_DIM];
+        i.observe(&cfg, ObsFrame::World, [1.0, 0.0, 0.0, 0.0], &mut o);
+        assert_eq!(o, [1.0, -1.0, 0.01]);
+        // In the heading frame it turns as the position error does (heading +90°: world x is body −y).
+        i.observe(&cfg, ObsFrame::Heading, quat_from_yaw(std::f64::consts::FRAC_PI_2), &mut o);
+        assert!((o[0] + 1.0).abs() < 1e-6 && (o[1] + 1.0).abs() < 1e-6 && (o[2] - 0.01).abs() < 1e-6, "{o:?}");
+        // Beyond the radius, and for a non-finite error, it is 0.
+        i.update(&cfg, [0.8, 0.8, 0.0], 0.01);
+        assert_eq!(i.value_world_m_s, [0.0; 3]);
+        i.update(&cfg, [0.1, 0.0, 0.0], 0.01);
+        i.update(&cfg, [f64::NAN, 0.0, 0.0], 0.01);
+        assert_eq!(i.value_world_m_s, [0.0; 3]);
+        assert!(ObsIntegralConfig { radius_m: -1.0, ..cfg.clone() }.validate().is_err());
+        let e = ObsIntegralConfig { limit_m_s: 0.0, ..cfg }.validate().unwrap_err().to_string();
+        assert!(e.contains("task.obs_integral.limit_m_s"), "{e}");
     }
 
     #[test]

@@ -60,7 +60,7 @@ pub fn runtime_for(path: &Path) -> Result<Runtime> {
     Ok(if r.meta(aerodash_policy::FORMAT_KEY).is_ok() { Runtime::PolicyCrate } else { Runtime::Nn })
 }
 
-/// Reads the observations CSV: `rows × 23` values, row-major. Errors name the line and column.
+/// Reads the observations CSV: `rows × 23` values (26 with `task.obs_integral`), row-major. Errors name the line and column.
 pub fn read_obs_csv(path: &Path) -> Result<(Vec<f32>, usize)> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read the observations file {}", path.display()))?;
@@ -71,6 +71,7 @@ pub fn read_obs_csv(path: &Path) -> Result<(Vec<f32>, usize)> {
 pub fn parse_obs_csv(text: &str) -> Result<(Vec<f32>, usize)> {
     let mut values = Vec::new();
     let mut rows = 0;
+    let mut width: Option<usize> = None;
     for (i, line) in text.lines().enumerate() {
         let line_no = i + 1;
         let line = line.trim();
@@ -78,8 +79,17 @@ pub fn parse_obs_csv(text: &str) -> Result<(Vec<f32>, usize)> {
             continue;
         }
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if fields.len() != task::OBS_DIM {
-            bail!("line {line_no}: {} columns, expected {} (one observation per row)", fields.len(), task::OBS_DIM);
+        // The width is the first data row's: 23, or 26 for a policy with `task.obs_integral`.
+        let want = *width.get_or_insert(fields.len());
+        if fields.len() != want || ![task::OBS_DIM, task::OBS_DIM + task::INTEGRAL_DIM].contains(&want) {
+            bail!(
+                "line {line_no}: {} columns, expected {} (one observation per row: {} values, or {} for a policy \
+                 with task.obs_integral)",
+                fields.len(),
+                if want == fields.len() { task::OBS_DIM } else { want },
+                task::OBS_DIM,
+                task::OBS_DIM + task::INTEGRAL_DIM
+            );
         }
         for (c, f) in fields.iter().enumerate() {
             let v: f32 = f.parse().map_err(|_| anyhow!("line {line_no}, column {}: `{f}` is not a number", c + 1))?;
@@ -120,7 +130,7 @@ pub fn tract_actions(model_path: &Path, obs: &[f32], rows: usize) -> Result<Vec<
         .and_then(|m| m.into_optimized())
         .and_then(|m| m.into_runnable())
         .map_err(|e| anyhow!("tract cannot load {}: {e:#}", model_path.display()))?;
-    let input = Tensor::from_shape(&[rows, task::OBS_DIM], obs)?;
+    let input = Tensor::from_shape(&[rows, obs.len() / rows.max(1)], obs)?;
     let outputs =
         model.run(tvec!(input.into())).map_err(|e| anyhow!("tract cannot run {}: {e:#}", model_path.display()))?;
     let first = outputs.first().ok_or_else(|| anyhow!("{}: the model has no output", model_path.display()))?;
@@ -139,11 +149,12 @@ pub fn tract_actions(model_path: &Path, obs: &[f32], rows: usize) -> Result<Vec<
 /// Commands through the `policy` crate for `rows × 23` observations from a deployment file's bytes.
 pub fn crate_actions(bytes: &[u8], obs: &[f32], rows: usize) -> Result<Vec<f32>> {
     let mut p = aerodash_policy::Policy::from_bytes(bytes)?;
-    if p.obs_dim() != task::OBS_DIM {
-        bail!("the deployment file takes {} observations, expected {}", p.obs_dim(), task::OBS_DIM);
+    let width = obs.len() / rows.max(1);
+    if p.obs_dim() != width {
+        bail!("the deployment file takes {} observations, the rows hold {width}", p.obs_dim());
     }
     let mut out = vec![0.0f32; rows * p.act_dim()];
-    for (o, a) in obs.chunks_exact(task::OBS_DIM).zip(out.chunks_exact_mut(task::ACT_DIM)) {
+    for (o, a) in obs.chunks_exact(width).zip(out.chunks_exact_mut(task::ACT_DIM)) {
         p.act(o, a)?;
     }
     Ok(out)
@@ -172,12 +183,13 @@ pub fn run(args: ActArgs, global: &Global) -> Result<()> {
     let actions = match runtime {
         Runtime::Nn => {
             let lp = load_policy(global, &args.policy)?;
-            if lp.policy.obs_dim() != task::OBS_DIM || lp.policy.act_dim() != task::ACT_DIM {
+            let od = obs.len() / rows;
+            if lp.policy.obs_dim() != od || lp.policy.act_dim() != task::ACT_DIM {
                 bail!(
-                    "the policy maps {} → {}, expected {} → {}",
+                    "the policy maps {} → {}, the rows hold {od} observations (expected {} → {})",
                     lp.policy.obs_dim(),
                     lp.policy.act_dim(),
-                    task::OBS_DIM,
+                    lp.config.task.obs_dim(),
                     task::ACT_DIM
                 );
             }

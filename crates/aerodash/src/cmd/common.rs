@@ -101,11 +101,12 @@ pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> 
             let map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / nominal.mass_kg, cfg.sim.gravity_mps2)?;
             let radius = cfg.eval.waypoint_switch_radius_m;
             let frame = cfg.task.obs_frame;
-            eval::PolicyController::new(policy.clone(), map, frame, radius)?;
+            let integral = cfg.task.obs_integral.clone();
+            eval::PolicyController::new(policy.clone(), map, frame, integral.clone(), radius)?;
             Ok((
                 cfg.task.substeps,
                 Box::new(move || {
-                    Ok(Box::new(eval::PolicyController::new(policy.clone(), map, frame, radius)?)
+                    Ok(Box::new(eval::PolicyController::new(policy.clone(), map, frame, integral.clone(), radius)?)
                         as Box<dyn Controller>)
                 }),
             ))

@@ -103,12 +103,13 @@ impl Deployment {
         config: &Config,
         vehicle: &sim::VehicleParams,
     ) -> Result<Self> {
-        if policy.obs_dim() != task::OBS_DIM || policy.act_dim() != task::ACT_DIM {
+        let od = config.task.obs_dim();
+        if policy.obs_dim() != od || policy.act_dim() != task::ACT_DIM {
             bail!(
-                "the policy maps {} observations to {} actions; the task (and the export) needs {} → {}",
+                "the policy maps {} observations to {} actions; its config's task (and the export) needs {} → {}",
                 policy.obs_dim(),
                 policy.act_dim(),
-                task::OBS_DIM,
+                od,
                 task::ACT_DIM
             );
         }
@@ -132,7 +133,9 @@ impl Deployment {
             action_max,
             metadata: Vec::new(),
         };
-        let obs_layout: Vec<serde_json::Value> = task::OBS_LAYOUT
+        let obs_layout: Vec<serde_json::Value> = config
+            .task
+            .obs_layout()
             .iter()
             .map(|(name, start, len, unit)| serde_json::json!({"name": name, "start": start, "len": len, "unit": unit}))
             .collect();
@@ -146,7 +149,7 @@ impl Deployment {
             ("aerodash.activation", activation_name(d.activation).to_string()),
             (
                 "aerodash.inputs",
-                format!("obs: float32 [batch, {}], the raw observation (layout in aerodash.obs_layout)", task::OBS_DIM),
+                format!("obs: float32 [batch, {od}], the raw observation (layout in aerodash.obs_layout)"),
             ),
             (
                 "aerodash.outputs",
@@ -198,6 +201,21 @@ impl Deployment {
             ("aerodash.producer", format!("aerodash {}", env!("CARGO_PKG_VERSION"))),
         ];
         d.metadata = meta.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+        let oi = &config.task.obs_integral;
+        if oi.enabled() {
+            // The caller keeps the integral (docs/TASK.md, "Integral of the position error").
+            d.metadata.push((
+                "aerodash.obs_integral".to_string(),
+                serde_json::json!({
+                    "radius_m": oi.radius_m,
+                    "limit_m_s": oi.limit_m_s,
+                    "rule": "obs[23..26] = I / limit_m_s, I = 0 at the start and at each new goal; after each control \
+                             period dt: I = clamp(I + (p - p_goal) dt, -limit_m_s, limit_m_s) per axis while |p - p_goal| < \
+                             radius_m, else I = 0; in the frame of pos_rel_goal",
+                })
+                .to_string(),
+            ));
+        }
         Ok(d)
     }
 
@@ -285,16 +303,16 @@ impl Deployment {
             producer_name: "aerodash".into(),
             producer_version: env!("CARGO_PKG_VERSION").into(),
             doc: format!(
-                "Aerodash minimum-time quadrotor policy {:?}: raw observation (23) → collective thrust [m/s²] and body \
+                "Aerodash minimum-time quadrotor policy {:?}: raw observation ({}) → collective thrust [m/s²] and body \
                  rates [rad/s]. Normalisation, MLP and action map included; see metadata_props.",
-                self.sizes
+                self.sizes, self.sizes[0]
             ),
             graph_name: "aerodash_policy".into(),
             nodes: g.nodes,
             initializers: g.init,
             inputs: vec![onnx::ValueInfo {
                 name: "obs".into(),
-                dims: vec![batch(), onnx::Dim::Fixed(task::OBS_DIM as i64)],
+                dims: vec![batch(), onnx::Dim::Fixed(self.sizes[0] as i64)],
                 doc: "raw observation, layout in metadata aerodash.obs_layout".into(),
             }],
             outputs: vec![
