@@ -314,3 +314,75 @@ fn an_integral_observation_policy_trains_flies_exports_and_acts_with_26_inputs()
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("task.obs_integral"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `scripts/add_obs_integral.py` (needs python3; skipped with a message without it): the widened
+/// run resumes, observes 26 values, and its first rollout after the resume is the unwidened run's
+/// (the new input weights are zero), up to float rounding.
+#[test]
+fn add_obs_integral_script_widens_a_run_that_resumes_acting_as_before() {
+    if Command::new("python3").arg("--version").output().map(|o| !o.status.success()).unwrap_or(true) {
+        eprintln!("skipped: no python3");
+        return;
+    }
+    let src = tmp("widen_src");
+    let dst = tmp("widen_dst");
+    let out = bin()
+        .arg("train")
+        .args(TINY)
+        .args([
+            "--set",
+            "train.env=quadrotor",
+            "--set",
+            "nn.obs_asinh_scale=[0,0,0,0,0,0,0,0,0,0,0,0,2,2,2,0,0,0,0,0,0,0,0]",
+        ])
+        .args(["--quiet", "--out"])
+        .arg(&src)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scripts/add_obs_integral.py");
+    let out = Command::new("python3").arg(script).arg(&src).arg(&dst).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let resolved = std::fs::read_to_string(dst.join("config.resolved.toml")).unwrap();
+    assert!(resolved.contains("[task.obs_integral]\nradius_m = 1.0"), "{resolved}");
+    // Twice on the same run is refused.
+    let again = tmp("widen_again");
+    let out = Command::new("python3").arg(script).arg(&dst).arg(&again).output().unwrap();
+    assert!(!out.status.success());
+    // One more iteration (8 envs × 16 steps) of each.
+    let last_row = |dir: &PathBuf| {
+        let out = bin()
+            .args(["--set", "ppo.total_env_steps=1024", "train", "--resume"])
+            .arg(dir)
+            .args(["--until-steps", "512", "--quiet"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let header: Vec<String> = csv.lines().next().unwrap().split(',').map(String::from).collect();
+        let row: Vec<String> = csv.lines().last().unwrap().split(',').map(String::from).collect();
+        header.into_iter().zip(row).collect::<Vec<(String, String)>>()
+    };
+    let (a, b) = (last_row(&src), last_row(&dst));
+    assert_eq!(a[1], b[1], "same env_steps");
+    assert_eq!(a[1].1, "512");
+    let mut compared = 0;
+    for ((k, x), (_, y)) in a.iter().zip(&b) {
+        if k.starts_with("r_") {
+            let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
+            assert!((x - y).abs() <= 1e-4 * (1.0 + x.abs()), "{k}: {x} vs {y}");
+            compared += 1;
+        }
+    }
+    assert!(compared >= 8, "{compared} reward terms compared");
+    // The widened policy flies with 26 observations.
+    let out = bin()
+        .args(["fly", "--controller", "policy", "--waypoints", "0,0,0;0.3,0,0", "--policy"])
+        .arg(&dst)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for d in [src, dst, again] {
+        std::fs::remove_dir_all(&d).ok();
+    }
+}
