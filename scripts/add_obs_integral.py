@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Turns a run trained on the 23 observations into one that observes the integral too (26).
 
-    python3 scripts/add_obs_integral.py SRC_RUN DST_RUN [--radius 1.0] [--limit 0.5] [--var 0.333]
+    python3 scripts/add_obs_integral.py SRC_RUN DST_RUN [--radius 1.0] [--limit 0.5] [--heading-frame] [--var 0.333]
 
 Reads SRC_RUN/checkpoint.safetensors (an `aerodash train` checkpoint of the quadrotor task with
 `task.obs_integral` off) and writes DST_RUN/checkpoint.safetensors and DST_RUN/config.resolved.toml
@@ -81,6 +81,7 @@ def main():
     ap.add_argument("dst")
     ap.add_argument("--radius", type=float, default=1.0, help="task.obs_integral.radius_m [m]")
     ap.add_argument("--limit", type=float, default=0.5, help="task.obs_integral.limit_m_s [m·s]")
+    ap.add_argument("--heading-frame", action="store_true", help="task.obs_integral.heading_frame = true")
     ap.add_argument("--var", type=float, default=1.0 / 3.0, help="normaliser variance of the new inputs")
     a = ap.parse_args()
     if not (a.radius > 0 and a.limit > 0 and a.var > 0):
@@ -118,7 +119,8 @@ def main():
     if nn_cfg.get("obs_std_min"):
         sys.exit("nn.obs_std_min is set: not handled by this script")
     meta["nn_config"] = json.dumps(nn_cfg, separators=(",", ":"))
-    table = f"[task.obs_integral]\nradius_m = {a.radius!r}\nlimit_m_s = {a.limit!r}\n\n"
+    hf = "true" if a.heading_frame else "false"
+    table = f"[task.obs_integral]\nradius_m = {a.radius!r}\nlimit_m_s = {a.limit!r}\nheading_frame = {hf}\n\n"
     if "[task.obs_integral]" in toml:
         toml = re.sub(r"\[task\.obs_integral\]\n(?:[a-z_]+ = [^\n]*\n)*\n?", table, toml)
     else:

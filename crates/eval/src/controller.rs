@@ -351,7 +351,7 @@ impl Controller for PolicyController {
         if self.obs_integral.enabled() {
             self.integral.observe(
                 &self.obs_integral,
-                self.obs_frame,
+                self.obs_integral.frame(self.obs_frame),
                 state.quat_body_to_world,
                 &mut self.obs[task::OBS_DIM..],
             );
@@ -453,7 +453,7 @@ mod policy_integral_tests {
         let actor = nn::Mlp::new(&[obs_dim, 4], nn::Activation::Relu).unwrap();
         let policy = nn::GaussianPolicy { actor, log_std: vec![0.0; 4], obs_norm: nn::RunningNorm::new(obs_dim, 10.0) };
         let map = task::ActionMap::new(&task::ActionConfig::default(), 40.0, 9.81).unwrap();
-        let oi = task::ObsIntegralConfig { radius_m, limit_m_s: 0.5 };
+        let oi = task::ObsIntegralConfig { radius_m, limit_m_s: 0.5, heading_frame: false };
         PolicyController::new(Arc::new(policy), map, task::ObsFrame::World, oi, 1.0)
     }
 

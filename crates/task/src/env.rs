@@ -318,7 +318,12 @@ impl Slot {
             out,
         );
         if cfg.obs_integral.enabled() {
-            self.integral.observe(&cfg.obs_integral, cfg.obs_frame, s.quat_body_to_world, &mut out[OBS_DIM..]);
+            self.integral.observe(
+                &cfg.obs_integral,
+                cfg.obs_integral.frame(cfg.obs_frame),
+                s.quat_body_to_world,
+                &mut out[OBS_DIM..],
+            );
         }
         // A diverged state never reaches the policy as NaN: such episodes terminate, and their
         // final observation is zeroed where non-finite.
@@ -868,7 +873,7 @@ mod tests {
         let limit = 1e6;
         let cfg = TaskConfig {
             seed: 9,
-            obs_integral: ObsIntegralConfig { radius_m: 100.0, limit_m_s: limit },
+            obs_integral: ObsIntegralConfig { radius_m: 100.0, limit_m_s: limit, heading_frame: false },
             ..Default::default()
         };
         let sim_cfg = sim::SimConfig::default();
@@ -914,6 +919,30 @@ mod tests {
         let mut b = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
         b.load_state(&saved).unwrap();
         assert_eq!(tail_a, run(&mut b, 50, 560, false));
+        // In the heading frame (`heading_frame`): the same integral turned about z, so the same
+        // vertical value and horizontal length, but not the same horizontal values.
+        let hcfg = TaskConfig {
+            obs_integral: ObsIntegralConfig { heading_frame: true, ..cfg.obs_integral.clone() },
+            ..cfg.clone()
+        };
+        let (mut w, mut h) =
+            (QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap(), QuadEnv::new(n, &hcfg, &sim_cfg, lim).unwrap());
+        let (mut ow, mut oh) = (StepBuffers::new(n, od), StepBuffers::new(n, od));
+        w.reset_all(&mut obs);
+        h.reset_all(&mut obs);
+        let mut turned = 0;
+        for k in 0..100 {
+            w.step(&actions(n, k, false), &mut ow);
+            h.step(&actions(n, k, false), &mut oh);
+            for i in 0..n {
+                let (a, b) = (&ow.obs[i * od + OBS_DIM..(i + 1) * od], &oh.obs[i * od + OBS_DIM..(i + 1) * od]);
+                let len = |v: &[f32]| ((v[0] as f64).powi(2) + (v[1] as f64).powi(2)).sqrt();
+                assert!((len(a) - len(b)).abs() <= 1e-5 * len(a) + 1e-12 && a[2] == b[2], "step {k}: {a:?} vs {b:?}");
+                turned += (((a[0] - b[0]).abs() as f64) > 1e-2 * len(a)) as usize;
+                assert_eq!(&ow.obs[i * od..i * od + OBS_DIM], &oh.obs[i * od..i * od + OBS_DIM]);
+            }
+        }
+        assert!(turned > 100, "{turned}");
         // Off (the default), the same environment observes the paper's 23 values.
         assert_eq!(env(2, 9).obs_dim(), OBS_DIM);
     }

@@ -19,6 +19,9 @@
 //! | --- | --- | --- |
 //! | 23..26 | `I / I_max`, the clamped integral of `p − p_goal` ([`PosErrorIntegral`]) | as `p − p_goal`; in [−1, 1] |
 //!
+//! With `heading_frame = true` the three values are turned into the heading frame (as below) even
+//! when the other blocks are in the world frame.
+//!
 //! `I` starts at 0 with every episode (and every new goal), and each control step
 //! `I ← clamp(I + (p − p_goal)·Δt, ±I_max)` per axis while `‖p − p_goal‖ < radius_m`, `I ← 0`
 //! beyond it; `I_max = task.obs_integral.limit_m_s` [m·s]. Why: every policy trained on the 23
@@ -68,15 +71,29 @@ pub struct ObsIntegralConfig {
     pub radius_m: f64,
     /// Clamp of each axis of the integral, and its scale in the observation [m·s].
     pub limit_m_s: f64,
+    /// Observe the integral in the heading frame even when `task.obs_frame` is `"world"` (false:
+    /// in the frame of the position block). Why: a horizontal offset is removed by tilting, i.e.
+    /// by body rates, whose direction in the world turns with the heading; in the heading frame
+    /// the same integral asks for the same body rates at every heading.
+    pub heading_frame: bool,
 }
 
 impl Default for ObsIntegralConfig {
     fn default() -> Self {
-        Self { radius_m: 0.0, limit_m_s: 0.5 }
+        Self { radius_m: 0.0, limit_m_s: 0.5, heading_frame: false }
     }
 }
 
 impl ObsIntegralConfig {
+    /// The frame the integral is observed in, given the observation's `task.obs_frame`.
+    pub fn frame(&self, obs_frame: ObsFrame) -> ObsFrame {
+        if self.heading_frame {
+            ObsFrame::Heading
+        } else {
+            obs_frame
+        }
+    }
+
     /// Whether the three values are observed.
     pub fn enabled(&self) -> bool {
         self.radius_m > 0.0
@@ -307,7 +324,9 @@ mod tests {
 
     #[test]
     fn integral_accumulates_inside_the_radius_clamps_and_resets_outside() {
-        let cfg = ObsIntegralConfig { radius_m: 1.0, limit_m_s: 0.5 };
+        let cfg = ObsIntegralConfig { radius_m: 1.0, limit_m_s: 0.5, heading_frame: false };
+        assert_eq!(cfg.frame(ObsFrame::World), ObsFrame::World);
+        assert_eq!(ObsIntegralConfig { heading_frame: true, ..cfg.clone() }.frame(ObsFrame::World), ObsFrame::Heading);
         assert!(cfg.enabled() && cfg.obs_dim() == 26 && ObsIntegralConfig::default().obs_dim() == OBS_DIM);
         let mut i = PosErrorIntegral::default();
         for _ in 0..10 {

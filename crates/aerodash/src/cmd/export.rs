@@ -209,9 +209,10 @@ impl Deployment {
                 serde_json::json!({
                     "radius_m": oi.radius_m,
                     "limit_m_s": oi.limit_m_s,
+                    "frame": oi.frame(config.task.obs_frame).name(),
                     "rule": "obs[23..26] = I / limit_m_s, I = 0 at the start and at each new goal; after each control \
                              period dt: I = clamp(I + (p - p_goal) dt, -limit_m_s, limit_m_s) per axis while |p - p_goal| < \
-                             radius_m, else I = 0; in the frame of pos_rel_goal",
+                             radius_m, else I = 0 (world axes); observed in `frame` (heading: turned by Rz(psi)^T as in aerodash.obs_frame)",
                 })
                 .to_string(),
             ));
