@@ -29,6 +29,17 @@ const TINY: [&str; 14] = [
     "ppo.checkpoint_every_iters=1",
 ];
 
+/// Trains the tiny quadrotor run into `dir` with `sets` (`--set` values) on top; panics on failure.
+fn train_tiny_quadrotor(dir: &PathBuf, sets: &[&str]) {
+    let mut cmd = bin();
+    cmd.arg("train").args(TINY).args(["--set", "train.env=quadrotor"]);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let out = cmd.args(["--quiet", "--out"]).arg(dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
 #[test]
 fn train_writes_a_run_and_resumes() {
     let dir = tmp("run");
@@ -217,14 +228,7 @@ fn bench_ppo_json_has_the_keys() {
 #[test]
 fn a_heading_frame_policy_flies_in_the_frame_it_was_trained_in() {
     let dir = tmp("heading_frame");
-    let out = bin()
-        .arg("train")
-        .args(TINY)
-        .args(["--set", "train.env=quadrotor", "--set", "task.obs_frame=heading", "--quiet", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    train_tiny_quadrotor(&dir, &["task.obs_frame=heading"]);
     let resolved = std::fs::read_to_string(dir.join("config.resolved.toml")).unwrap();
     assert!(resolved.contains("obs_frame = \"heading\""), "{resolved}");
     // Flown from heading 2 rad with its own config, and with the frame overridden to the world's:
@@ -255,14 +259,7 @@ fn a_heading_frame_policy_flies_in_the_frame_it_was_trained_in() {
 #[test]
 fn an_integral_observation_policy_trains_flies_exports_and_acts_with_26_inputs() {
     let dir = tmp("obs_integral");
-    let out = bin()
-        .arg("train")
-        .args(TINY)
-        .args(["--set", "train.env=quadrotor", "--set", "task.obs_integral.radius_m=1.0", "--quiet", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    train_tiny_quadrotor(&dir, &["task.obs_integral.radius_m=1.0"]);
     let fly = |extra: &[&str]| {
         bin()
             .args(extra)
@@ -326,20 +323,7 @@ fn add_obs_integral_script_widens_a_run_that_resumes_acting_as_before() {
     }
     let src = tmp("widen_src");
     let dst = tmp("widen_dst");
-    let out = bin()
-        .arg("train")
-        .args(TINY)
-        .args([
-            "--set",
-            "train.env=quadrotor",
-            "--set",
-            "nn.obs_asinh_scale=[0,0,0,0,0,0,0,0,0,0,0,0,2,2,2,0,0,0,0,0,0,0,0]",
-        ])
-        .args(["--quiet", "--out"])
-        .arg(&src)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    train_tiny_quadrotor(&src, &["nn.obs_asinh_scale=[0,0,0,0,0,0,0,0,0,0,0,0,2,2,2,0,0,0,0,0,0,0,0]"]);
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scripts/add_obs_integral.py");
     let out = Command::new("python3").arg(script).arg(&src).arg(&dst).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
