@@ -28,9 +28,10 @@ TOLERANCE = 1e-5
 TOLERANCE_COMPRESSED = 1e-4
 
 
-def random_observations(rows: int, seed: int) -> np.ndarray:
+def random_observations(rows: int, seed: int, width: int = 23) -> np.ndarray:
+    """`width` 23, or 26 for a policy with task.obs_integral (23..26: the integral / its clamp)."""
     rng = np.random.default_rng(seed)
-    obs = np.zeros((rows, 23), dtype=np.float32)
+    obs = np.zeros((rows, width), dtype=np.float32)
     obs[:, 0:3] = rng.uniform(-20, 20, (rows, 3))  # vel_world, m/s
     q = rng.normal(size=(rows, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
@@ -45,6 +46,8 @@ def random_observations(rows: int, seed: int) -> np.ndarray:
     obs[:, 15:18] = rng.uniform(-6, 6, (rows, 3))  # omega_body, rad/s
     obs[:, 18] = rng.uniform(-np.pi, np.pi, rows)  # heading_rel_goal, rad
     obs[:, 19:23] = rng.uniform(-1, 1, (rows, 4))  # prev_action
+    if width > 23:
+        obs[:, 23:width] = rng.uniform(-1, 1, (rows, width - 23))  # pos_err_integral, in [-1, 1]
     return obs
 
 
@@ -69,22 +72,24 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
         tmp = Path(tmp)
         model = tmp / "policy.onnx"
         run([aerodash, "export", "--policy", policy, "--format", "onnx", "--out", model])
-        obs = random_observations(rows, seed)
+        sess = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
+        width = sess.get_inputs()[0].shape[1]
+        width = width if width in (23, 26) else 23  # a wrong width is reported below
+        obs = random_observations(rows, seed, width)
         csv = tmp / "obs.csv"
-        np.savetxt(csv, obs, delimiter=",", fmt="%.9g", header=",".join(f"o{i}" for i in range(23)), comments="")
+        np.savetxt(csv, obs, delimiter=",", fmt="%.9g", header=",".join(f"o{i}" for i in range(width)), comments="")
         run([aerodash, "act", "--policy", policy, "--obs", csv, "--out", tmp / "nn.csv"])
         # tract only in a binary built with the `tract` feature.
         has_tract = run([aerodash, "act", "--policy", model, "--obs", csv, "--out", tmp / "tract.csv"],
                         may_fail_with="--features tract") is not None
         # Compare with what aerodash read (the CSV's decimal values), not the unrounded array.
-        obs = np.loadtxt(csv, delimiter=",", skiprows=1, dtype=np.float32).reshape(-1, 23)
+        obs = np.loadtxt(csv, delimiter=",", skiprows=1, dtype=np.float32).reshape(-1, width)
 
-        sess = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
         inputs = [(i.name, i.shape) for i in sess.get_inputs()]
         outputs = [o.name for o in sess.get_outputs()]
         failures = []
-        if [n for n, _ in inputs] != ["obs"] or inputs[0][1][1] != 23 or isinstance(inputs[0][1][0], int):
-            failures.append(f"inputs {inputs}: expected obs [batch, 23] with a symbolic batch")
+        if [n for n, _ in inputs] != ["obs"] or inputs[0][1][1] not in (23, 26) or isinstance(inputs[0][1][0], int):
+            failures.append(f"inputs {inputs}: expected obs [batch, 23] (or 26) with a symbolic batch")
         if outputs != ["action", "action_normalised"]:
             failures.append(f"outputs {outputs}: expected action, action_normalised")
         meta = sess.get_modelmeta().custom_metadata_map
@@ -95,6 +100,10 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
                 json.loads(meta[key])
         if "aerodash.obs_frame" not in meta:
             failures.append("metadata aerodash.obs_frame missing")
+        if (width == 26) != ("aerodash.obs_integral" in meta):
+            failures.append(f"{width} inputs but metadata aerodash.obs_integral {'missing' if width == 26 else 'present'}")
+        elif width == 26:
+            json.loads(meta["aerodash.obs_integral"])
         action, normalised = sess.run(None, {"obs": obs})
         if np.abs(normalised).max() > 1:
             failures.append("action_normalised leaves [-1, 1]")
@@ -106,7 +115,7 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
             if not diffs[name] <= tol:
                 failures.append(f"onnxruntime vs aerodash act ({name}): max |diff| {diffs[name]:.3e} > {tol}")
         print(
-            f"check_onnx: {policy}: onnxruntime {ort.__version__}, {len(obs)} observations: max |diff| vs nn "
+            f"check_onnx: {policy}: onnxruntime {ort.__version__}, {len(obs)} observations of {width}: max |diff| vs nn "
             f"forward pass {diffs['nn']:.2e}, vs tract "
             + (f"{diffs['tract']:.2e}" if has_tract else "(not built in)") + f" (tolerance {tol})"
         )

@@ -274,6 +274,14 @@ fn an_integral_observation_policy_trains_flies_exports_and_acts_with_26_inputs()
     let off = fly(&["--set", "task.obs_integral.radius_m=0"]);
     assert!(!off.status.success() && String::from_utf8_lossy(&off.stderr).contains("obs_integral"));
     // Exported and read back by the policy crate; the metadata says how to keep the integral.
+    // CI runs its ONNX export in onnxruntime too (scripts/check_onnx.py, .ci/run).
+    if let Some(root) = std::env::var_os("AERODASH_ONNX_VARIANTS") {
+        let dst = PathBuf::from(root).join("onnx_obs_integral");
+        std::fs::create_dir_all(&dst).unwrap();
+        for f in ["policy.safetensors", "config.resolved.toml"] {
+            std::fs::copy(dir.join(f), dst.join(f)).unwrap();
+        }
+    }
     let st = dir.join("p.safetensors");
     let out =
         bin().args(["export", "--format", "safetensors", "--policy"]).arg(&dir).arg("--out").arg(&st).output().unwrap();
