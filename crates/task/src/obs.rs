@@ -25,8 +25,8 @@
 //! `I` starts at 0 with every episode (and every new goal), and each control step
 //! `I ← clamp(I + (p − p_goal)·Δt, ±I_max)` per axis while `‖p − p_goal‖ < radius_m`, `I ← 0`
 //! beyond it; `I_max = task.obs_integral.limit_m_s` [m·s]. Why: every policy trained on the 23
-//! values comes to rest at its own constant point 0.1–0.4 m off the goal (docs/TASK.md, "Integral
-//! of the position error"). A network that reacts to `I` can remove such an offset as the I term
+//! values comes to rest at its own constant point off the goal, a few cm to 0.4 m (docs/TASK.md,
+//! "Integral of the position error"). A network that reacts to `I` can remove such an offset as the I term
 //! of a PID controller does: at rest `I` stops changing only where `p = p_goal` (or at the clamp).
 //! The radius keeps `I` from winding up on the way in; the clamp bounds it if the policy ignores it.
 //!
@@ -59,8 +59,12 @@ pub const OBS_DIM: usize = 23;
 /// Number of values the integral option adds (indices 23..26).
 pub const INTEGRAL_DIM: usize = 3;
 /// The layout entry of the integral block (after [`OBS_LAYOUT`] when the option is on).
-pub const INTEGRAL_LAYOUT: (&str, usize, usize, &str) =
-    ("pos_err_integral", OBS_DIM, INTEGRAL_DIM, "clamped ∫(p − p_goal)dt / I_max, frame of pos_rel_goal, [−1, 1]");
+pub const INTEGRAL_LAYOUT: (&str, usize, usize, &str) = (
+    "pos_err_integral",
+    OBS_DIM,
+    INTEGRAL_DIM,
+    "clamped ∫(p − p_goal)dt / I_max, [−1, 1]; frame of pos_rel_goal, or heading with obs_integral.heading_frame",
+);
 
 /// The `[task.obs_integral]` table: an observation of the integrated position error (module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

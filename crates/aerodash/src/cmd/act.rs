@@ -60,7 +60,8 @@ pub fn runtime_for(path: &Path) -> Result<Runtime> {
     Ok(if r.meta(aerodash_policy::FORMAT_KEY).is_ok() { Runtime::PolicyCrate } else { Runtime::Nn })
 }
 
-/// Reads the observations CSV: `rows × 23` values (26 with `task.obs_integral`), row-major. Errors name the line and column.
+/// Reads the observations CSV: `rows × 23` values (26 with `task.obs_integral`), row-major. Errors
+/// name the line and column.
 pub fn read_obs_csv(path: &Path) -> Result<(Vec<f32>, usize)> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read the observations file {}", path.display()))?;
@@ -106,7 +107,7 @@ pub fn parse_obs_csv(text: &str) -> Result<(Vec<f32>, usize)> {
     Ok((values, rows))
 }
 
-/// Commands through tract for `rows × 23` observations: the model's first output, `rows × 4`.
+/// Commands through tract for `rows × width` observations (23, or 26 with `task.obs_integral`): the model's first output, `rows × 4`.
 /// Needs the `tract` cargo feature; without it, an error that says so.
 #[cfg(not(feature = "tract"))]
 pub fn tract_actions(model_path: &Path, _obs: &[f32], _rows: usize) -> Result<Vec<f32>> {
@@ -121,7 +122,7 @@ pub fn tract_actions(model_path: &Path, _obs: &[f32], _rows: usize) -> Result<Ve
 /// Whether this binary can run ONNX files (the `tract` feature).
 pub const HAS_TRACT: bool = cfg!(feature = "tract");
 
-/// Commands through tract for `rows × 23` observations: the model's first output, `rows × 4`.
+/// Commands through tract for `rows × width` observations (23, or 26 with `task.obs_integral`): the model's first output, `rows × 4`.
 #[cfg(feature = "tract")]
 pub fn tract_actions(model_path: &Path, obs: &[f32], rows: usize) -> Result<Vec<f32>> {
     use tract_onnx::prelude::*;
@@ -146,7 +147,8 @@ pub fn tract_actions(model_path: &Path, obs: &[f32], rows: usize) -> Result<Vec<
     Ok(view.iter().copied().collect())
 }
 
-/// Commands through the `policy` crate for `rows × 23` observations from a deployment file's bytes.
+/// Commands through the `policy` crate for `rows × width` observations (23 or 26) from a deployment
+/// file's bytes.
 pub fn crate_actions(bytes: &[u8], obs: &[f32], rows: usize) -> Result<Vec<f32>> {
     let mut p = aerodash_policy::Policy::from_bytes(bytes)?;
     let width = obs.len() / rows.max(1);

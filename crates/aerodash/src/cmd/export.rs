@@ -435,7 +435,7 @@ pub fn apply_map(c: &Coefficients, a: [f32; 4]) -> [f32; 4] {
     std::array::from_fn(|j| ((a[j].max(0.0) * sp[j] + a[j].min(0.0) * sn[j]) + off[j]).clamp(lo[j], hi[j]))
 }
 
-/// Our own forward pass: `nn` actor + `task::ActionMap` (f64), `rows × 4` commands for `rows × 23`
+/// Our own forward pass: `nn` actor + `task::ActionMap` (f64), `rows × 4` commands for `rows × obs_dim`
 /// raw observations (the reference every exported runtime is compared with).
 pub fn reference_actions(policy: &nn::GaussianPolicy, map: &task::ActionMap, obs: &[f32], rows: usize) -> Vec<f32> {
     let mut raw = vec![0.0f32; rows * task::ACT_DIM];
