@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Reproduces the training of policies/s2s (tenth and eleventh sessions): three legs in one run
+# Reproduces the PPO training of policies/s2s-ppo (tenth and eleventh sessions): three legs in one run
 # directory. The shipped weights are leg 3's 112 M-step snapshot
 # (RUN_DIR/snapshots/policy_000112000000.safetensors), chosen on 1000 eval tasks of seed 2 and
-# confirmed on seeds 1 and 3 (policies/s2s/README.md).
+# confirmed on seeds 1 and 3 (policies/s2s-ppo/README.md).
 #   scripts/train_s2s.sh [RUN_DIR]        (default runs/s2s; AERODASH=path/to/aerodash to choose the binary)
 # About 2 h 05 min on the project's 2-core AMD EPYC VM: an estimate, 120 M steps at the 16.0-16.3 k
 # steps/s measured there on two threads (legs 2 and 3 took 1 284 s and 1 305 s; leg 1 5 734 s,

@@ -30,6 +30,8 @@ pub struct Config {
     pub mpc: mpc::MpcConfig,
     /// Evaluation settings.
     pub eval: eval::EvalConfig,
+    /// `aerodash imitate`: DAgger from the re-planning NMPC.
+    pub imitate: imitate::ImitateConfig,
 }
 
 /// The `[train]` table: run-level choices of `aerodash train`.

@@ -55,6 +55,8 @@ enum Command {
     Plan(cmd::plan::PlanArgs),
     /// Train a PPO policy on the environment the config names.
     Train(cmd::train::TrainArgs),
+    /// Teach a policy network the re-planning NMPC's commands (DAgger), from a policy directory.
+    Imitate(cmd::imitate::ImitateArgs),
     /// Fly one flight with a controller (NMPC or policy) and print its figures.
     Fly(cmd::fly::FlyArgs),
     /// Evaluate a controller on many tasks (a tasks file or random ones).
@@ -138,6 +140,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Plan(a) => cmd::plan::run(a, &cli.global),
         Command::Train(a) => cmd::train::run(a, &cli.global),
         Command::Fly(a) => cmd::fly::run(a, &cli.global),
+        Command::Imitate(a) => cmd::imitate::run(a, &cli.global),
         Command::Eval(a) => cmd::eval::run(a, &cli.global),
         Command::Bench(a) => bench::run(a, &cli.global),
         Command::Export(a) => cmd::export::run(a, &cli.global),

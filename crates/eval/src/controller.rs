@@ -236,6 +236,122 @@ impl Controller for NmpcController {
     }
 }
 
+/// NMPC tracking a PMM reference that is **re-planned from the measured state at every control
+/// call**: `pmm::state_to_state` from the present position and velocity to the current waypoint at
+/// rest (the same planner call as the training environment's reference), timed from now, with a
+/// heading profile ([`HeadingProfile`]) from the present heading to the goal heading over the new
+/// plan. Waypoints are switched as the policy switches them (within `switch_radius_m`).
+///
+/// Why: [`NmpcController`] tracks one plan timed from the start, so its command depends on the
+/// elapsed time as well as the state; this one's command depends on the state (and its warm
+/// start) only, like a policy's. That makes it the expert of `aerodash imitate` (its labels are a
+/// function of what the policy observes), and a baseline of its own. The upright time scaling of
+/// [`NmpcController`] is not applied (a plan from a moving state is not at rest at its start).
+pub struct ReplanningNmpc {
+    nmpc: mpc::Nmpc,
+    limits: pmm::Limits,
+    switch_radius_m: f64,
+    goals: Vec<[f64; 3]>,
+    goal_yaw_rad: f64,
+    index: usize,
+    /// The latest plan, its start time [s] and heading profile.
+    plan: pmm::Segment3,
+    plan_t0_s: f64,
+    heading: HeadingProfile,
+}
+
+impl ReplanningNmpc {
+    /// `model`: what the NMPC believes (see [`mpc_model_for`]); `limits`: those of the plans.
+    pub fn new(
+        cfg: &mpc::MpcConfig,
+        model: mpc::MpcModel,
+        limits: pmm::Limits,
+        switch_radius_m: f64,
+    ) -> Result<Self, EvalError> {
+        Ok(Self {
+            nmpc: mpc::Nmpc::new(cfg, model)?,
+            limits,
+            switch_radius_m,
+            goals: vec![],
+            goal_yaw_rad: 0.0,
+            index: 0,
+            plan: pmm::Segment3::default(),
+            plan_t0_s: 0.0,
+            heading: HeadingProfile::constant(0.0),
+        })
+    }
+
+    /// The waypoint being flown to.
+    pub fn current_goal(&self) -> [f64; 3] {
+        self.goals[self.index]
+    }
+
+    fn replan(&mut self, t_s: f64, state: &State) {
+        let g = self.goals[self.index];
+        // The planner accepts every finite state for validated limits; should it still fail, the
+        // previous plan is kept (a diverged state makes the NMPC report `ok = false` anyway).
+        if let Ok(seg) = pmm::state_to_state(state.pos_world, state.vel_world, g, &self.limits) {
+            self.plan = seg;
+            self.plan_t0_s = t_s;
+            let yaw_rate_max = self.nmpc.model().rate_max_body_rad_s[2];
+            self.heading = HeadingProfile::new(
+                yaw_of(&state.quat_body_to_world),
+                self.goal_yaw_rad,
+                seg.duration_s(),
+                yaw_rate_max,
+            );
+        }
+    }
+}
+
+impl Controller for ReplanningNmpc {
+    fn name(&self) -> &str {
+        "nmpc-replan"
+    }
+
+    fn reset(&mut self, task: &FlightTask, state: &State) -> Result<(), EvalError> {
+        self.goals = task.points()[1..].to_vec();
+        self.goal_yaw_rad = task.goal.heading;
+        self.index = 0;
+        self.nmpc.reset();
+        self.plan = pmm::Segment3::default();
+        self.replan(0.0, state);
+        Ok(())
+    }
+
+    fn control(&mut self, t_s: f64, state: &State) -> Ctbr {
+        let p = state.pos_world;
+        let g = self.goals[self.index];
+        let d = ((p[0] - g[0]).powi(2) + (p[1] - g[1]).powi(2) + (p[2] - g[2]).powi(2)).sqrt();
+        if d < self.switch_radius_m && self.index + 1 < self.goals.len() {
+            self.index += 1;
+        }
+        self.replan(t_s, state);
+        let x = mpc::MpcState {
+            pos_world: state.pos_world,
+            quat_body_to_world: state.quat_body_to_world,
+            vel_world: state.vel_world,
+            omega_body_rad_s: state.omega_body,
+        };
+        let (plan, t0, heading) = (self.plan, self.plan_t0_s, self.heading);
+        let f = |t: f64| {
+            let s = plan.sample(t - t0);
+            mpc::RefPoint { pos_world: s.p, vel_world: s.v, acc_world: s.a, yaw_rad: heading.at(t - t0) }
+        };
+        let out = self.nmpc.control(&x, &f, t_s);
+        Ctbr { thrust_mps2: out.thrust_mps2, rates_body_rad_s: out.rates_body_rad_s }
+    }
+
+    /// None: a plan re-made from the present state every call has no meaningful tracking error.
+    fn reference(&self, _t_s: f64) -> Option<pmm::Sample> {
+        None
+    }
+
+    fn solve_stats(&self) -> Option<mpc::SolveStats> {
+        Some(self.nmpc.stats())
+    }
+}
+
 /// The learned policy: observes the current target waypoint as its goal and switches to the next
 /// one when within `switch_radius_m` (the last is the task's goal, never switched away from).
 /// With `task.obs_integral` on it keeps the integrated position error as the training
@@ -305,24 +421,12 @@ impl PolicyController {
     pub fn integral(&self) -> task::PosErrorIntegral {
         self.integral
     }
-}
 
-impl Controller for PolicyController {
-    fn name(&self) -> &str {
-        "policy"
-    }
-
-    fn reset(&mut self, task: &FlightTask, _state: &State) -> Result<(), EvalError> {
-        self.goals = task.points()[1..].to_vec();
-        self.goal_yaw_rad = task.goal.heading;
-        self.index = 0;
-        self.prev_action = [0.0; 4];
-        self.integral = task::PosErrorIntegral::default();
-        self.last_t_s = None;
-        Ok(())
-    }
-
-    fn control(&mut self, t_s: f64, state: &State) -> Ctbr {
+    /// Advances the controller's memory to the control call at `t_s` (waypoint switch, integral)
+    /// and returns the observation the policy sees there; [`Controller::control`] is this, the
+    /// policy's mean action and [`PolicyController::set_applied_action`] with its sanitised action.
+    /// `aerodash imitate` calls the parts itself, to apply another controller's command instead.
+    pub fn observe(&mut self, t_s: f64, state: &State) -> &[f32] {
         let p = state.pos_world;
         let g = self.goals[self.index];
         let rel = [p[0] - g[0], p[1] - g[1], p[2] - g[2]];
@@ -356,6 +460,43 @@ impl Controller for PolicyController {
                 &mut self.obs[task::OBS_DIM..],
             );
         }
+        &self.obs
+    }
+
+    /// The action (sanitised, in [−1, 1]) applied after the latest [`PolicyController::observe`]:
+    /// the next observation's "previous action".
+    pub fn set_applied_action(&mut self, applied: [f64; 4]) {
+        self.prev_action = applied;
+    }
+
+    /// The policy's action map (action ↔ thrust and body rates).
+    pub fn action_map(&self) -> &task::ActionMap {
+        &self.action_map
+    }
+
+    /// The policy.
+    pub fn policy(&self) -> &nn::GaussianPolicy {
+        &self.policy
+    }
+}
+
+impl Controller for PolicyController {
+    fn name(&self) -> &str {
+        "policy"
+    }
+
+    fn reset(&mut self, task: &FlightTask, _state: &State) -> Result<(), EvalError> {
+        self.goals = task.points()[1..].to_vec();
+        self.goal_yaw_rad = task.goal.heading;
+        self.index = 0;
+        self.prev_action = [0.0; 4];
+        self.integral = task::PosErrorIntegral::default();
+        self.last_t_s = None;
+        Ok(())
+    }
+
+    fn control(&mut self, t_s: f64, state: &State) -> Ctbr {
+        self.observe(t_s, state);
         self.policy.act_deterministic(&self.obs, &mut self.act);
         let raw = self.act.map(|a| a as f64);
         let (thrust, rates, applied) = self.action_map.map(raw);

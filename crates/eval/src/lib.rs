@@ -21,7 +21,7 @@ pub mod perturb;
 pub mod report;
 pub mod tasks;
 
-pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController};
+pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController, ReplanningNmpc};
 pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;

@@ -165,3 +165,56 @@ fn config_validation_names_fields() {
     let e = EvalConfig { control_period_s: 0.0105, ..Default::default() }.substeps(0.001).unwrap_err();
     assert!(e.to_string().contains("control_period_s"));
 }
+
+fn replanning_factory<'a>(
+    sim_cfg: &'a sim::SimConfig,
+    limits: pmm::Limits,
+    radius_m: f64,
+) -> impl Fn() -> Result<Box<dyn Controller>, EvalError> + Sync + 'a {
+    move || {
+        let mcfg = mpc::MpcConfig::default();
+        let model = mpc_model_for(&sim_cfg.resolve_vehicle()?, &mcfg.model, sim_cfg.gravity_mps2);
+        Ok(Box::new(ReplanningNmpc::new(&mcfg, model, limits, radius_m)?) as Box<dyn Controller>)
+    }
+}
+
+/// The re-planning NMPC (the imitation expert) flies state to state like the plan-once NMPC, on a
+/// randomised vehicle too, and its command depends on the state, not on the clock: two fresh
+/// controllers reset at the same state give the same command at t = 0 and at t = 3.7 s.
+#[test]
+fn replanning_nmpc_flies_state_to_state_and_its_command_does_not_depend_on_the_clock() {
+    let sim_cfg = sim::SimConfig::default();
+    let eval_cfg = EvalConfig::default();
+    let pmm_cfg = pmm::PmmConfig::default();
+    let s = setup(&sim_cfg, &eval_cfg, &pmm_cfg, true, 4);
+    let tasks = vec![
+        from_waypoints("line", &[[0.0, 0.0, 0.0], [6.0, 0.0, 0.0]]).unwrap(),
+        from_waypoints("diag", &[[0.0, 0.0, 0.0], [-4.0, 3.0, -2.0]]).unwrap(),
+    ];
+    let f = replanning_factory(&sim_cfg, s.limits, eval_cfg.waypoint_switch_radius_m);
+    for x in evaluate(&tasks, &f, &s).unwrap() {
+        assert!(x.success, "{x:?}");
+        assert!(x.time_ratio.unwrap() < 1.3, "{x:?}");
+    }
+    let vehicle = sim_cfg.resolve_vehicle().unwrap();
+    let mut state = sim::State::hover_at_yaw([-2.0, 1.0, -1.0], 0.3, &vehicle);
+    state.vel_world = [-1.0, 1.0, -0.5];
+    // Ten calls at the same state from a fresh reset (the first is a cold start), from t = 0 and
+    // from t = 3.7 s.
+    let warm = |t0: f64, state: &sim::State| {
+        let mut c = f().unwrap();
+        c.reset(&tasks[1], state).unwrap();
+        (0..10).map(|k| c.control(t0 + 0.01 * k as f64, state)).last().unwrap()
+    };
+    let (ca, cb) = (warm(0.0, &state), warm(3.7, &state));
+    assert!((ca.thrust_mps2 - cb.thrust_mps2).abs() < 1e-6, "{ca:?} {cb:?}");
+    for k in 0..3 {
+        assert!((ca.rates_body_rad_s[k] - cb.rates_body_rad_s[k]).abs() < 1e-6, "{ca:?} {cb:?}");
+    }
+    // Not a constant: another state, another command.
+    state.vel_world = [2.0, 0.0, 0.0];
+    let cc = warm(0.0, &state);
+    let diff = (cc.thrust_mps2 - ca.thrust_mps2).abs()
+        + (0..3).map(|k| (cc.rates_body_rad_s[k] - ca.rates_body_rad_s[k]).abs()).sum::<f64>();
+    assert!(diff > 0.1, "{ca:?} {cc:?}");
+}

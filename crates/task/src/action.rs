@@ -128,6 +128,22 @@ impl ActionMap {
         }
     }
 
+    /// The sanitised action whose command is closest to (thrust [m/s²], body rates [rad/s]): the
+    /// inverse of [`ActionMap::map`] where the command is in range, clamped to [−1, 1] where it is
+    /// not (a thrust below `thrust_min_mps2` on the linear map gives the action at which the clamp
+    /// starts or below; both map to `thrust_min_mps2`). Used to turn another controller's commands
+    /// into actions (`aerodash imitate`'s labels).
+    pub fn inverse(&self, thrust_mps2: f64, rates_body_rad_s: [f64; 3]) -> [f64; 4] {
+        let (g, lo, hi) = (self.thrust_hover_mps2, self.thrust_min_mps2, self.thrust_max_mps2);
+        let a0 = if self.thrust_map == ThrustMap::Linear || thrust_mps2 >= g {
+            (thrust_mps2 - g) / (hi - g)
+        } else {
+            (thrust_mps2 - g) / (g - lo)
+        };
+        let w = self.rate_max_body_rad_s;
+        [a0, rates_body_rad_s[0] / w[0], rates_body_rad_s[1] / w[1], rates_body_rad_s[2] / w[2]].map(sanitize)
+    }
+
     /// (thrust [m/s²], body rates [rad/s]) for a raw action; also returns the sanitised action.
     pub fn map(&self, raw: [f64; 4]) -> (f64, [f64; 3], [f64; 4]) {
         let a = raw.map(sanitize);
@@ -147,6 +163,22 @@ mod tests {
             9.8,
         )
         .unwrap()
+    }
+
+    #[test]
+    fn inverse_undoes_the_map_in_range_and_clamps_outside() {
+        for m in
+            [map(), ActionMap::new(&ActionConfig { thrust_max_mps2: 30.0, ..Default::default() }, 60.0, 9.8).unwrap()]
+        {
+            for a in [[0.3, -0.2, 0.9, -1.0], [-0.2, 0.0, 0.1, 0.5], [1.0, 1.0, -1.0, 0.0]] {
+                let (t, w, _) = m.map(a);
+                let b = m.inverse(t, w);
+                for k in 0..4 {
+                    assert!((a[k] - b[k]).abs() < 1e-12, "{a:?} → {b:?}");
+                }
+            }
+            assert_eq!(m.inverse(100.0, [100.0, -100.0, f64::NAN]), [1.0, 1.0, -1.0, 0.0]);
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! Why: late in a run, neighbouring snapshots 2 M steps apart hover at different constant offsets
 //! from the goal (0.03–0.16 m), which decides whether the 0.2 m settle test passes; picking "the
 //! best" snapshot by its evaluation is a selection on the evaluation tasks. The average of the
-//! snapshots of a window is one policy chosen before it is evaluated (policies/s2s/README.md has
+//! snapshots of a window is one policy chosen before it is evaluated (policies/s2s-ppo/README.md has
 //! the measurements).
 //!
 //! Writes `DIR/policy.safetensors`, `DIR/config.resolved.toml` (the training config of the last

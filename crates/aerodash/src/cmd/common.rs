@@ -14,6 +14,20 @@ pub enum ControllerKind {
     Nmpc,
     /// The learned policy (needs --policy DIR).
     Policy,
+    /// NMPC tracking a PMM plan re-made from the measured state at every control step (the
+    /// expert of `aerodash imitate`).
+    NmpcReplan,
+}
+
+impl ControllerKind {
+    /// The name results carry.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Nmpc => "nmpc",
+            ControllerKind::Policy => "policy",
+            ControllerKind::NmpcReplan => "nmpc-replan",
+        }
+    }
 }
 
 /// Controller options shared by `fly` and `eval`.
@@ -90,6 +104,23 @@ pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> 
                 substeps,
                 Box::new(move || {
                     Ok(Box::new(eval::NmpcController::new(&mcfg, model.clone(), limits, pcfg.clone())?)
+                        as Box<dyn Controller>)
+                }),
+            ))
+        }
+        ControllerKind::NmpcReplan => {
+            let limits = pmm::Limits::from_config(&cfg.pmm);
+            limits.validate().context("PMM limits")?;
+            cfg.mpc.validate().context("[mpc]")?;
+            let model = eval::mpc_model_for(&nominal, &cfg.mpc.model, cfg.sim.gravity_mps2);
+            mpc::Nmpc::new(&cfg.mpc, model.clone()).context("[mpc]")?;
+            let mcfg = cfg.mpc.clone();
+            let radius = cfg.eval.waypoint_switch_radius_m;
+            let substeps = cfg.eval.substeps(cfg.sim.dt_s)?;
+            Ok((
+                substeps,
+                Box::new(move || {
+                    Ok(Box::new(eval::ReplanningNmpc::new(&mcfg, model.clone(), limits, radius)?)
                         as Box<dyn Controller>)
                 }),
             ))

@@ -5,6 +5,7 @@ pub mod common;
 pub mod eval;
 pub mod export;
 pub mod fly;
+pub mod imitate;
 pub mod plan;
 pub mod report;
 pub mod sim;
