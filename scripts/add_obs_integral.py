@@ -27,43 +27,13 @@ import json
 import os
 import re
 import shutil
-import struct
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from safetensors_io import read, write  # noqa: E402
 
 ADD = 3
 OBS = 23
-
-
-def read(path):
-    with open(path, "rb") as f:
-        n = struct.unpack("<Q", f.read(8))[0]
-        header = json.loads(f.read(n))
-        body = f.read()
-    meta = header.pop("__metadata__", {})
-    tensors = {}
-    for name, t in header.items():
-        lo, hi = t["data_offsets"]
-        tensors[name] = (t["dtype"], t["shape"], body[lo:hi])
-    return tensors, meta
-
-
-def write(path, tensors, meta):
-    header, chunks, off = {}, [], 0
-    for name in sorted(tensors):
-        dtype, shape, data = tensors[name]
-        header[name] = {"dtype": dtype, "shape": shape, "data_offsets": [off, off + len(data)]}
-        chunks.append(data)
-        off += len(data)
-    header["__metadata__"] = meta
-    h = json.dumps(header, separators=(",", ":")).encode()
-    h += b" " * ((8 - len(h) % 8) % 8)
-    tmp = path + ".tmp"
-    with open(tmp, "wb") as f:
-        f.write(struct.pack("<Q", len(h)))
-        f.write(h)
-        for c in chunks:
-            f.write(c)
-    os.replace(tmp, path)
 
 
 def widen_first_layer(data, width, obs=OBS):
