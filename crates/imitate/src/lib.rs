@@ -422,6 +422,60 @@ mod tests {
         assert!(e.contains("imitate.lr_end"), "{e}");
     }
 
+    /// A network whose mean action is 0 (hover thrust, no rates) and a default setup.
+    fn hovering_policy() -> Arc<GaussianPolicy> {
+        let actor = nn::Mlp::new(&[task::OBS_DIM, 8, task::ACT_DIM], nn::Activation::Relu).unwrap();
+        Arc::new(GaussianPolicy { actor, log_std: vec![-1.0; 4], obs_norm: nn::RunningNorm::new(task::OBS_DIM, 10.0) })
+    }
+
+    /// With β = 1 the expert flies every step (the flight succeeds) and with β = 0 the network does
+    /// (it hovers at the start: never arrives); both record one row per control step, labelled with
+    /// the expert's action in [−1, 1], and the same seed gives the same data.
+    #[test]
+    fn the_mixture_flies_by_beta_and_records_every_step_with_the_experts_label() {
+        let sim_cfg = sim::SimConfig::default();
+        let eval_cfg = eval::EvalConfig::default();
+        let pmm_cfg = pmm::PmmConfig::default();
+        let mpc_cfg = mpc::MpcConfig::default();
+        let nominal = sim_cfg.resolve_vehicle().unwrap();
+        let (_, f_max) = nominal.motor_thrust_range_n();
+        let setup = Setup {
+            sim_cfg: &sim_cfg,
+            eval_cfg: &eval_cfg,
+            pmm_limits: pmm::Limits::from_config(&pmm_cfg),
+            pmm_cfg: &pmm_cfg,
+            mpc_cfg: &mpc_cfg,
+            mpc_model: eval::mpc_model_for(&nominal, &mpc_cfg.model, sim_cfg.gravity_mps2),
+            action_map: task::ActionMap::new(
+                &task::ActionConfig::default(),
+                4.0 * f_max / nominal.mass_kg,
+                sim_cfg.gravity_mps2,
+            )
+            .unwrap(),
+            obs_frame: task::ObsFrame::World,
+            obs_integral: task::ObsIntegralConfig::default(),
+            substeps: 10,
+            randomize_dynamics: true,
+        };
+        let tasks = vec![eval::from_waypoints("t", &[[0.0, 0.0, 0.0], [3.0, -2.0, 1.0]]).unwrap()];
+        let p = hovering_policy();
+        let (expert, r1) = collect(&tasks, &p, &setup, 1.0, 0.0, 7).unwrap();
+        let (net, r0) = collect(&tasks, &p, &setup, 0.0, 0.0, 7).unwrap();
+        assert!(r1[0].success, "{:?}", r1[0]);
+        assert!(r0[0].arrival_time_s.is_none() && r0[0].final_position_error_m > 3.0, "{:?}", r0[0]);
+        let steps = (r1[0].duration_s / 0.01).round() as usize;
+        for d in [&expert, &net] {
+            assert_eq!(d.rows(), steps);
+            assert_eq!(d.obs.len(), steps * task::OBS_DIM);
+            assert!(d.actions.iter().all(|a| (-1.0..=1.0).contains(a)));
+        }
+        // The labels are the expert's commands, not constants: it accelerates hard at some point.
+        assert!(expert.actions.chunks(4).any(|a| a[0] > 0.3), "no thrust label above 0.3");
+        let (again, _) = collect(&tasks, &p, &setup, 1.0, 0.0, 7).unwrap();
+        assert_eq!(again.actions, expert.actions);
+        assert_eq!(again.obs, expert.obs);
+    }
+
     #[test]
     fn fit_drives_the_mean_action_to_the_labels() {
         let mut rng = Pcg64Mcg::seed_from_u64(3);
