@@ -160,5 +160,35 @@ fn put_actor_script_gives_a_run_the_imitated_network_to_resume_with() {
     };
     assert!(max_diff(&imitated, &resumed) < 1e-6, "{}", max_diff(&imitated, &resumed));
     assert!(max_diff(&own, &resumed) > 1e-3, "the run kept its own network");
+    // The run's normaliser count is kept by default and taken from the policy file with --count:
+    // the source run goes one iteration further first (count 512 against the imitated 384).
+    let out = aerodash()
+        .args(["--set", "ppo.total_env_steps=512", "train", "--quiet", "--resume"])
+        .arg(&src)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let dst2 = dir.join("dst2");
+    let out = Command::new("python3")
+        .arg(script)
+        .arg("--count")
+        .arg(&src)
+        .arg(im.join("policy.safetensors"))
+        .arg(&dst2)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(std::fs::read_to_string(dst2.join("amendments.log")).unwrap().contains("its count too"));
+    let out = aerodash()
+        .args(["--set", "ppo.total_env_steps=640", "train", "--quiet", "--resume"])
+        .arg(&dst2)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let resumed2 = load(dst2.join("policy.safetensors"));
+    // One iteration adds 8 × 16 observations to whichever count the run starts from.
+    assert!((imitated.obs_norm.count - 384.0).abs() < 1.0, "{}", imitated.obs_norm.count);
+    assert!((resumed.obs_norm.count - 512.0).abs() < 1.0, "{}", resumed.obs_norm.count);
+    assert!((resumed2.obs_norm.count - 512.0).abs() < 1.0, "{} (640 without --count)", resumed2.obs_norm.count);
     let _ = std::fs::remove_dir_all(&dir);
 }
