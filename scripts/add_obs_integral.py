@@ -26,11 +26,10 @@ import array
 import json
 import os
 import re
-import shutil
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from safetensors_io import read, write  # noqa: E402
+from safetensors_io import read, write_run  # noqa: E402
 
 ADD = 3
 OBS = 23
@@ -98,13 +97,7 @@ def main():
         if k != 1:
             sys.exit("config_toml: no [task.reward] table to insert before")
     meta["config_toml"] = toml
-    os.makedirs(a.dst, exist_ok=True)
-    for f in ("metrics.csv", "amendments.log"):
-        if os.path.exists(os.path.join(a.src, f)):
-            shutil.copy(os.path.join(a.src, f), a.dst)
-    write(os.path.join(a.dst, "checkpoint.safetensors"), tensors, meta)
-    with open(os.path.join(a.dst, "config.resolved.toml"), "w") as f:
-        f.write(toml)
+    write_run(a.src, a.dst, tensors, meta, toml)
     print(f"{a.dst}: {n_envs} environments, 23 → 26 inputs (radius {a.radius} m, limit {a.limit} m·s)")
 
 

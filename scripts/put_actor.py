@@ -23,11 +23,10 @@ import argparse
 import array
 import json
 import os
-import shutil
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from safetensors_io import read, write  # noqa: E402
+from safetensors_io import read, write_run  # noqa: E402
 
 
 def main():
@@ -63,13 +62,7 @@ def main():
         tensors["scalars"] = (tensors["scalars"][0], tensors["scalars"][1], sc.tobytes())
     if not a.keep_log_std:
         tensors["log_std"] = (tensors["log_std"][0], tensors["log_std"][1], pol["log_std"][2])
-    os.makedirs(a.dst, exist_ok=True)
-    for f in ("metrics.csv", "amendments.log"):
-        if os.path.exists(os.path.join(a.src, f)):
-            shutil.copy(os.path.join(a.src, f), a.dst)
-    write(os.path.join(a.dst, "checkpoint.safetensors"), tensors, meta)
-    with open(os.path.join(a.dst, "config.resolved.toml"), "w") as f:
-        f.write(meta["config_toml"])
+    write_run(a.src, a.dst, tensors, meta, meta["config_toml"])
     counters = array.array("Q")
     counters.frombytes(tensors["counters"][2])
     what = "actor" + ("" if a.keep_log_std else " and log_std")

@@ -3,6 +3,7 @@ and scripts/put_actor.py. A file is an 8-byte little-endian header length, a JSO
 tensor's dtype, shape and byte range; `__metadata__` of strings) and the raw bytes."""
 import json
 import os
+import shutil
 import struct
 
 
@@ -36,3 +37,16 @@ def write(path, tensors, meta):
         for c in chunks:
             f.write(c)
     os.replace(tmp, path)
+
+
+def write_run(src, dst, tensors, meta, config_toml):
+    """Writes the run directory `dst` from an edited checkpoint of the run `src`: its
+    checkpoint.safetensors and config.resolved.toml, and copies of src's metrics.csv and
+    amendments.log (if any), so that `aerodash train --resume dst` continues with its history."""
+    os.makedirs(dst, exist_ok=True)
+    for f in ("metrics.csv", "amendments.log"):
+        if os.path.exists(os.path.join(src, f)):
+            shutil.copy(os.path.join(src, f), dst)
+    write(os.path.join(dst, "checkpoint.safetensors"), tensors, meta)
+    with open(os.path.join(dst, "config.resolved.toml"), "w") as f:
+        f.write(config_toml)
