@@ -592,6 +592,8 @@ impl Trainer {
         let mut count = 0usize;
         let mut norm_sum = 0.0;
         let mut epochs_done = 0;
+        // `env_steps` is still the count at the start of this iteration (it is advanced after the update).
+        let policy = self.env_steps >= self.cfg.actor_frozen_until_steps;
         'epochs: for _ in 0..self.cfg.epochs {
             // Fisher–Yates shuffle of the identity from the trainer's RNG (starting from the identity
             // each epoch, so the order depends on nothing but the RNG state — resumable).
@@ -627,7 +629,7 @@ impl Trainer {
                 if self.cfg.target_kl > 0.0 && s.approx_kl > 1.5 * self.cfg.target_kl {
                     break 'epochs;
                 }
-                norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm);
+                norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm, policy);
                 self.learner.clamp_log_std(self.cfg.log_std_min as f32, self.cfg.log_std_max as f32);
                 acc.policy_loss += s.policy_loss;
                 acc.value_loss += s.value_loss;
@@ -1040,6 +1042,28 @@ mod tests {
         nn_cfg.obs_std_min = vec![0.5; od + 1];
         let e = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("std_floor_len"), "").err().unwrap();
         assert!(e.to_string().contains("nn.obs_std_min"), "{e}");
+    }
+
+    /// During the critic warm-up (`actor_frozen_until_steps`) the actor and log-std stay bit for bit
+    /// while the critic learns; from that step on the actor trains again.
+    #[test]
+    fn actor_frozen_until_steps_trains_the_critic_alone_until_then() {
+        let (mut cfg, nn_cfg) = small_cfg(4 * 64 * 64);
+        let per_iter = (cfg.num_envs * cfg.rollout_steps) as u64;
+        cfg.actor_frozen_until_steps = 2 * per_iter;
+        let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("frozen"), "").unwrap();
+        let (a0, c0, s0) = {
+            let (a, c, s) = t.parameters();
+            (a.to_vec(), c.to_vec(), s.to_vec())
+        };
+        t.train_iteration().unwrap();
+        t.train_iteration().unwrap();
+        let (a, c, s) = t.parameters();
+        assert_eq!(a, &a0[..], "actor moved during the warm-up");
+        assert_eq!(s, &s0[..], "log_std moved during the warm-up");
+        assert_ne!(c, &c0[..], "critic did not learn");
+        t.train_iteration().unwrap();
+        assert_ne!(t.parameters().0, &a0[..], "actor frozen after the warm-up");
     }
 
     #[test]
