@@ -1,5 +1,5 @@
-//! Controllers behind one interface: the NMPC tracking a PMM plan, and the learned policy flying
-//! waypoint to waypoint.
+//! Controllers behind one interface: the NMPC tracking a PMM plan, the NMPC re-planning its PMM
+//! reference at every call, and the learned policy flying waypoint to waypoint.
 
 use crate::tasks::FlightTask;
 use crate::EvalError;

@@ -73,6 +73,7 @@ pub struct ImitateConfig {
     pub minibatch_size: usize,
     /// Adam learning rate in the first round; it falls linearly to `lr_end` in the last.
     pub lr_start: f64,
+    /// Adam learning rate in the last round.
     pub lr_end: f64,
     /// Half-range per axis of the random starts [m] (goal at the origin, start heading in ±π, at
     /// rest: `eval::random_tasks`).
