@@ -67,8 +67,6 @@ enum Command {
     Export(cmd::export::ExportArgs),
     /// Commands for observations from a CSV (policy directory, exported .onnx or deployment file).
     Act(cmd::act::ActArgs),
-    /// Average snapshots of a run into one policy (weight averaging, SWA).
-    Average(cmd::average::AverageArgs),
     /// The paper's experiments side by side (Table 2, Figs. 2–6, generalisation, robustness) as a Markdown report.
     Report(cmd::report::ReportArgs),
 }
@@ -145,7 +143,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench(a) => bench::run(a, &cli.global),
         Command::Export(a) => cmd::export::run(a, &cli.global),
         Command::Act(a) => cmd::act::run(a, &cli.global),
-        Command::Average(a) => cmd::average::run(a, &cli.global),
         Command::Report(a) => cmd::report::run(a, &cli.global),
     }
 }

@@ -35,21 +35,20 @@ fn run_ok(cmd: &mut Command) -> Output {
 }
 
 /// The action settings written into the test policy's config.resolved.toml.
-fn action_config(piecewise: bool) -> task::ActionConfig {
+fn action_config(high_floor: bool) -> task::ActionConfig {
     task::ActionConfig {
-        thrust_min_mps2: 2.0,
+        thrust_min_mps2: if high_floor { 6.0 } else { 2.0 },
         thrust_max_mps2: 25.0,
         rate_max_body_rad_s: [7.0, 6.0, 2.5],
-        thrust_map: if piecewise { task::ThrustMap::Piecewise } else { task::ThrustMap::Linear },
     }
 }
 
 /// The action map our forward pass uses for that config (default vehicle and gravity).
-fn action_map(piecewise: bool) -> task::ActionMap {
+fn action_map(high_floor: bool) -> task::ActionMap {
     let sim = sim::SimConfig::default();
     let v = sim.resolve_vehicle().unwrap();
     let (_, f_max) = v.motor_thrust_range_n();
-    task::ActionMap::new(&action_config(piecewise), 4.0 * f_max / v.mass_kg, sim.gravity_mps2).unwrap()
+    task::ActionMap::new(&action_config(high_floor), 4.0 * f_max / v.mass_kg, sim.gravity_mps2).unwrap()
 }
 
 /// A random 23 → h → h → 4 policy with a non-trivial normaliser, saved as a policy directory.
@@ -58,7 +57,7 @@ fn make_policy(
     dir: &Path,
     hidden: usize,
     activation: nn::Activation,
-    piecewise: bool,
+    high_floor: bool,
     seed: u64,
 ) -> nn::GaussianPolicy {
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
@@ -73,14 +72,13 @@ fn make_policy(
     obs_norm.update(&data, 200);
     let policy = nn::GaussianPolicy { actor, log_std: vec![-0.5; 4], obs_norm };
     policy.save(&dir.join("policy.safetensors")).unwrap();
-    let c = action_config(piecewise);
+    let c = action_config(high_floor);
     let toml = format!(
-        "[nn]\nactivation = \"{}\"\n\n[task.action]\nthrust_min_mps2 = {:?}\nthrust_max_mps2 = {:?}\nrate_max_body_rad_s = {:?}\nthrust_map = \"{}\"\n",
+        "[nn]\nactivation = \"{}\"\n\n[task.action]\nthrust_min_mps2 = {:?}\nthrust_max_mps2 = {:?}\nrate_max_body_rad_s = {:?}\n",
         if activation == nn::Activation::Relu { "relu" } else { "tanh" },
         c.thrust_min_mps2,
         c.thrust_max_mps2,
         c.rate_max_body_rad_s,
-        if piecewise { "piecewise" } else { "linear" },
     );
     std::fs::write(dir.join("config.resolved.toml"), toml).unwrap();
     policy
@@ -181,9 +179,9 @@ fn keep_for_onnxruntime(dir: &Path, name: &str) {
 }
 
 #[cfg(not(feature = "tract"))]
-fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piecewise: bool) {
+fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high_floor: bool) {
     let dir = temp_dir(name);
-    make_policy(&dir, hidden, activation, piecewise, 17);
+    make_policy(&dir, hidden, activation, high_floor, 17);
     let model = dir.join("policy.onnx");
     let out = export(&dir, "onnx", &model);
     assert!(stderr(&out).contains("not run back"), "{}", stderr(&out));
@@ -203,9 +201,9 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piec
 }
 
 #[cfg(feature = "tract")]
-fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piecewise: bool) {
+fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high_floor: bool) {
     let dir = temp_dir(name);
-    let policy = make_policy(&dir, hidden, activation, piecewise, 17);
+    let policy = make_policy(&dir, hidden, activation, high_floor, 17);
     let model = dir.join("policy.onnx");
     let out = export(&dir, "onnx", &model);
     assert!(stderr(&out).contains("read back with tract"), "{}", stderr(&out));
@@ -235,14 +233,15 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piec
     assert_eq!(vehicle["name"], sim::SimConfig::default().vehicle);
     assert!(vehicle["mass_kg"].as_f64().unwrap() > 0.0);
     let amap: serde_json::Value = serde_json::from_str(&meta["aerodash.action_map"]).unwrap();
-    assert_eq!(amap["thrust_map"], if piecewise { "piecewise" } else { "linear" });
+    assert_eq!(amap["thrust_map"], "linear");
+    assert_eq!(amap["thrust_min_mps2"], if high_floor { 6.0 } else { 2.0 });
     assert!(meta["aerodash.action_layout"].contains("m/s²") && meta["aerodash.action_layout"].contains("rad/s"));
 
     // Numbers: tract on a batch of random observations vs our forward pass.
     let rows = 300;
     let obs = observations(&policy, rows, 3);
     let (phys, norm) = run_tract(&model, &obs, rows);
-    let (want_phys, want_norm) = reference(&policy, &action_map(piecewise), &obs, rows);
+    let (want_phys, want_norm) = reference(&policy, &action_map(high_floor), &obs, rows);
     let d_phys = max_abs_diff(&phys, &want_phys);
     let d_norm = max_abs_diff(&norm, &want_norm);
     assert!(d_phys <= 1e-5 && d_norm <= 1e-5, "{name}: max |Δ| action {d_phys:e}, normalised {d_norm:e}");
@@ -259,7 +258,7 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, piec
 
 #[test]
 fn onnx_export_of_each_network_kind() {
-    // 70 wide: one 64-tile + remainder in the policy crate; relu + linear map, tanh + piecewise map.
+    // 70 wide: one 64-tile + remainder in the policy crate; relu with a thrust floor of 2 m/s², tanh with 6 m/s².
     check_onnx_export("onnx_relu", 70, nn::Activation::Relu, false);
     check_onnx_export("onnx_tanh", 32, nn::Activation::Tanh, true);
 }
@@ -492,79 +491,4 @@ fn compressed_observations_give_the_same_commands_through_every_runtime() {
     let (uncompressed, _) = reference(&plain, &action_map(false), &obs, rows);
     assert!(max_abs_diff(&uncompressed, &want) > 1e-2);
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// `aerodash average`: the snapshots of a run window are averaged into a policy directory that
-/// `act` loads, equal to `nn::GaussianPolicy::average` of the same files; bad inputs are refused.
-#[test]
-fn average_writes_the_mean_policy_of_a_run_window() {
-    let run = temp_dir("average");
-    let snaps = run.join("snapshots");
-    std::fs::create_dir_all(&snaps).unwrap();
-    let mut kept = Vec::new();
-    for (i, steps) in [100u64, 200, 300].into_iter().enumerate() {
-        let d = run.join(format!("p{i}"));
-        std::fs::create_dir_all(&d).unwrap();
-        let p = make_policy(&d, 16, nn::Activation::Relu, false, 40 + i as u64);
-        std::fs::copy(d.join("policy.safetensors"), snaps.join(format!("policy_{steps:012}.safetensors"))).unwrap();
-        std::fs::copy(d.join("config.resolved.toml"), run.join("config.resolved.toml")).unwrap();
-        kept.push(p);
-    }
-    let out_dir = run.join("avg");
-    let out = run_ok(
-        aerodash()
-            .arg("average")
-            .arg("--run")
-            .arg(&run)
-            .args(["--from-steps", "150", "--to-steps", "300", "--out"])
-            .arg(&out_dir),
-    );
-    assert!(stderr(&out).contains("averaged 2 policies"), "{}", stderr(&out));
-    let got = nn::GaussianPolicy::load(&out_dir.join("policy.safetensors")).unwrap();
-    assert_eq!(got, nn::GaussianPolicy::average(&kept[1..]).unwrap());
-    assert_ne!(got, kept[1]);
-    let record: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("average.json")).unwrap()).unwrap();
-    let steps: Vec<u64> =
-        record["inputs"].as_array().unwrap().iter().map(|i| i["env_steps"].as_u64().unwrap()).collect();
-    assert_eq!(steps, vec![200, 300]);
-    assert_eq!(
-        std::fs::read(out_dir.join("config.resolved.toml")).unwrap(),
-        std::fs::read(run.join("config.resolved.toml")).unwrap()
-    );
-    // The averaged directory runs like any policy directory.
-    let csv = run.join("obs.csv");
-    write_obs_csv(&csv, &observations(&got, 1, 3));
-    assert_eq!(act(&out_dir, &csv, &run.join("act.csv")).len(), 4);
-    // Listed inputs work the same way.
-    let listed = run.join("avg2");
-    run_ok(
-        aerodash()
-            .arg("average")
-            .arg(snaps.join("policy_000000000200.safetensors"))
-            .arg(snaps.join("policy_000000000300.safetensors"))
-            .arg("--out")
-            .arg(&listed),
-    );
-    assert_eq!(
-        std::fs::read(listed.join("policy.safetensors")).unwrap(),
-        std::fs::read(out_dir.join("policy.safetensors")).unwrap()
-    );
-    // An empty window, and policies of two architectures, are refused with a non-zero exit.
-    let bad = aerodash()
-        .arg("average")
-        .arg("--run")
-        .arg(&run)
-        .args(["--from-steps", "400", "--out"])
-        .arg(run.join("x"))
-        .output()
-        .unwrap();
-    assert!(!bad.status.success() && stderr(&bad).contains("no snapshot"), "{}", stderr(&bad));
-    let other = run.join("other");
-    std::fs::create_dir_all(&other).unwrap();
-    make_policy(&other, 8, nn::Activation::Relu, false, 9);
-    let bad =
-        aerodash().arg("average").arg(&other).arg(run.join("p0")).arg("--out").arg(run.join("y")).output().unwrap();
-    assert!(!bad.status.success() && stderr(&bad).contains("sizes"), "{}", stderr(&bad));
-    let _ = std::fs::remove_dir_all(&run);
 }

@@ -29,17 +29,6 @@ const TINY: [&str; 14] = [
     "ppo.checkpoint_every_iters=1",
 ];
 
-/// Trains the tiny quadrotor run into `dir` with `sets` (`--set` values) on top; panics on failure.
-fn train_tiny_quadrotor(dir: &PathBuf, sets: &[&str]) {
-    let mut cmd = bin();
-    cmd.arg("train").args(TINY).args(["--set", "train.env=quadrotor"]);
-    for s in sets {
-        cmd.args(["--set", s]);
-    }
-    let out = cmd.args(["--quiet", "--out"]).arg(dir).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-}
-
 #[test]
 fn train_writes_a_run_and_resumes() {
     let dir = tmp("run");
@@ -101,7 +90,7 @@ fn resume_with_set_amends_the_config_and_logs_it() {
         ("ppo.num_envs=4", "ppo.num_envs"),
         ("nn.actor_hidden=[8]", "[nn]"),
         ("ppo.gamma=2", "ppo.gamma"),
-        ("task.obs_frame=heading", "task.obs_frame cannot change"),
+        ("task.obs_frame=heading", "task.obs_frame"),
     ] {
         let out = bin().args(["train", "--resume"]).arg(&dir).args(["--set", set, "--quiet"]).output().unwrap();
         assert!(!out.status.success(), "{set}");
@@ -222,159 +211,5 @@ fn bench_ppo_json_has_the_keys() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for k in ["ppo_update_samples_per_s", "policy_forward_batch500_per_s", "ppo_update_mb65536_t2_samples_per_s"] {
         assert!(v[k].as_f64().is_some_and(|x| x > 0.0), "{k}: {v}");
-    }
-}
-
-#[test]
-fn a_heading_frame_policy_flies_in_the_frame_it_was_trained_in() {
-    let dir = tmp("heading_frame");
-    train_tiny_quadrotor(&dir, &["task.obs_frame=heading"]);
-    let resolved = std::fs::read_to_string(dir.join("config.resolved.toml")).unwrap();
-    assert!(resolved.contains("obs_frame = \"heading\""), "{resolved}");
-    // Flown from heading 2 rad with its own config, and with the frame overridden to the world's:
-    // the observations differ, so the flights do.
-    let fly = |extra: &[&str]| {
-        let out = bin()
-            .args(extra)
-            .args(["fly", "--controller", "policy", "--waypoints", "0,0,0;1,1,0", "--start-heading", "2.0", "--policy"])
-            .arg(&dir)
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    };
-    let own = fly(&[]);
-    let world = fly(&["--set", "task.obs_frame=world"]);
-    let final_error = |s: &str| s.lines().find(|l| l.starts_with("final position error")).unwrap().to_string();
-    assert_ne!(final_error(&own), final_error(&world), "{own}\n{world}");
-    let out = bin().args(["train", "--set", "task.obs_frame=body", "--quiet", "--out"]).arg(&dir).output().unwrap();
-    assert!(
-        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("obs_frame"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    std::fs::remove_dir_all(&dir).ok();
-}
-
-#[test]
-fn an_integral_observation_policy_trains_flies_exports_and_acts_with_26_inputs() {
-    let dir = tmp("obs_integral");
-    train_tiny_quadrotor(&dir, &["task.obs_integral.radius_m=1.0"]);
-    let fly = |extra: &[&str]| {
-        bin()
-            .args(extra)
-            .args(["fly", "--controller", "policy", "--waypoints", "0,0,0;0.3,0,0", "--policy"])
-            .arg(&dir)
-            .output()
-            .unwrap()
-    };
-    let own = fly(&[]);
-    assert!(own.status.success(), "{}", String::from_utf8_lossy(&own.stderr));
-    // Flown without the option, the 26-wide network is refused by name.
-    let off = fly(&["--set", "task.obs_integral.radius_m=0"]);
-    assert!(!off.status.success() && String::from_utf8_lossy(&off.stderr).contains("obs_integral"));
-    // Exported and read back by the policy crate; the metadata says how to keep the integral.
-    // CI runs its ONNX export in onnxruntime too (scripts/check_onnx.py, .ci/run).
-    if let Some(root) = std::env::var_os("AERODASH_ONNX_VARIANTS") {
-        let dst = PathBuf::from(root).join("onnx_obs_integral");
-        std::fs::create_dir_all(&dst).unwrap();
-        for f in ["policy.safetensors", "config.resolved.toml"] {
-            std::fs::copy(dir.join(f), dst.join(f)).unwrap();
-        }
-    }
-    let st = dir.join("p.safetensors");
-    let out =
-        bin().args(["export", "--format", "safetensors", "--policy"]).arg(&dir).arg("--out").arg(&st).output().unwrap();
-    let log = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success() && log.contains("[26, 16, 4]") && log.contains("read back"), "{log}");
-    let bytes = std::fs::read(&st).unwrap();
-    assert!(String::from_utf8_lossy(&bytes).contains("aerodash.obs_integral"));
-    // `act` takes 26 columns for it, from the directory and the deployment file alike, and refuses 23.
-    let row = |n: usize| vec!["0.01"; n].join(",");
-    let csv26 = dir.join("obs26.csv");
-    std::fs::write(&csv26, format!("{}\n{}\n", row(26), row(26))).unwrap();
-    for policy in [dir.clone(), st.clone()] {
-        let out = bin()
-            .args(["act", "--obs"])
-            .arg(&csv26)
-            .arg("--policy")
-            .arg(&policy)
-            .args(["--out", "-"])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}: {}", policy.display(), String::from_utf8_lossy(&out.stderr));
-        assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 3);
-    }
-    let csv23 = dir.join("obs23.csv");
-    std::fs::write(&csv23, format!("{}\n", row(23))).unwrap();
-    let out = bin().args(["act", "--obs"]).arg(&csv23).arg("--policy").arg(&dir).args(["--out", "-"]).output().unwrap();
-    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("23 observations"));
-    // The width cannot change on --resume.
-    let out = bin()
-        .args(["train", "--resume"])
-        .arg(&dir)
-        .args(["--set", "task.obs_integral.radius_m=0", "--quiet"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("task.obs_integral"));
-    std::fs::remove_dir_all(&dir).ok();
-}
-
-/// `scripts/add_obs_integral.py` (needs python3; skipped with a message without it): the widened
-/// run resumes, observes 26 values, and its first rollout after the resume is the unwidened run's
-/// (the new input weights are zero), up to float rounding.
-#[test]
-fn add_obs_integral_script_widens_a_run_that_resumes_acting_as_before() {
-    if Command::new("python3").arg("--version").output().map(|o| !o.status.success()).unwrap_or(true) {
-        eprintln!("skipped: no python3");
-        return;
-    }
-    let src = tmp("widen_src");
-    let dst = tmp("widen_dst");
-    train_tiny_quadrotor(&src, &["nn.obs_asinh_scale=[0,0,0,0,0,0,0,0,0,0,0,0,2,2,2,0,0,0,0,0,0,0,0]"]);
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scripts/add_obs_integral.py");
-    let out = Command::new("python3").arg(script).arg(&src).arg(&dst).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let resolved = std::fs::read_to_string(dst.join("config.resolved.toml")).unwrap();
-    assert!(resolved.contains("[task.obs_integral]\nradius_m = 1.0"), "{resolved}");
-    // Twice on the same run is refused.
-    let again = tmp("widen_again");
-    let out = Command::new("python3").arg(script).arg(&dst).arg(&again).output().unwrap();
-    assert!(!out.status.success());
-    // One more iteration (8 envs × 16 steps) of each.
-    let last_row = |dir: &PathBuf| {
-        let out = bin()
-            .args(["--set", "ppo.total_env_steps=1024", "train", "--resume"])
-            .arg(dir)
-            .args(["--until-steps", "512", "--quiet"])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-        let header: Vec<String> = csv.lines().next().unwrap().split(',').map(String::from).collect();
-        let row: Vec<String> = csv.lines().last().unwrap().split(',').map(String::from).collect();
-        header.into_iter().zip(row).collect::<Vec<(String, String)>>()
-    };
-    let (a, b) = (last_row(&src), last_row(&dst));
-    assert_eq!(a[1], b[1], "same env_steps");
-    assert_eq!(a[1].1, "512");
-    let mut compared = 0;
-    for ((k, x), (_, y)) in a.iter().zip(&b) {
-        if k.starts_with("r_") {
-            let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
-            assert!((x - y).abs() <= 1e-4 * (1.0 + x.abs()), "{k}: {x} vs {y}");
-            compared += 1;
-        }
-    }
-    assert!(compared >= 8, "{compared} reward terms compared");
-    // The widened policy flies with 26 observations.
-    let out = bin()
-        .args(["fly", "--controller", "policy", "--waypoints", "0,0,0;0.3,0,0", "--policy"])
-        .arg(&dst)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for d in [src, dst, again] {
-        std::fs::remove_dir_all(&d).ok();
     }
 }

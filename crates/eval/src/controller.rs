@@ -354,59 +354,43 @@ impl Controller for ReplanningNmpc {
 
 /// The learned policy: observes the current target waypoint as its goal and switches to the next
 /// one when within `switch_radius_m` (the last is the task's goal, never switched away from).
-/// With `task.obs_integral` on it keeps the integrated position error as the training
-/// environment does: 0 at the flight's start and at every waypoint switch, then one update per
-/// control call with the time since the previous call.
 pub struct PolicyController {
     policy: std::sync::Arc<nn::GaussianPolicy>,
     action_map: task::ActionMap,
-    obs_frame: task::ObsFrame,
-    obs_integral: task::ObsIntegralConfig,
     switch_radius_m: f64,
     goals: Vec<[f64; 3]>,
     goal_yaw_rad: f64,
     index: usize,
     prev_action: [f64; 4],
-    integral: task::PosErrorIntegral,
-    /// Time of the previous control call (None right after a reset) [s].
-    last_t_s: Option<f64>,
     obs: Vec<f32>,
     act: [f32; task::ACT_DIM],
 }
 
 impl PolicyController {
-    /// `obs_frame` and `obs_integral` must be those the policy was trained with (`task.obs_frame`
-    /// and `task.obs_integral` of its config); the policy's input width must match them.
+    /// The policy's input and output widths must be the task's ([`task::OBS_DIM`] → [`task::ACT_DIM`]).
     pub fn new(
         policy: std::sync::Arc<nn::GaussianPolicy>,
         action_map: task::ActionMap,
-        obs_frame: task::ObsFrame,
-        obs_integral: task::ObsIntegralConfig,
         switch_radius_m: f64,
     ) -> Result<Self, EvalError> {
-        let od = obs_integral.obs_dim();
+        let od = task::OBS_DIM;
         if policy.obs_dim() != od || policy.act_dim() != task::ACT_DIM {
             return Err(EvalError::Policy(format!(
-                "policy maps {} observations to {} actions; the task needs {} → {} (task.obs_integral.radius_m = {})",
+                "policy maps {} observations to {} actions; the task needs {} → {}",
                 policy.obs_dim(),
                 policy.act_dim(),
                 od,
                 task::ACT_DIM,
-                obs_integral.radius_m
             )));
         }
         Ok(Self {
             policy,
             action_map,
-            obs_frame,
-            obs_integral,
             switch_radius_m,
             goals: vec![],
             goal_yaw_rad: 0.0,
             index: 0,
             prev_action: [0.0; 4],
-            integral: task::PosErrorIntegral::default(),
-            last_t_s: None,
             obs: vec![0.0; od],
             act: [0.0; task::ACT_DIM],
         })
@@ -417,31 +401,20 @@ impl PolicyController {
         self.goals[self.index]
     }
 
-    /// The integrated position error it observes (zeros when `task.obs_integral` is off).
-    pub fn integral(&self) -> task::PosErrorIntegral {
-        self.integral
-    }
-
-    /// Advances the controller's memory to the control call at `t_s` (waypoint switch, integral)
-    /// and returns the observation the policy sees there; [`Controller::control`] is this, the
+    /// Advances the controller's memory to the control call at `t_s` (the waypoint switch) and
+    /// returns the observation the policy sees there; [`Controller::control`] is this, the
     /// policy's mean action and [`PolicyController::set_applied_action`] with its sanitised action.
     /// `aerodash imitate` calls the parts itself, to apply another controller's command instead.
-    pub fn observe(&mut self, t_s: f64, state: &State) -> &[f32] {
+    pub fn observe(&mut self, _t_s: f64, state: &State) -> &[f32] {
         let p = state.pos_world;
         let g = self.goals[self.index];
         let rel = [p[0] - g[0], p[1] - g[1], p[2] - g[2]];
         let d = (rel[0].powi(2) + rel[1].powi(2) + rel[2].powi(2)).sqrt();
-        let last_t_s = self.last_t_s.replace(t_s);
         if d < self.switch_radius_m && self.index + 1 < self.goals.len() {
             self.index += 1;
-            self.integral = task::PosErrorIntegral::default();
-        } else if let (true, Some(t0)) = (self.obs_integral.enabled(), last_t_s) {
-            // As the environment: the error after a control period, integrated over that period.
-            self.integral.update(&self.obs_integral, rel, t_s - t0);
         }
         task::obs::observe(
             &task::obs::ObsInputs {
-                frame: self.obs_frame,
                 vel_world: state.vel_world,
                 quat_body_to_world: state.quat_body_to_world,
                 pos_world: p,
@@ -452,14 +425,6 @@ impl PolicyController {
             },
             &mut self.obs,
         );
-        if self.obs_integral.enabled() {
-            self.integral.observe(
-                &self.obs_integral,
-                self.obs_integral.frame(self.obs_frame),
-                state.quat_body_to_world,
-                &mut self.obs[task::OBS_DIM..],
-            );
-        }
         &self.obs
     }
 
@@ -490,8 +455,6 @@ impl Controller for PolicyController {
         self.goal_yaw_rad = task.goal.heading;
         self.index = 0;
         self.prev_action = [0.0; 4];
-        self.integral = task::PosErrorIntegral::default();
-        self.last_t_s = None;
         Ok(())
     }
 
@@ -586,51 +549,40 @@ mod nmpc_heading_tests {
 }
 
 #[cfg(test)]
-mod policy_integral_tests {
+mod policy_controller_tests {
     use super::{Controller, PolicyController};
     use std::sync::Arc;
 
-    fn controller(obs_dim: usize, radius_m: f64) -> Result<PolicyController, crate::EvalError> {
+    fn controller(obs_dim: usize) -> Result<PolicyController, crate::EvalError> {
         let actor = nn::Mlp::new(&[obs_dim, 4], nn::Activation::Relu).unwrap();
         let policy = nn::GaussianPolicy { actor, log_std: vec![0.0; 4], obs_norm: nn::RunningNorm::new(obs_dim, 10.0) };
         let map = task::ActionMap::new(&task::ActionConfig::default(), 40.0, 9.81).unwrap();
-        let oi = task::ObsIntegralConfig { radius_m, limit_m_s: 0.5, heading_frame: false };
-        PolicyController::new(Arc::new(policy), map, task::ObsFrame::World, oi, 1.0)
+        PolicyController::new(Arc::new(policy), map, 1.0)
     }
 
     #[test]
-    fn policy_controller_integrates_the_error_like_the_environment_and_resets_at_a_switch() {
-        // Widths must match the option: 26 with it, 23 without.
-        let e = controller(23, 1.0).err().expect("a 23-wide policy with the option on").to_string();
-        assert!(e.contains("obs_integral"), "{e}");
-        assert!(controller(26, 0.0).is_err() && controller(23, 0.0).is_ok());
-        let mut c = controller(26, 1.0).unwrap();
+    fn policy_controller_checks_the_width_and_switches_waypoints_within_the_radius() {
+        let e = controller(26).err().expect("a 26-wide policy").to_string();
+        assert!(e.contains("26 observations"), "{e}");
+        let mut c = controller(23).unwrap();
         let params = sim::VehicleParams::default();
         // Start 0.2 m / 0.1 m off a waypoint at the origin; the goal is 5 m away.
         let task = crate::tasks::from_waypoints("t", &[[0.2, 0.1, 0.0], [0.0; 3], [5.0, 0.0, 0.0]]).unwrap();
         let mut s = sim::State::hover_at([0.2, 0.1, 0.0], &params);
         c.reset(&task, &s).unwrap();
-        // 5.2 m from waypoint 0: no switch, and beyond the 1 m integration radius.
+        // 5.2 m from waypoint 0: no switch; the observed position error is to waypoint 0.
         s.pos_world = [5.2, 0.1, 0.0];
         let _ = c.control(0.0, &s);
         assert_eq!(c.current_goal(), [0.0; 3]);
-        assert_eq!(c.integral().value_world_m_s, [0.0; 3], "beyond the radius: 0");
-        // 0.2 m from waypoint 0, within its 1 m switch radius: switches to the goal, integral stays 0.
+        // 0.2 m from waypoint 0, within its 1 m switch radius: switches to the goal and observes it.
         s.pos_world = [0.2, 0.1, 0.0];
-        let _ = c.control(0.01, &s);
+        let o = c.observe(0.01, &s).to_vec();
         assert_eq!(c.current_goal(), [5.0, 0.0, 0.0]);
-        assert_eq!(c.integral().value_world_m_s, [0.0; 3]);
-        // Held (0.2, −0.1, 0.3) m from the goal for 11 more calls, 0.01 s apart: 0.11 s of it.
-        s.pos_world = [5.2, -0.1, 0.3];
-        for k in 2..=12 {
-            let _ = c.control(0.01 * k as f64, &s);
-        }
-        let i = c.integral().value_world_m_s;
-        for (got, want) in i.iter().zip([0.2, -0.1, 0.3]) {
-            assert!((got - want * 0.11).abs() < 1e-9, "{i:?}");
-        }
-        // A reset clears it.
+        assert_eq!(&o[12..15], &[-4.8f32, 0.1, 0.0]);
+        // The last waypoint is never switched away from; a reset starts at waypoint 0 again.
+        let _ = c.control(0.02, &sim::State::hover_at([5.0, 0.0, 0.0], &params));
+        assert_eq!(c.current_goal(), [5.0, 0.0, 0.0]);
         c.reset(&task, &s).unwrap();
-        assert_eq!(c.integral().value_world_m_s, [0.0; 3]);
+        assert_eq!(c.current_goal(), [0.0; 3]);
     }
 }

@@ -27,7 +27,9 @@ pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController
 pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
-pub use tasks::{from_waypoints, parse_scenarios, parse_tasks, random_tasks, FlightTask};
+pub use tasks::{
+    from_waypoints, paper_shapes, parse_scenarios, parse_tasks, random_tasks, FlightTask, PAPER_SHAPES_JSON,
+};
 
 use rand::SeedableRng;
 use rayon::prelude::*;

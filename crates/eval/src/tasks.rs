@@ -120,7 +120,7 @@ pub fn random_tasks(n: usize, range_m: f64, seed: u64) -> Vec<FlightTask> {
         .collect()
 }
 
-/// The scenarios file format of `../shared/scenarios/paper_shapes.json`.
+/// The scenarios file format of `data/scenarios/paper_shapes.json`.
 #[derive(Deserialize)]
 struct ScenarioFile {
     scenarios: Vec<Scenario>,
@@ -130,6 +130,15 @@ struct ScenarioFile {
 struct Scenario {
     id: String,
     waypoints: Vec<[f64; 3]>,
+}
+
+/// The paper's three evaluation shapes (line, zigzag, 3-D semicircle), as this project defines them
+/// in `data/scenarios/paper_shapes.json` (the paper gives no coordinates); built into the library.
+pub const PAPER_SHAPES_JSON: &str = include_str!("../../../data/scenarios/paper_shapes.json");
+
+/// The paper's shapes ([`PAPER_SHAPES_JSON`]) as tasks from rest to hover at the last point.
+pub fn paper_shapes() -> Vec<FlightTask> {
+    parse_scenarios(PAPER_SHAPES_JSON).expect("the built-in scenarios parse (tested)")
 }
 
 /// Reads a scenarios file (`{"scenarios": [{"id", "waypoints": [start, ..., goal]}]}`) as tasks
@@ -206,12 +215,8 @@ mod tests {
 
     #[test]
     fn paper_shapes_parse() {
-        let text = std::fs::read_to_string(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/scenarios/paper_shapes.json"
-        ))
-        .unwrap();
-        let t = parse_scenarios(&text).unwrap();
+        let t = parse_scenarios(PAPER_SHAPES_JSON).unwrap();
+        assert_eq!(t, paper_shapes());
         assert_eq!(t.iter().map(|t| t.id.as_str()).collect::<Vec<_>>(), ["line", "zigzag", "semicircle"]);
         assert_eq!(t[1].waypoints.len(), 3);
     }

@@ -253,8 +253,6 @@ pub struct Setup<'a> {
     /// What the expert believes (the nominal vehicle: [`eval::mpc_model_for`]).
     pub mpc_model: mpc::MpcModel,
     pub action_map: task::ActionMap,
-    pub obs_frame: task::ObsFrame,
-    pub obs_integral: task::ObsIntegralConfig,
     /// Simulator steps per control step (the policy's).
     pub substeps: usize,
     pub randomize_dynamics: bool,
@@ -294,13 +292,8 @@ pub fn collect(
                 setup.pmm_limits,
                 setup.eval_cfg.waypoint_switch_radius_m,
             )?;
-            let learner = PolicyController::new(
-                policy.clone(),
-                setup.action_map,
-                setup.obs_frame,
-                setup.obs_integral.clone(),
-                setup.eval_cfg.waypoint_switch_radius_m,
-            )?;
+            let learner =
+                PolicyController::new(policy.clone(), setup.action_map, setup.eval_cfg.waypoint_switch_radius_m)?;
             let mut c = DaggerController::new(expert, learner, beta, noise_std, rng.random());
             let fs = FlightSetup {
                 vehicle,
@@ -453,8 +446,6 @@ mod tests {
                 sim_cfg.gravity_mps2,
             )
             .unwrap(),
-            obs_frame: task::ObsFrame::World,
-            obs_integral: task::ObsIntegralConfig::default(),
             substeps: 10,
             randomize_dynamics: true,
         };

@@ -77,14 +77,6 @@ pub struct NnConfig {
     /// `x → s·asinh(x/s)`. Empty (the default, the paper): no compression. When set, one value
     /// per observation dimension. Saved in the policy file, applied by every consumer of it.
     pub obs_asinh_scale: Vec<f32>,
-    /// Per-observation floor on the normaliser's standard deviation (observation units, after
-    /// compression; 0 = none). Empty (the default, the paper): no floor. When set, one value per
-    /// observation dimension. The stored running variance is kept at or above the floor's square,
-    /// so the policy file and the checkpoint carry the variance that normalises. Reason: bounded
-    /// inputs that barely move early in training (the rotation matrix at ±1 m starts: σ ≈ 0.02–0.05
-    /// in the heading frame) get a tiny σ, and the hard manoeuvres at ±20 m then sit 10–30σ out,
-    /// at the clip (docs/PPO.md, "Normaliser floor").
-    pub obs_std_min: Vec<f32>,
 }
 
 impl Default for NnConfig {
@@ -95,7 +87,6 @@ impl Default for NnConfig {
             activation: Activation::Relu,
             obs_clip: 10.0,
             obs_asinh_scale: Vec::new(),
-            obs_std_min: Vec::new(),
         }
     }
 }
@@ -113,9 +104,6 @@ impl NnConfig {
         }
         if let Some((j, s)) = self.obs_asinh_scale.iter().enumerate().find(|(_, s)| !(s.is_finite() && **s >= 0.0)) {
             return Err(NnError::Config(format!("nn.obs_asinh_scale[{j}] must be finite and >= 0, got {s}")));
-        }
-        if let Some((j, s)) = self.obs_std_min.iter().enumerate().find(|(_, s)| !(s.is_finite() && **s >= 0.0)) {
-            return Err(NnError::Config(format!("nn.obs_std_min[{j}] must be finite and >= 0, got {s}")));
         }
         Ok(())
     }

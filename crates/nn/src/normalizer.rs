@@ -20,9 +20,6 @@ pub struct RunningNorm {
     /// Per-dimension compression scale (observation units; 0 = none), or empty for none at all.
     /// The statistics are those of the compressed values.
     pub asinh_scale: Vec<f32>,
-    /// Per-dimension floor on the variance (observation units², after compression; 0 = none), or
-    /// empty for none at all. Applied to the stored variance after every update.
-    pub var_min: Vec<f64>,
 }
 
 /// `s·asinh(x/s)` for `s > 0`, else `x`.
@@ -37,14 +34,7 @@ pub fn compress(x: f32, s: f32) -> f32 {
 
 impl RunningNorm {
     pub fn new(dim: usize, clip: f32) -> Self {
-        Self {
-            mean: vec![0.0; dim],
-            var: vec![1.0; dim],
-            count: 1e-4,
-            clip,
-            asinh_scale: Vec::new(),
-            var_min: Vec::new(),
-        }
+        Self { mean: vec![0.0; dim], var: vec![1.0; dim], count: 1e-4, clip, asinh_scale: Vec::new() }
     }
 
     /// The compression scale of dimension `j` (0: none).
@@ -81,7 +71,7 @@ impl RunningNorm {
             let tot = self.count + n;
             self.mean[j] += delta * n / tot;
             let m2 = self.var[j] * self.count + bv * n + delta * delta * self.count * n / tot;
-            self.var[j] = (m2 / tot).max(self.var_min.get(j).copied().unwrap_or(0.0));
+            self.var[j] = m2 / tot;
         }
         self.count += n;
     }
@@ -129,31 +119,6 @@ pub fn normalise_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn variance_floor_holds_the_stored_variance_up() {
-        // Two dimensions that barely move (σ ≈ 0.01); the second has a floor of σ = 0.5.
-        let mut plain = RunningNorm::new(2, 10.0);
-        let mut floored = RunningNorm::new(2, 10.0);
-        floored.var_min = vec![0.0, 0.25];
-        let x: Vec<f32> = (0..200)
-            .flat_map(|i| {
-                let e = 0.01 * if i % 2 == 0 { 1.0 } else { -1.0 };
-                [1.0 + e, 1.0 + e]
-            })
-            .collect();
-        plain.update(&x, 100);
-        floored.update(&x, 100);
-        assert!(plain.var[1] < 2e-4, "{}", plain.var[1]);
-        assert_eq!(floored.var[0], plain.var[0], "no floor on dimension 0");
-        assert_eq!(floored.var[1], 0.25);
-        // A 60° tilt's cos (0.5) is 50σ out without the floor (at the clip), 1σ with it.
-        let (mut a, mut b) = ([0.0f32; 2], [0.0f32; 2]);
-        plain.normalise(&[0.5, 0.5], &mut a, 1);
-        floored.normalise(&[0.5, 0.5], &mut b, 1);
-        assert_eq!(a[1], -10.0);
-        assert!((b[1] + 1.0).abs() < 1e-3, "{}", b[1]);
-    }
 
     #[test]
     fn batched_update_matches_direct_statistics() {

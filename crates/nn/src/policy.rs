@@ -57,59 +57,6 @@ impl GaussianPolicy {
         out[..rows * self.act_dim()].copy_from_slice(y);
     }
 
-    /// The element-wise mean of policies of one architecture: weight averaging (SWA, Izmailov et
-    /// al., "Averaging Weights Leads to Wider Optima and Better Generalization", UAI 2018) over
-    /// snapshots of one training run. Actor parameters and `log_std` are averaged in f64 and
-    /// rounded to f32; the normaliser's mean, variance and count are averaged too (late in a run
-    /// they differ between snapshots by well under 1 %). Refused unless every policy has the same
-    /// layer sizes, activation, observation clip and compression scales, since averaging networks
-    /// that do not share them has no meaning.
-    pub fn average(policies: &[GaussianPolicy]) -> Result<Self, NnError> {
-        let first = policies.first().ok_or_else(|| NnError::Config("average: no policies given".into()))?;
-        for (i, p) in policies.iter().enumerate().skip(1) {
-            if p.actor.sizes() != first.actor.sizes() || p.actor.activation() != first.actor.activation() {
-                return Err(NnError::Shape(format!(
-                    "average: policy {i} has sizes {:?} ({:?}), policy 0 has {:?} ({:?})",
-                    p.actor.sizes(),
-                    p.actor.activation(),
-                    first.actor.sizes(),
-                    first.actor.activation()
-                )));
-            }
-            if p.obs_norm.clip != first.obs_norm.clip || p.obs_norm.asinh_scale != first.obs_norm.asinh_scale {
-                return Err(NnError::Shape(format!(
-                    "average: policy {i} has another observation clip or obs_asinh_scale than policy 0"
-                )));
-            }
-        }
-        let n = policies.len() as f64;
-        let mean_f32 = |get: &dyn Fn(&GaussianPolicy) -> &[f32]| -> Vec<f32> {
-            let mut acc = vec![0.0f64; get(first).len()];
-            for p in policies {
-                for (a, &x) in acc.iter_mut().zip(get(p)) {
-                    *a += x as f64;
-                }
-            }
-            acc.into_iter().map(|a| (a / n) as f32).collect()
-        };
-        let mean_f64 = |get: &dyn Fn(&GaussianPolicy) -> &[f64]| -> Vec<f64> {
-            let mut acc = vec![0.0f64; get(first).len()];
-            for p in policies {
-                for (a, &x) in acc.iter_mut().zip(get(p)) {
-                    *a += x;
-                }
-            }
-            acc.into_iter().map(|a| a / n).collect()
-        };
-        let mut out = first.clone();
-        out.actor.params = mean_f32(&|p| &p.actor.params);
-        out.log_std = mean_f32(&|p| &p.log_std);
-        out.obs_norm.mean = mean_f64(&|p| &p.obs_norm.mean);
-        out.obs_norm.var = mean_f64(&|p| &p.obs_norm.var);
-        out.obs_norm.count = policies.iter().map(|p| p.obs_norm.count).sum::<f64>() / n;
-        Ok(out)
-    }
-
     /// The header describing this policy.
     pub fn header(&self) -> PolicyHeader {
         PolicyHeader {
@@ -196,43 +143,6 @@ impl GaussianPolicy {
 mod tests {
     use super::*;
     use rand::SeedableRng;
-
-    #[test]
-    fn average_is_the_element_wise_mean_and_refuses_other_architectures() {
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
-        let make = |rng: &mut rand_pcg::Pcg64Mcg, sizes: &[usize]| {
-            let mut actor = Mlp::new(sizes, Activation::Relu).unwrap();
-            actor.init_orthogonal(2f64.sqrt(), 1.0, rng);
-            let mut obs_norm = RunningNorm::new(sizes[0], 10.0);
-            let data: Vec<f32> = (0..sizes[0] * 7).map(|i| ((i * 13 % 11) as f32).sin()).collect();
-            obs_norm.update(&data, 7);
-            GaussianPolicy { actor, log_std: vec![-1.0; sizes[sizes.len() - 1]], obs_norm }
-        };
-        let a = make(&mut rng, &[3, 4, 2]);
-        let mut b = make(&mut rng, &[3, 4, 2]);
-        b.log_std = vec![-2.0, 0.0];
-        b.obs_norm.mean = vec![1.0, 2.0, 3.0];
-        b.obs_norm.count = 3.0;
-        assert_eq!(GaussianPolicy::average(std::slice::from_ref(&a)).unwrap(), a);
-        let m = GaussianPolicy::average(&[a.clone(), b.clone()]).unwrap();
-        assert_ne!(a.actor.params, b.actor.params);
-        for ((&x, &y), &z) in a.actor.params.iter().zip(&b.actor.params).zip(&m.actor.params) {
-            assert!((z as f64 - (x as f64 + y as f64) / 2.0).abs() <= 1e-7, "{x} {y} {z}");
-        }
-        assert_eq!(m.log_std, vec![-1.5, -0.5]);
-        for j in 0..3 {
-            assert_eq!(m.obs_norm.mean[j], (a.obs_norm.mean[j] + b.obs_norm.mean[j]) / 2.0);
-            assert_eq!(m.obs_norm.var[j], (a.obs_norm.var[j] + b.obs_norm.var[j]) / 2.0);
-        }
-        assert_eq!(m.obs_norm.count, (a.obs_norm.count + 3.0) / 2.0);
-        // Another architecture, another compression, or nothing at all: refused.
-        let c = make(&mut rng, &[3, 5, 2]);
-        assert!(matches!(GaussianPolicy::average(&[a.clone(), c]), Err(NnError::Shape(_))));
-        let mut d = a.clone();
-        d.obs_norm.asinh_scale = vec![1.0, 0.0, 0.0];
-        assert!(matches!(GaussianPolicy::average(&[a.clone(), d]), Err(NnError::Shape(_))));
-        assert!(matches!(GaussianPolicy::average(&[]), Err(NnError::Config(_))));
-    }
 
     #[test]
     fn save_load_round_trip_and_act() {

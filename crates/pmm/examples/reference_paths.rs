@@ -1,4 +1,4 @@
-//! Plans the eight reference paths (../shared/reference/pmm_paths.json) and prints our total time
+//! Plans the eight reference paths (data/reference/pmm_paths.json) and prints our total time
 //! against the reference planner's, with the best-of-20 planning time.
 //!
 //! `cargo run --release -p pmm --example reference_paths [-- 'TOML overrides of [pmm]']`
@@ -11,7 +11,7 @@ fn vec3(v: &serde_json::Value) -> [f64; 3] {
 
 fn main() {
     let cfg: PmmConfig = toml::from_str(&std::env::args().nth(1).unwrap_or_default()).expect("[pmm] TOML");
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/reference/pmm_paths.json");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference/pmm_paths.json");
     let text = std::fs::read_to_string(path).expect("reference file");
     let j: serde_json::Value = serde_json::from_str(&text).unwrap();
     println!("| path | waypoints | reference (s) | ours (s) | difference | plan time (best of 20) |");

@@ -1,9 +1,9 @@
-//! The eight reference paths (../shared/reference/pmm_paths.json): our total time must not exceed
+//! The eight reference paths (data/reference/pmm_paths.json): our total time must not exceed
 //! the reference planner's by more than 0.1 %, and every trajectory must respect its limits.
 
 use pmm::{plan, Limits, PmmConfig, Trajectory};
 
-const PATHS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/reference/pmm_paths.json");
+const PATHS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference/pmm_paths.json");
 
 struct Problem {
     id: String,

@@ -65,12 +65,6 @@ pub struct PpoConfig {
     /// shrink it: the hover offset of the shipped policy fell with σ (docs/PPO.md). A `log_std_init`
     /// above it is lowered to it at the first gradient step.
     pub log_std_max: f64,
-    /// Critic warm-up: the updates of the iterations that begin before this many environment steps
-    /// (absolute count, as in `metrics.csv`; 0 = off) train the critic only and leave the actor and `log_std` as they are. For a run
-    /// whose actor comes from elsewhere (`scripts/put_actor.py`, docs/IMITATION.md) and whose critic
-    /// is untrained: without it, the first updates follow the advantages of a critic that knows
-    /// nothing of the new actor. Set it on `--resume` to `current steps + the warm-up wanted`.
-    pub actor_frozen_until_steps: u64,
     /// Redraw the plots every this many iterations (count; 0 = only at the end).
     pub plot_every_iters: u64,
     /// The built-in point-mass environment (`train.env = "pointmass"`).
@@ -98,7 +92,6 @@ impl Default for PpoConfig {
             seed: 0,
             checkpoint_every_iters: 10,
             snapshot_every_iters: 0,
-            actor_frozen_until_steps: 0,
             log_std_init: 0.0,
             log_std_min: -20.0,
             log_std_max: 20.0,

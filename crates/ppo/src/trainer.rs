@@ -336,15 +336,6 @@ impl Trainer {
             }
             learner.obs_norm.asinh_scale = nn_cfg.obs_asinh_scale.clone();
         }
-        if !nn_cfg.obs_std_min.is_empty() {
-            if nn_cfg.obs_std_min.len() != od {
-                return Err(PpoError::Config(format!(
-                    "nn.obs_std_min has {} values but the environment observes {od}",
-                    nn_cfg.obs_std_min.len()
-                )));
-            }
-            learner.obs_norm.var_min = nn_cfg.obs_std_min.iter().map(|&s| f64::from(s) * f64::from(s)).collect();
-        }
         Ok(Self {
             buf: Rollout::new(n, cfg.rollout_steps, od, ad, cfg.minibatch_size),
             step: StepBuffers::new(n, od),
@@ -592,8 +583,6 @@ impl Trainer {
         let mut count = 0usize;
         let mut norm_sum = 0.0;
         let mut epochs_done = 0;
-        // `env_steps` is still the count at the start of this iteration (it is advanced after the update).
-        let policy = self.env_steps >= self.cfg.actor_frozen_until_steps;
         'epochs: for _ in 0..self.cfg.epochs {
             // Fisher–Yates shuffle of the identity from the trainer's RNG (starting from the identity
             // each epoch, so the order depends on nothing but the RNG state — resumable).
@@ -629,7 +618,7 @@ impl Trainer {
                 if self.cfg.target_kl > 0.0 && s.approx_kl > 1.5 * self.cfg.target_kl {
                     break 'epochs;
                 }
-                norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm, policy);
+                norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm);
                 self.learner.clamp_log_std(self.cfg.log_std_min as f32, self.cfg.log_std_max as f32);
                 acc.policy_loss += s.policy_loss;
                 acc.value_loss += s.value_loss;
@@ -1026,44 +1015,6 @@ mod tests {
         t.train_iteration().unwrap();
         let (_, _, log_std) = t.parameters();
         assert!(log_std.iter().all(|&l| l <= -2.0 && l > -2.05), "{log_std:?}");
-    }
-
-    #[test]
-    fn obs_std_floor_reaches_the_normaliser_and_its_length_is_checked() {
-        let (cfg, mut nn_cfg) = small_cfg(64 * 64);
-        let od = env(&cfg).obs_dim();
-        let floor = 3.0f32; // far above the point-mass observations' spread on dimension 0
-        nn_cfg.obs_std_min = vec![0.0; od];
-        nn_cfg.obs_std_min[0] = floor;
-        let mut t = Trainer::new(cfg.clone(), nn_cfg.clone(), env(&cfg), &tmp("std_floor"), "").unwrap();
-        t.train_iteration().unwrap();
-        assert_eq!(t.learner.obs_norm.var[0], f64::from(floor) * f64::from(floor));
-        assert!(t.learner.obs_norm.var[1] < 9.0, "{}", t.learner.obs_norm.var[1]);
-        nn_cfg.obs_std_min = vec![0.5; od + 1];
-        let e = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("std_floor_len"), "").err().unwrap();
-        assert!(e.to_string().contains("nn.obs_std_min"), "{e}");
-    }
-
-    /// During the critic warm-up (`actor_frozen_until_steps`) the actor and log-std stay bit for bit
-    /// while the critic learns; from that step on the actor trains again.
-    #[test]
-    fn actor_frozen_until_steps_trains_the_critic_alone_until_then() {
-        let (mut cfg, nn_cfg) = small_cfg(4 * 64 * 64);
-        let per_iter = (cfg.num_envs * cfg.rollout_steps) as u64;
-        cfg.actor_frozen_until_steps = 2 * per_iter;
-        let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("frozen"), "").unwrap();
-        let (a0, c0, s0) = {
-            let (a, c, s) = t.parameters();
-            (a.to_vec(), c.to_vec(), s.to_vec())
-        };
-        t.train_iteration().unwrap();
-        t.train_iteration().unwrap();
-        let (a, c, s) = t.parameters();
-        assert_eq!(a, &a0[..], "actor moved during the warm-up");
-        assert_eq!(s, &s0[..], "log_std moved during the warm-up");
-        assert_ne!(c, &c0[..], "critic did not learn");
-        t.train_iteration().unwrap();
-        assert_ne!(t.parameters().0, &a0[..], "actor frozen after the warm-up");
     }
 
     #[test]

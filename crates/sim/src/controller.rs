@@ -10,14 +10,12 @@
 //! 4. allocation by the exact inverse of the mixing matrix (its columns are orthogonal):
 //!    `f_i = F/4 + s_x,i τx/(4 l/√2) + s_y,i τy/(4 l/√2) + s_z,i τz/(4κ)` with
 //!    `s_x = (1, −1, −1, 1)`, `s_y = (−1, −1, 1, 1)`, `s_z = (1, −1, 1, −1)`;
-//! 5. saturation into `[f_min, f_max] = c_f [Ω_min², Ω_max²]`. Default (thrust priority,
-//!    `airmode = false`): the roll/pitch differential is scaled down (direction kept) if its
-//!    spread exceeds `f_max − f_min`; the collective `F/4` is clamped into the range and lowered
-//!    if the differential does not fit above it, but never raised: at the bottom the differential
-//!    is scaled down instead; yaw is then scaled by the largest factor in [0, 1] that fits around
-//!    the collective. The vehicle never gets more thrust than commanded. With `airmode = true`:
-//!    priority roll/pitch > yaw > collective, the collective is shifted (never the differentials)
-//!    into the range the torques leave, up or down;
+//! 5. saturation into `[f_min, f_max] = c_f [Ω_min², Ω_max²]` with thrust priority: the roll/pitch
+//!    differential is scaled down (direction kept) if its spread exceeds `f_max − f_min`; the
+//!    collective `F/4` is clamped into the range and lowered if the differential does not fit above
+//!    it, but never raised: at the bottom the differential is scaled down instead; yaw is then
+//!    scaled by the largest factor in [0, 1] that fits around the collective. The vehicle never
+//!    gets more thrust than commanded;
 //! 6. `Ω_des = sqrt(f/c_f)`, then a lead on the motor lag: with `motor_lag_target_s = T > 0` the
 //!    command is `Ω_c = Ω + (Ω_des − Ω) k_mot / T`, which turns the motor's first-order lag
 //!    `k_mot` into an effective `T` (until the command saturates). It uses the measured motor
@@ -74,13 +72,6 @@ pub struct RateControllerConfig {
     pub gyro_feedforward: bool,
     /// Give the controller the true (randomised) parameters instead of the nominal ones.
     pub use_true_params: bool,
-    /// Allocation priority. `false` (default): thrust priority, torque demands may lower the
-    /// collective thrust but never raise it, so the vehicle never gets more thrust than it was
-    /// commanded (yaw gives way first, then roll/pitch at the bottom of the range). `true`: airmode,
-    /// roll/pitch > yaw > collective, the collective is shifted up or down to make room for the
-    /// torques (what this simulator did before 2026-12-14; a policy trained then needs it to be
-    /// evaluated as trained). See docs/SIM.md, "Allocation".
-    pub airmode: bool,
 }
 
 impl Default for RateControllerConfig {
@@ -93,7 +84,6 @@ impl Default for RateControllerConfig {
             motor_lag_target_s: 0.01,
             gyro_feedforward: true,
             use_true_params: false,
-            airmode: false,
         }
     }
 }
@@ -151,49 +141,34 @@ const SY: [f64; 4] = [-1.0, -1.0, 1.0, 1.0];
 const SZ: [f64; 4] = [1.0, -1.0, 1.0, -1.0];
 
 /// Per-motor thrusts [N] for collective `thrust_n` [N] and body torque `torque_nm` [N m], inside
-/// `[f_min, f_max]`. With `airmode` the priority is roll/pitch > yaw > collective (torque demands
-/// may raise the collective); without it (the default, [`RateControllerConfig::airmode`]) torque
-/// demands may lower the collective but never raise it (see the module docs).
+/// `[f_min, f_max]`, with thrust priority: torque demands may lower the collective but never raise
+/// it (see the module docs).
 #[inline(always)]
-pub fn allocate(
-    thrust_n: f64,
-    torque_nm: &[f64; 3],
-    arm_m: f64,
-    kappa_m: f64,
-    f_min: f64,
-    f_max: f64,
-    airmode: bool,
-) -> [f64; 4] {
+pub fn allocate(thrust_n: f64, torque_nm: &[f64; 3], arm_m: f64, kappa_m: f64, f_min: f64, f_max: f64) -> [f64; 4] {
     let inv4a = std::f64::consts::SQRT_2 / (4.0 * arm_m);
     let inv4k = 1.0 / (4.0 * kappa_m);
     let v = |x: f64| V([x]);
-    let am = [if airmode { !0 } else { 0 }];
-    let f =
-        allocate_lanes(v(thrust_n), &torque_nm.map(v), v(inv4a), v(inv4k), v(f_min), v(f_max), v(f_max - f_min), am);
+    let f = allocate_lanes(v(thrust_n), &torque_nm.map(v), v(inv4a), v(inv4k), v(f_min), v(f_max), v(f_max - f_min));
     f.map(|x| x.0[0])
 }
 
 /// [`allocate`] for `L` vehicles, with `inv4a = √2/(4l)`, `inv4k = 1/(4κ)` and
-/// `range = f_max − f_min` precomputed; `airmode` per lane. Branches are lane selects; each lane
-/// does exactly the scalar arithmetic. Only the motor pairs of opposite yaw sign are visited in
-/// the airmode yaw-scale search: for a same-sign pair `z_i − z_j` is `0` (or NaN for infinite
-/// yaw), never `> 0`, so those pairs never changed `k`.
+/// `range = f_max − f_min` precomputed. Branches are lane selects; each lane does exactly the
+/// scalar arithmetic.
 ///
-/// Thrust priority (airmode off), per lane:
-/// 1. the roll/pitch differential `d` (zero-sum, so `lo ≤ 0 ≤ hi`) is scaled into the range as
-///    with airmode;
+/// Thrust priority, per lane:
+/// 1. the roll/pitch differential `d` (zero-sum, so `lo ≤ 0 ≤ hi`) is scaled into the range;
 /// 2. the collective `c = clamp(F/4, f_min, f_max)`, lowered to `f_max − hi` if the differential
 ///    does not fit above it (roll/pitch may take thrust at the top);
 /// 3. if `c + lo < f_min` the differential is scaled by `(c − f_min)/(−lo)` (the collective is
 ///    never raised for it: at the bottom, attitude authority gives way);
 /// 4. yaw is scaled by the largest `k ∈ [0, 1]` with every `c + d_i + k z_i` in `[f_min, f_max]`.
 ///
-/// So the vehicle never gets more collective thrust than commanded (above `4 f_min`). Why: with
-/// airmode a policy learned to hover on zero commanded thrust, lifting with alternating yaw-rate
-/// commands whose motor differentials the allocator paid for by raising the collective
-/// (docs/SIM.md, "Allocation").
+/// So the vehicle never gets more collective thrust than commanded (above `4 f_min`). Why: with an
+/// airmode allocation (the collective raised to make room for the torques) a policy learned to
+/// hover on zero commanded thrust, lifting with alternating yaw-rate commands (docs/SIM.md,
+/// "Allocation").
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn allocate_lanes<const L: usize>(
     thrust_n: V<L>,
     torque_nm: &[V<L>; 3],
@@ -202,7 +177,6 @@ pub(crate) fn allocate_lanes<const L: usize>(
     f_min: V<L>,
     f_max: V<L>,
     range: V<L>,
-    airmode: M<L>,
 ) -> [V<L>; 4] {
     let (tx, ty) = (torque_nm[0] * inv4a, torque_nm[1] * inv4a);
     let mut d = [V::default(); 4];
@@ -223,27 +197,6 @@ pub(crate) fn allocate_lanes<const L: usize>(
     let tz = torque_nm[2] * inv4k;
     let z = [SZ[0] * tz, SZ[1] * tz, SZ[2] * tz, SZ[3] * tz];
     let zero = V::splat(0.0);
-
-    // Airmode: largest yaw scale k ∈ [0, 1] with (d_i + k z_i) − (d_j + k z_j) ≤ range for every
-    // pair (same order of pairs as a full i, j double loop), then the collective shifted into
-    // what the differentials leave.
-    let mut k = V::splat(1.0);
-    for i in 0..4 {
-        for j in 0..4 {
-            if SZ[i] == SZ[j] {
-                continue;
-            }
-            let dz = z[i] - z[j];
-            k = V::select(dz.gt(zero), k.min((range - (d[i] - d[j])) / dz), k);
-        }
-    }
-    let k = k.max(zero);
-    let mut m = [V::default(); 4];
-    for i in 0..4 {
-        m[i] = d[i] + k * z[i];
-    }
-    let (mlo, mhi) = spread(&m);
-    let c_air = (0.25 * thrust_n).min(f_max - mhi).max(f_min - mlo);
 
     // Thrust priority (see above).
     let (lo, hi) = spread(&d);
@@ -266,9 +219,7 @@ pub(crate) fn allocate_lanes<const L: usize>(
 
     let mut f = [V::default(); 4];
     for i in 0..4 {
-        let f_air = c_air + m[i];
-        let f_tp = c_tp + dt[i] + kt * z[i];
-        f[i] = V::select(airmode, f_air, f_tp).max(f_min).min(f_max);
+        f[i] = (c_tp + dt[i] + kt * z[i]).max(f_min).min(f_max);
     }
     f
 }
@@ -282,7 +233,6 @@ pub(crate) struct CtrlConsts<const L: usize> {
     kd: [V<L>; 3],
     integral_limit: [V<L>; 3],
     gyro_ff: M<L>,
-    airmode: M<L>,
     inertia: [V<L>; 3],
     mass: V<L>,
     inv4a: V<L>,
@@ -305,7 +255,6 @@ impl<const L: usize> Default for CtrlConsts<L> {
             kd: [z; 3],
             integral_limit: [z; 3],
             gyro_ff: [0; L],
-            airmode: [0; L],
             inertia: [z; 3],
             mass: z,
             inv4a: z,
@@ -335,7 +284,6 @@ impl<const L: usize> CtrlConsts<L> {
             self.inertia[i].0[l] = m.inertia_kg_m2[i];
         }
         self.gyro_ff[l] = if g.gyro_feedforward { !0 } else { 0 };
-        self.airmode[l] = if g.airmode { !0 } else { 0 };
         self.mass.0[l] = m.mass_kg;
         self.inv4a.0[l] = std::f64::consts::SQRT_2 / (4.0 * m.arm_length_m);
         self.inv4k.0[l] = 1.0 / (4.0 * m.torque_coeff_m);
@@ -436,7 +384,7 @@ pub(crate) fn motor_commands_lanes<const L: usize>(
         V::select(k.gyro_ff, tau[1] + (w[2] * h[0] - w[0] * h[2]), tau[1]),
         V::select(k.gyro_ff, tau[2] + (w[0] * h[1] - w[1] * h[0]), tau[2]),
     ];
-    let f = allocate_lanes(k.mass * thrust_mps2, &tau, k.inv4a, k.inv4k, k.f_min, k.f_max, k.range, k.airmode);
+    let f = allocate_lanes(k.mass * thrust_mps2, &tau, k.inv4a, k.inv4k, k.f_min, k.f_max, k.range);
     let mut out = [V::default(); 4];
     for i in 0..4 {
         let des = (f[i] * k.inv_cf).sqrt();
@@ -504,7 +452,7 @@ mod tests {
         let p = VehicleParams::a300();
         let (fmin, fmax) = p.motor_thrust_range_n();
         let tau = [0.3, -0.2, 0.05];
-        let f = allocate(12.0, &tau, p.arm_length_m, p.torque_coeff_m, fmin, fmax, false);
+        let f = allocate(12.0, &tau, p.arm_length_m, p.torque_coeff_m, fmin, fmax);
         let back = torque_from_thrusts(&f, p.arm_length_m, p.torque_coeff_m);
         for i in 0..3 {
             assert!((back[i] - tau[i]).abs() < 1e-12, "{i}: {back:?}");
@@ -519,19 +467,14 @@ mod tests {
         let (a, k) = (p.arm_length_m, p.torque_coeff_m);
         // Huge yaw demand at moderate roll: roll kept exactly, yaw reduced, all within limits.
         let tau = [0.5, 0.0, 5.0];
-        let f = allocate(12.0, &tau, a, k, fmin, fmax, true);
+        let f = allocate(12.0, &tau, a, k, fmin, fmax);
         let back = torque_from_thrusts(&f, a, k);
         assert!((back[0] - 0.5).abs() < 1e-9, "{back:?}");
         assert!(back[1].abs() < 1e-9);
         assert!(back[2] > 0.0 && back[2] < 5.0);
         assert!(f.iter().all(|x| *x >= fmin - 1e-12 && *x <= fmax + 1e-12));
-        // Full thrust with a roll demand: collective gives way, roll is kept.
-        let f = allocate(4.0 * fmax, &[0.5, 0.0, 0.0], a, k, fmin, fmax, true);
-        let back = torque_from_thrusts(&f, a, k);
-        assert!((back[0] - 0.5).abs() < 1e-9, "{back:?}");
-        assert!(f.iter().sum::<f64>() < 4.0 * fmax);
         // Impossible roll: direction kept, magnitude scaled.
-        let f = allocate(20.0, &[100.0, 50.0, 0.0], a, k, fmin, fmax, true);
+        let f = allocate(20.0, &[100.0, 50.0, 0.0], a, k, fmin, fmax);
         let back = torque_from_thrusts(&f, a, k);
         assert!((back[0] / back[1] - 2.0).abs() < 1e-9, "{back:?}");
     }
@@ -542,16 +485,14 @@ mod tests {
         let (fmin, fmax) = p.motor_thrust_range_n();
         let (a, k) = (p.arm_length_m, p.torque_coeff_m);
         let sum = |f: &[f64; 4]| f.iter().sum::<f64>();
-        // Zero thrust with a large yaw demand: airmode raises the collective to pay for the yaw
-        // (the exploit a policy found), thrust priority keeps every motor at f_min.
+        // Zero thrust with a large yaw demand: every motor stays at f_min (an allocator that raised
+        // the collective to pay for the yaw let a policy lift on yaw-rate commands alone).
         let tau = [0.0, 0.0, 0.5];
-        let air = allocate(0.0, &tau, a, k, fmin, fmax, true);
-        let tp = allocate(0.0, &tau, a, k, fmin, fmax, false);
-        assert!(sum(&air) > 4.0 * fmin + 1.0, "{air:?}");
+        let tp = allocate(0.0, &tau, a, k, fmin, fmax);
         assert!(tp.iter().all(|f| (f - fmin).abs() < 1e-12), "{tp:?}");
         // Low thrust with roll, pitch and yaw demands: never more than commanded, all in range.
         for (t, tau) in [(3.0, [0.3, -0.2, 0.2]), (8.0, [1.0, 0.5, 0.3]), (12.0, [0.2, 0.1, 2.0])] {
-            let f = allocate(t, &tau, a, k, fmin, fmax, false);
+            let f = allocate(t, &tau, a, k, fmin, fmax);
             assert!(sum(&f) <= t + 1e-9, "{t}: {f:?}");
             assert!(f.iter().all(|x| *x >= fmin - 1e-12 && *x <= fmax + 1e-12), "{f:?}");
             let back = torque_from_thrusts(&f, a, k);
@@ -559,13 +500,13 @@ mod tests {
             assert!((back[0] * tau[1] - back[1] * tau[0]).abs() < 1e-9, "{back:?}");
             assert!(back[2] * tau[2] >= 0.0);
         }
-        // Moderate thrust, feasible torques: exact inverse, as with airmode.
+        // Moderate thrust, feasible torques: the exact inverse.
         let tau = [0.3, -0.2, 0.05];
-        let f = allocate(12.0, &tau, a, k, fmin, fmax, false);
+        let f = allocate(12.0, &tau, a, k, fmin, fmax);
         let back = torque_from_thrusts(&f, a, k);
         assert!((0..3).all(|i| (back[i] - tau[i]).abs() < 1e-12), "{back:?}");
         // Full thrust with a roll demand: roll is kept, the collective gives way.
-        let f = allocate(4.0 * fmax, &[0.5, 0.0, 0.0], a, k, fmin, fmax, false);
+        let f = allocate(4.0 * fmax, &[0.5, 0.0, 0.0], a, k, fmin, fmax);
         let back = torque_from_thrusts(&f, a, k);
         assert!((back[0] - 0.5).abs() < 1e-9, "{back:?}");
         assert!(sum(&f) < 4.0 * fmax);

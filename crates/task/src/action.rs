@@ -1,16 +1,12 @@
 //! The action: four values in [−1, 1] mapped to a CTBR command for the rate controller.
 //!
-//! `a[0]` is the collective thrust (mass-normalised, m/s²), mapped so that 0 is hover. Two maps
-//! (`task.action.thrust_map`):
-//! - `"linear"` (default): `T = clamp(g + a0 (thrust_max − g), thrust_min, thrust_max)`, one slope
-//!   everywhere, so that a symmetric exploration noise on `a0` is a symmetric thrust noise and the
-//!   mean thrust under noise is the thrust of the mean action (until the clamp at `thrust_min`,
-//!   reached at `a0 = −(g − thrust_min)/(thrust_max − g)` ≈ −0.22 on `a300`).
-//! - `"piecewise"`: `a0 ∈ [−1, 0] → [thrust_min, g]`, `a0 ∈ [0, 1] → [g, thrust_max]`: the whole
-//!   action range is used, but the slope above hover is ~4.5× the slope below, so a symmetric noise
-//!   raises the mean thrust (σ = 0.6 adds ~2.5 m/s²) and the noiseless policy that compensates for it
-//!   sinks. Training with it was measured to stall (docs/TASK.md).
-//! A centred map makes the untrained policy (mean action ≈ 0) hover instead of climbing at half the
+//! `a[0]` is the collective thrust (mass-normalised, m/s²), mapped so that 0 is hover:
+//! `T = clamp(g + a0 (thrust_max − g), thrust_min, thrust_max)`, one slope everywhere, so that a
+//! symmetric exploration noise on `a0` is a symmetric thrust noise and the mean thrust under noise
+//! is the thrust of the mean action (until the clamp at `thrust_min`, reached at
+//! `a0 = −(g − thrust_min)/(thrust_max − g)` ≈ −0.22 on `a300`). A map with two slopes (hover at
+//! 0, the whole range used) raised the mean thrust under a symmetric noise, and training with it
+//! stalled (docs/TASK.md). A centred map makes the untrained policy (mean action ≈ 0) hover instead of climbing at half the
 //! vehicle's thrust, which is what a plain linear map over [thrust_min, thrust_max] would do.
 //! `a[1..4]` are body rates, `ω_i = a_i · rate_max_i` (rad/s). Non-finite actions (NaN from a
 //! diverged policy) are replaced by 0 (hover, no rotation) and values outside [−1, 1] are clamped;
@@ -29,40 +25,26 @@ pub struct ActionConfig {
     pub thrust_max_mps2: f64,
     /// Body-rate command at action ±1 per axis [rad/s] (x, y, z of the body frame).
     pub rate_max_body_rad_s: [f64; 3],
-    /// How the thrust action maps to thrust: `"linear"` or `"piecewise"` (see the module docs).
-    pub thrust_map: ThrustMap,
-}
-
-/// The thrust action's map (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum ThrustMap {
-    /// `clamp(g + a0 (thrust_max − g), thrust_min, thrust_max)`.
-    #[default]
-    Linear,
-    /// `g + a0 (thrust_max − g)` above 0, `g + a0 (g − thrust_min)` below.
-    Piecewise,
 }
 
 impl Default for ActionConfig {
     fn default() -> Self {
-        Self {
-            thrust_min_mps2: 0.0,
-            thrust_max_mps2: 0.0,
-            rate_max_body_rad_s: [8.0, 8.0, 3.0],
-            thrust_map: ThrustMap::Linear,
-        }
+        Self { thrust_min_mps2: 0.0, thrust_max_mps2: 0.0, rate_max_body_rad_s: [8.0, 8.0, 3.0] }
     }
 }
 
-/// The resolved action map (limits known).
+/// The resolved action map (limits known): what a policy file carries to turn actions into commands.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ActionMap {
+    /// Thrust at and below which the thrust action clamps [m/s², mass-normalised].
     pub thrust_min_mps2: f64,
+    /// Thrust at action 0 (gravity) [m/s²].
     pub thrust_hover_mps2: f64,
+    /// Thrust at action +1 [m/s²].
     pub thrust_max_mps2: f64,
+    /// Body-rate command at action ±1 per axis [rad/s, body frame].
     pub rate_max_body_rad_s: [f64; 3],
-    pub thrust_map: ThrustMap,
 }
 
 /// Replaces a non-finite action component by 0 and clamps to [−1, 1].
@@ -111,35 +93,23 @@ impl ActionMap {
             thrust_hover_mps2: gravity_mps2,
             thrust_max_mps2: tmax,
             rate_max_body_rad_s: cfg.rate_max_body_rad_s,
-            thrust_map: cfg.thrust_map,
         })
     }
 
     /// Mass-normalised thrust [m/s²] for a sanitised thrust action.
     pub fn thrust_mps2(&self, a0: f64) -> f64 {
-        if self.thrust_map == ThrustMap::Linear {
-            let t = self.thrust_hover_mps2 + a0 * (self.thrust_max_mps2 - self.thrust_hover_mps2);
-            return t.clamp(self.thrust_min_mps2, self.thrust_max_mps2);
-        }
-        if a0 >= 0.0 {
-            self.thrust_hover_mps2 + a0 * (self.thrust_max_mps2 - self.thrust_hover_mps2)
-        } else {
-            self.thrust_hover_mps2 + a0 * (self.thrust_hover_mps2 - self.thrust_min_mps2)
-        }
+        let t = self.thrust_hover_mps2 + a0 * (self.thrust_max_mps2 - self.thrust_hover_mps2);
+        t.clamp(self.thrust_min_mps2, self.thrust_max_mps2)
     }
 
     /// The sanitised action whose command is closest to (thrust [m/s²], body rates [rad/s]): the
     /// inverse of [`ActionMap::map`] where the command is in range, clamped to [−1, 1] where it is
-    /// not (a thrust below `thrust_min_mps2` on the linear map gives the action at which the clamp
-    /// starts or below; both map to `thrust_min_mps2`). Used to turn another controller's commands
+    /// not (a thrust below `thrust_min_mps2` gives the action at which the clamp starts or below;
+    /// both map to `thrust_min_mps2`). Used to turn another controller's commands
     /// into actions (`aerodash imitate`'s labels).
     pub fn inverse(&self, thrust_mps2: f64, rates_body_rad_s: [f64; 3]) -> [f64; 4] {
-        let (g, lo, hi) = (self.thrust_hover_mps2, self.thrust_min_mps2, self.thrust_max_mps2);
-        let a0 = if self.thrust_map == ThrustMap::Linear || thrust_mps2 >= g {
-            (thrust_mps2 - g) / (hi - g)
-        } else {
-            (thrust_mps2 - g) / (g - lo)
-        };
+        let (g, hi) = (self.thrust_hover_mps2, self.thrust_max_mps2);
+        let a0 = (thrust_mps2 - g) / (hi - g);
         let w = self.rate_max_body_rad_s;
         [a0, rates_body_rad_s[0] / w[0], rates_body_rad_s[1] / w[1], rates_body_rad_s[2] / w[2]].map(sanitize)
     }
@@ -157,33 +127,25 @@ mod tests {
     use super::*;
 
     fn map() -> ActionMap {
-        ActionMap::new(
-            &ActionConfig { thrust_max_mps2: 30.0, thrust_map: ThrustMap::Piecewise, ..Default::default() },
-            60.0,
-            9.8,
-        )
-        .unwrap()
+        ActionMap::new(&ActionConfig { thrust_max_mps2: 30.0, ..Default::default() }, 60.0, 9.8).unwrap()
     }
 
     #[test]
     fn inverse_undoes_the_map_in_range_and_clamps_outside() {
-        for m in
-            [map(), ActionMap::new(&ActionConfig { thrust_max_mps2: 30.0, ..Default::default() }, 60.0, 9.8).unwrap()]
-        {
-            for a in [[0.3, -0.2, 0.9, -1.0], [-0.2, 0.0, 0.1, 0.5], [1.0, 1.0, -1.0, 0.0]] {
-                let (t, w, _) = m.map(a);
-                let b = m.inverse(t, w);
-                for k in 0..4 {
-                    assert!((a[k] - b[k]).abs() < 1e-12, "{a:?} → {b:?}");
-                }
+        let m = map();
+        for a in [[0.3, -0.2, 0.9, -1.0], [-0.2, 0.0, 0.1, 0.5], [1.0, 1.0, -1.0, 0.0]] {
+            let (t, w, _) = m.map(a);
+            let b = m.inverse(t, w);
+            for k in 0..4 {
+                assert!((a[k] - b[k]).abs() < 1e-12, "{a:?} → {b:?}");
             }
-            assert_eq!(m.inverse(100.0, [100.0, -100.0, f64::NAN]), [1.0, 1.0, -1.0, 0.0]);
         }
+        assert_eq!(m.inverse(100.0, [100.0, -100.0, f64::NAN]), [1.0, 1.0, -1.0, 0.0]);
     }
 
     #[test]
     fn linear_map_has_one_slope_and_clamps() {
-        let m = ActionMap::new(&ActionConfig { thrust_max_mps2: 30.0, ..Default::default() }, 60.0, 9.8).unwrap();
+        let m = map();
         assert_eq!(m.map([0.0; 4]).0, 9.8);
         assert_eq!(m.map([1.0, 0.0, 0.0, 0.0]).0, 30.0);
         assert!((m.map([0.25, 0.0, 0.0, 0.0]).0 - (9.8 + 0.25 * 20.2)).abs() < 1e-12);
@@ -194,11 +156,9 @@ mod tests {
     }
 
     #[test]
-    fn zero_is_hover_and_ends_are_limits() {
+    fn zero_is_hover_and_rates_scale_per_axis() {
         let m = map();
         assert_eq!(m.map([0.0; 4]).0, 9.8);
-        assert_eq!(m.map([1.0, 0.0, 0.0, 0.0]).0, 30.0);
-        assert_eq!(m.map([-1.0, 0.0, 0.0, 0.0]).0, 0.0);
         assert!((m.map([0.5, 0.0, 0.0, 0.0]).0 - 19.9).abs() < 1e-12);
         assert_eq!(m.map([0.0, 1.0, -0.5, 1.0]).1, [8.0, -4.0, 3.0]);
     }

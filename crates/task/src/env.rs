@@ -7,7 +7,7 @@
 
 use crate::action::ActionMap;
 use crate::curriculum::Curriculum;
-use crate::obs::{observe, quat_from_yaw, ObsInputs, PosErrorIntegral, ACT_DIM, OBS_DIM};
+use crate::obs::{observe, quat_from_yaw, ObsInputs, ACT_DIM, OBS_DIM};
 use crate::reward::{StepInputs, TERM_NAMES};
 use crate::{TaskConfig, TaskError};
 use ppo::{StepBuffers, VecEnv};
@@ -46,10 +46,6 @@ struct Slot {
     /// `task.start.goal_heading_range_rad`; 0 when that is 0) [rad].
     #[serde(default)]
     goal_yaw_offset_rad: f64,
-    /// The integrated position error (`task.obs_integral`; stays 0 when that is off), reset with
-    /// the episode and at a goal switch.
-    #[serde(default)]
-    integral: PosErrorIntegral,
     /// Undiscounted return so far.
     ep_return: f64,
 }
@@ -152,7 +148,6 @@ impl QuadEnv {
                 ref_start_step: 0,
                 switches_left: 0,
                 goal_yaw_offset_rad: 0.0,
-                integral: PosErrorIntegral::default(),
                 ep_return: 0.0,
             })
             .collect();
@@ -209,9 +204,8 @@ impl Slot {
     fn reset(&mut self, quad: &mut Quadrotor, sh: &Shared) {
         let cfg = sh.cfg;
         let r = sh.range_m;
-        let at_goal = cfg.start.at_goal_share > 0.0 && self.rng.random_range(0.0..1.0) < cfg.start.at_goal_share;
         let mut p = cfg.goal_world;
-        if !at_goal && r > 0.0 {
+        if r > 0.0 {
             for k in 0..3 {
                 p[k] += self.rng.random_range(-r..=r);
             }
@@ -260,7 +254,6 @@ impl Slot {
         self.replan(sh.limits, cfg.goal_world);
         self.steps = 0;
         self.prev_action = [0.0; 4];
-        self.integral = PosErrorIntegral::default();
         self.stage = sh.stage;
         self.ep_return = 0.0;
     }
@@ -297,7 +290,6 @@ impl Slot {
         self.start_vel_world = quad.state.vel_world;
         self.ref_start_step = self.steps;
         self.switches_left -= 1;
-        self.integral = PosErrorIntegral::default();
         let goal = self.goal(sh.cfg);
         self.replan(sh.limits, goal);
     }
@@ -306,7 +298,6 @@ impl Slot {
         let s = &quad.state;
         observe(
             &ObsInputs {
-                frame: cfg.obs_frame,
                 vel_world: s.vel_world,
                 quat_body_to_world: s.quat_body_to_world,
                 pos_world: s.pos_world,
@@ -317,14 +308,6 @@ impl Slot {
             },
             out,
         );
-        if cfg.obs_integral.enabled() {
-            self.integral.observe(
-                &cfg.obs_integral,
-                cfg.obs_integral.frame(cfg.obs_frame),
-                s.quat_body_to_world,
-                &mut out[OBS_DIM..],
-            );
-        }
         // A diverged state never reaches the policy as NaN: such episodes terminate, and their
         // final observation is zeroed where non-finite.
         for o in out.iter_mut() {
@@ -368,9 +351,6 @@ impl Slot {
         let crashed = crashed || !finite;
         let out_of_bounds = finite && rel.iter().any(|d| d.abs() > cfg.bounds_half_extent_m);
         let terminated = crashed || out_of_bounds;
-        if cfg.obs_integral.enabled() {
-            self.integral.update(&cfg.obs_integral, rel, dt * cfg.substeps as f64);
-        }
         let reference = self.reference.sample(t);
         let mut terms = if finite {
             cfg.reward
@@ -443,7 +423,7 @@ impl VecEnv for QuadEnv {
     }
 
     fn obs_dim(&self) -> usize {
-        self.cfg.obs_dim()
+        OBS_DIM
     }
 
     fn act_dim(&self) -> usize {
@@ -453,7 +433,7 @@ impl VecEnv for QuadEnv {
     fn reset_all(&mut self, obs: &mut [f32]) {
         let sh = shared!(self);
         let cfg = &self.cfg;
-        let od = cfg.obs_dim();
+        let od = OBS_DIM;
         self.slots.par_iter_mut().zip(self.quads.par_iter_mut()).zip(obs.par_chunks_mut(od)).for_each(
             |((slot, quad), o)| {
                 slot.reset(quad, &sh);
@@ -472,7 +452,7 @@ impl VecEnv for QuadEnv {
             const L: usize = sim::batch::LANES;
             let substeps = self.cfg.substeps;
             let dt = self.sim_cfg.dt_s;
-            let od = self.cfg.obs_dim();
+            let od = OBS_DIM;
             self.quads
                 .par_chunks_mut(L)
                 .zip(self.slots.par_chunks_mut(L))
@@ -864,86 +844,5 @@ mod tests {
         cfg.reward.k_goal = f64::NAN;
         assert!(QuadEnv::new(2, &cfg, &sim_cfg, lim).err().unwrap().to_string().contains("k_goal"));
         assert!(QuadEnv::new(0, &TaskConfig::default(), &sim_cfg, lim).is_err());
-    }
-
-    #[test]
-    fn integral_observation_sums_the_position_error_resets_per_episode_and_resumes_bit_for_bit() {
-        use crate::obs::{ObsIntegralConfig, INTEGRAL_DIM};
-        // A radius beyond the box: the error is integrated at every step; a limit that never clamps.
-        let limit = 1e6;
-        let cfg = TaskConfig {
-            seed: 9,
-            obs_integral: ObsIntegralConfig { radius_m: 100.0, limit_m_s: limit, heading_frame: false },
-            ..Default::default()
-        };
-        let sim_cfg = sim::SimConfig::default();
-        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
-        let n = 6;
-        let mut e = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
-        let od = OBS_DIM + INTEGRAL_DIM;
-        assert_eq!(e.obs_dim(), od);
-        e.curriculum.stage = 1; // ±5 m starts: errors of metres, integrals of tens of m·s
-        let mut obs = vec![0f32; n * od];
-        e.reset_all(&mut obs);
-        assert!(obs.chunks(od).all(|o| o[OBS_DIM..] == [0.0; 3]), "0 at the start");
-        let dt = sim_cfg.dt_s * cfg.substeps as f64;
-        let mut sum = vec![[0f64; 3]; n];
-        let mut out = StepBuffers::new(n, od);
-        let (mut ends, mut checked) = (0, 0);
-        for k in 0..560 {
-            e.step(&actions(n, k, false), &mut out);
-            for i in 0..n {
-                let o = if out.terminated[i] || out.truncated[i] { &out.final_obs } else { &out.obs };
-                let o = &o[i * od..(i + 1) * od];
-                for a in 0..3 {
-                    sum[i][a] += o[12 + a] as f64 * dt;
-                    let got = o[OBS_DIM + a] as f64 * limit;
-                    assert!(
-                        (got - sum[i][a]).abs() < 1e-4 * (1.0 + sum[i][a].abs()),
-                        "step {k} env {i}: {got} vs {}",
-                        sum[i][a]
-                    );
-                    checked += (sum[i][a].abs() > 1.0) as usize;
-                }
-                if out.terminated[i] || out.truncated[i] {
-                    ends += 1;
-                    sum[i] = [0.0; 3];
-                    assert_eq!(&out.obs[i * od + OBS_DIM..(i + 1) * od], &[0.0; 3], "reset with the episode");
-                }
-            }
-        }
-        assert!(ends >= n && checked > 100, "{ends} episode ends, {checked} checks of an integral above 1 m·s");
-        // Resume: the integrals travel in the saved state.
-        let saved = e.save_state();
-        let tail_a = run(&mut e, 50, 560, false);
-        let mut b = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
-        b.load_state(&saved).unwrap();
-        assert_eq!(tail_a, run(&mut b, 50, 560, false));
-        // In the heading frame (`heading_frame`): the same integral turned about z, so the same
-        // vertical value and horizontal length, but not the same horizontal values.
-        let hcfg = TaskConfig {
-            obs_integral: ObsIntegralConfig { heading_frame: true, ..cfg.obs_integral.clone() },
-            ..cfg.clone()
-        };
-        let (mut w, mut h) =
-            (QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap(), QuadEnv::new(n, &hcfg, &sim_cfg, lim).unwrap());
-        let (mut ow, mut oh) = (StepBuffers::new(n, od), StepBuffers::new(n, od));
-        w.reset_all(&mut obs);
-        h.reset_all(&mut obs);
-        let mut turned = 0;
-        for k in 0..100 {
-            w.step(&actions(n, k, false), &mut ow);
-            h.step(&actions(n, k, false), &mut oh);
-            for i in 0..n {
-                let (a, b) = (&ow.obs[i * od + OBS_DIM..(i + 1) * od], &oh.obs[i * od + OBS_DIM..(i + 1) * od]);
-                let len = |v: &[f32]| ((v[0] as f64).powi(2) + (v[1] as f64).powi(2)).sqrt();
-                assert!((len(a) - len(b)).abs() <= 1e-5 * len(a) + 1e-12 && a[2] == b[2], "step {k}: {a:?} vs {b:?}");
-                turned += (((a[0] - b[0]).abs() as f64) > 1e-2 * len(a)) as usize;
-                assert_eq!(&ow.obs[i * od..i * od + OBS_DIM], &oh.obs[i * od..i * od + OBS_DIM]);
-            }
-        }
-        assert!(turned > 100, "{turned}");
-        // Off (the default), the same environment observes the paper's 23 values.
-        assert_eq!(env(2, 9).obs_dim(), OBS_DIM);
     }
 }

@@ -3,8 +3,7 @@
 //! A vectorised environment ([`QuadEnv`], implementing [`ppo::VecEnv`]) of many quadrotors in the
 //! `sim` simulator. Each control step (100 Hz by default: 10 simulator steps of 1 ms) the policy's
 //! action in [−1, 1]⁴ is mapped to a collective-thrust-and-body-rates command ([`action`]) for the
-//! simulator's rate controller. The observation is the paper's 23 values ([`obs`]), or 26 with the
-//! integrated position error (`task.obs_integral`, off by default). The reward is
+//! simulator's rate controller. The observation is the paper's 23 values ([`obs`]). The reward is
 //! the sum of the paper's terms ([`reward`]), including the PMM proxy: at every episode reset a
 //! minimum-time point-mass trajectory from the start state to the goal at rest is planned
 //! (`pmm::state_to_state`, allocation-free) and sampled at the elapsed time. Start positions come
@@ -19,12 +18,10 @@ pub mod env;
 pub mod obs;
 pub mod reward;
 
-pub use action::{ActionConfig, ActionMap, ThrustMap};
+pub use action::{ActionConfig, ActionMap};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use env::QuadEnv;
-pub use obs::{
-    ObsFrame, ObsIntegralConfig, PosErrorIntegral, ACT_DIM, INTEGRAL_DIM, INTEGRAL_LAYOUT, OBS_DIM, OBS_LAYOUT,
-};
+pub use obs::{ObsFrame, ACT_DIM, OBS_DIM, OBS_LAYOUT};
 pub use reward::{RewardConfig, RewardTerms, TERM_NAMES};
 
 use serde::{Deserialize, Serialize};
@@ -53,8 +50,6 @@ pub struct StartConfig {
     pub velocity_range_mps: f64,
     /// Start tilt: roll and pitch each uniform in ±this [rad] (0: level, the paper).
     pub tilt_range_rad: f64,
-    /// Share of episodes that start at the goal (position error 0) to practise hovering [0, 1].
-    pub at_goal_share: f64,
     /// Goal heading drawn per episode uniformly in `task.goal_yaw_rad` ± this [rad] (0: always
     /// `task.goal_yaw_rad`, the paper). Not in the paper. Reason: with one goal heading, the hover,
     /// where most of the training samples are, is always at that heading, and the world-frame
@@ -68,7 +63,6 @@ impl Default for StartConfig {
             heading_range_rad: std::f64::consts::PI,
             velocity_range_mps: 0.0,
             tilt_range_rad: 0.0,
-            at_goal_share: 0.0,
             goal_heading_range_rad: 0.0,
         }
     }
@@ -109,13 +103,6 @@ pub struct TaskConfig {
     pub goal_world: [f64; 3],
     /// Goal heading [rad].
     pub goal_yaw_rad: f64,
-    /// Frame of the observation's velocity, attitude and position blocks: `"world"` (the paper) or
-    /// `"heading"` (turned about world z by the vehicle's heading; see `task::obs`; trained worse
-    /// in two runs, docs/TASK.md).
-    pub obs_frame: obs::ObsFrame,
-    /// The integrated position error as three more observations (`[task.obs_integral]`; off by
-    /// default, the paper's 23 values; see `task::obs`).
-    pub obs_integral: obs::ObsIntegralConfig,
     /// Seed of the environments' random draws (each env derives its own stream from it).
     pub seed: u64,
     /// Start distribution.
@@ -138,8 +125,6 @@ impl Default for TaskConfig {
             bounds_half_extent_m: 30.0,
             goal_world: [0.0; 3],
             goal_yaw_rad: 0.0,
-            obs_frame: obs::ObsFrame::World,
-            obs_integral: obs::ObsIntegralConfig::default(),
             seed: 0,
             start: StartConfig::default(),
             action: ActionConfig::default(),
@@ -151,24 +136,9 @@ impl Default for TaskConfig {
 }
 
 impl TaskConfig {
-    /// The observation width: [`OBS_DIM`] (23, the paper), or 26 with `task.obs_integral`.
-    pub fn obs_dim(&self) -> usize {
-        self.obs_integral.obs_dim()
-    }
-
-    /// The observation layout: (name, first index, length, frame and unit) of each block.
-    pub fn obs_layout(&self) -> Vec<(&'static str, usize, usize, &'static str)> {
-        let mut l = OBS_LAYOUT.to_vec();
-        if self.obs_integral.enabled() {
-            l.push(INTEGRAL_LAYOUT);
-        }
-        l
-    }
-
     /// Checks every value, naming the offending field.
     pub fn validate(&self) -> Result<(), TaskError> {
         use TaskError::Invalid;
-        self.obs_integral.validate()?;
         if self.substeps == 0 {
             return Err(Invalid { field: "task.substeps", reason: "must be ≥ 1".into() });
         }
@@ -199,12 +169,6 @@ impl TaskConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Invalid { field: f, reason: format!("must be finite and ≥ 0, got {v}") });
             }
-        }
-        if !(0.0..=1.0).contains(&s.at_goal_share) {
-            return Err(Invalid {
-                field: "task.start.at_goal_share",
-                reason: format!("must be in [0, 1], got {}", s.at_goal_share),
-            });
         }
         let g = &self.goal_switch;
         if !(0.0..=1.0).contains(&g.share) {

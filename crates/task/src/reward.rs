@@ -17,22 +17,8 @@ pub struct RewardConfig {
     /// (40 m) keeps `1 − d/G` within about [−0.7, 1] over the ±20 m start cube, so the term is a
     /// gentle pull everywhere rather than a large negative offset.
     pub goal_radius_m: f64,
-    /// K_near: near-goal precision bonus [1/step], added to the distance term: `K_near ·
-    /// max(0, 1 − d/R_near)`. Not in the paper (0 = the paper): the distance and PMM terms pull with
-    /// the same slope at 0.2 m as at 20 m, and the policies trained on them hover 0.2–0.4 m off the
-    /// goal. See docs/TASK.md.
-    pub k_goal_near: f64,
-    /// R_near: radius of the near-goal bonus [m] (> 0).
-    pub goal_near_radius_m: f64,
     /// K_φ: heading penalty scale [1/(rad·step)]; applied as `−|K_φ| |φ − φ_g|`.
     pub k_heading: f64,
-    /// R_φ: radius of the heading penalty's gate [m]; 0 = no gate (the paper: the penalty applies
-    /// everywhere). With R_φ > 0 the penalty is multiplied by [`heading_gate`]: 1 within R_φ of the
-    /// goal, falling linearly to 0 at 2 R_φ. Not in the paper. Reason: with the penalty everywhere,
-    /// the policies trained here turn before they fly (they hover and yaw at 0.5 rad/s for up to
-    /// 3.5 s when started facing away from the goal heading); gated, the heading is asked for only
-    /// where the hover is. See docs/TASK.md.
-    pub heading_radius_m: f64,
     /// K_s: stay-at-goal scale [1/(m²·step)]; reward `K_s (p_t − p_{t−1})·(p_g − p_t)` (see
     /// [`stay_at_goal`]).
     pub k_stay: f64,
@@ -70,10 +56,7 @@ impl Default for RewardConfig {
         Self {
             k_goal: 0.2,
             goal_radius_m: 40.0,
-            k_goal_near: 0.0,
-            goal_near_radius_m: 0.5,
             k_heading: -1.0,
-            heading_radius_m: 0.0,
             k_stay: 0.2,
             k_acc: -0.15,
             k_omega: 0.25,
@@ -164,25 +147,9 @@ pub fn distance_to_goal(k_g: f64, g_radius_m: f64, pos_world: [f64; 3], goal_wor
     k_g * (1.0 - norm3(sub3(pos_world, goal_world)) / g_radius_m)
 }
 
-/// Near-goal precision bonus, `K_near · max(0, 1 − ‖p_t − p^g‖ / R_near)` (our addition; part of
-/// the distance term `r_goal`).
-pub fn near_goal(k_near: f64, near_radius_m: f64, pos_world: [f64; 3], goal_world: [f64; 3]) -> f64 {
-    k_near * (1.0 - norm3(sub3(pos_world, goal_world)) / near_radius_m).max(0.0)
-}
-
 /// Heading, `r_φ = K_φ |φ_t − φ_g|` with the difference wrapped to [−π, π]; a penalty (−|K_φ|).
 pub fn heading(k_phi: f64, yaw_rad: f64, goal_yaw_rad: f64) -> f64 {
     -k_phi.abs() * wrap_pi(yaw_rad - goal_yaw_rad).abs()
-}
-
-/// Weight of the heading penalty at distance `dist_m` from the goal with gate radius `radius_m`:
-/// 1 within `radius_m`, linear to 0 at `2 radius_m`, 0 beyond; always 1 when `radius_m` is 0 (no
-/// gate, the paper).
-pub fn heading_gate(radius_m: f64, dist_m: f64) -> f64 {
-    if radius_m <= 0.0 {
-        return 1.0;
-    }
-    (2.0 - dist_m / radius_m).clamp(0.0, 1.0)
 }
 
 /// Stay at goal, `r_s = K_s (s_p · s_g)`.
@@ -257,10 +224,8 @@ impl RewardConfig {
     /// Every term for one step.
     pub fn terms(&self, s: &StepInputs) -> RewardTerms {
         RewardTerms {
-            goal: distance_to_goal(self.k_goal, self.goal_radius_m, s.pos_world, s.goal_world)
-                + near_goal(self.k_goal_near, self.goal_near_radius_m, s.pos_world, s.goal_world),
-            heading: heading(self.k_heading, s.yaw_rad, s.goal_yaw_rad)
-                * heading_gate(self.heading_radius_m, norm3(sub3(s.pos_world, s.goal_world))),
+            goal: distance_to_goal(self.k_goal, self.goal_radius_m, s.pos_world, s.goal_world),
+            heading: heading(self.k_heading, s.yaw_rad, s.goal_yaw_rad),
             stay: stay_at_goal(self.k_stay, s.pos_world, s.prev_pos_world, s.goal_world),
             acc: acceleration(self.k_acc, s.acc_world),
             omega: angular_velocity(self.k_omega, s.omega_body),
@@ -289,10 +254,7 @@ impl RewardConfig {
         let fields = [
             ("task.reward.k_goal", self.k_goal),
             ("task.reward.goal_radius_m", self.goal_radius_m),
-            ("task.reward.k_goal_near", self.k_goal_near),
-            ("task.reward.goal_near_radius_m", self.goal_near_radius_m),
             ("task.reward.k_heading", self.k_heading),
-            ("task.reward.heading_radius_m", self.heading_radius_m),
             ("task.reward.k_stay", self.k_stay),
             ("task.reward.k_acc", self.k_acc),
             ("task.reward.k_omega", self.k_omega),
@@ -313,18 +275,6 @@ impl RewardConfig {
             return Err(crate::TaskError::Invalid {
                 field: "task.reward.crash_continuation_discount",
                 reason: format!("must be in [0, 1), got {}", self.crash_continuation_discount),
-            });
-        }
-        if self.heading_radius_m < 0.0 {
-            return Err(crate::TaskError::Invalid {
-                field: "task.reward.heading_radius_m",
-                reason: format!("must be >= 0 (0 = no gate), got {}", self.heading_radius_m),
-            });
-        }
-        if self.goal_near_radius_m <= 0.0 {
-            return Err(crate::TaskError::Invalid {
-                field: "task.reward.goal_near_radius_m",
-                reason: format!("must be > 0, got {}", self.goal_near_radius_m),
             });
         }
         if self.goal_radius_m <= 0.0 {
@@ -372,25 +322,6 @@ mod tests {
     }
 
     #[test]
-    fn near_goal_bonus_is_a_cone_inside_its_radius_and_zero_outside() {
-        assert!((near_goal(4.0, 0.5, [0.0; 3], [0.0; 3]) - 4.0).abs() < EPS);
-        // d = 0.25 of R = 0.5: half the bonus.
-        assert!((near_goal(4.0, 0.5, [0.0, 0.15, 0.2], [0.0; 3]) - 2.0).abs() < EPS);
-        assert_eq!(near_goal(4.0, 0.5, [0.0, 0.0, 0.6], [0.0; 3]), 0.0);
-        assert_eq!(near_goal(4.0, 0.5, [30.0, 0.0, 0.0], [0.0; 3]), 0.0);
-        // Off by default (the paper), and part of the distance term when on.
-        let mut cfg = RewardConfig::default();
-        assert_eq!(cfg.k_goal_near, 0.0);
-        let s = StepInputs { pos_world: [0.1, 0.0, 0.0], prev_pos_world: [0.1, 0.0, 0.0], ..at_rest_at_goal() };
-        let off = cfg.terms(&s).goal;
-        cfg.k_goal_near = 4.0;
-        let on = cfg.terms(&s).goal;
-        assert!((on - off - 4.0 * 0.8).abs() < EPS, "{on} {off}");
-        cfg.goal_near_radius_m = 0.0;
-        assert!(cfg.validate().unwrap_err().to_string().contains("goal_near_radius_m"));
-    }
-
-    #[test]
     fn heading_is_a_wrapped_penalty_whatever_the_sign() {
         assert!((heading(-1.0, 0.5, 0.0) + 0.5).abs() < EPS);
         assert!((heading(1.0, 0.5, 0.0) + 0.5).abs() < EPS);
@@ -398,28 +329,6 @@ mod tests {
         let d = std::f64::consts::TAU - 6.0;
         assert!((heading(-1.0, 3.0, -3.0) + d).abs() < 1e-9);
         assert!(heading(-1.0, 0.0, 0.0).abs() < EPS);
-    }
-
-    #[test]
-    fn heading_gate_is_full_near_the_goal_and_off_far_from_it() {
-        assert_eq!(heading_gate(0.0, 25.0), 1.0, "radius 0 is the paper's ungated penalty");
-        assert_eq!(heading_gate(4.0, 0.0), 1.0);
-        assert_eq!(heading_gate(4.0, 4.0), 1.0);
-        assert!((heading_gate(4.0, 6.0) - 0.5).abs() < EPS);
-        assert_eq!(heading_gate(4.0, 8.0), 0.0);
-        assert_eq!(heading_gate(4.0, 20.0), 0.0);
-        // Through `terms`: 1 rad off the goal heading, 6 m from the goal, gate radius 4 m → half of K_φ.
-        let mut s = at_rest_at_goal();
-        s.yaw_rad = 1.0;
-        s.pos_world = [6.0, 0.0, 0.0];
-        s.prev_pos_world = s.pos_world;
-        s.pmm_pos_world = s.pos_world;
-        let gated = RewardConfig { heading_radius_m: 4.0, ..RewardConfig::default() };
-        assert!((gated.terms(&s).heading + 0.5).abs() < EPS);
-        assert!((RewardConfig::default().terms(&s).heading + 1.0).abs() < EPS);
-        let bad = RewardConfig { heading_radius_m: -1.0, ..RewardConfig::default() };
-        let err = bad.validate().unwrap_err().to_string();
-        assert!(err.contains("task.reward.heading_radius_m"), "{err}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! Problems: a two-waypoint problem (the RL task's state-to-state call, rest at the goal, from a
 //! moving start), 3–5 waypoint problems (the reference's S_line and S_zigzag, and the 3-waypoint
 //! example of `aerodash plan --help`), and the
-//! reference paths `cuboid` and `race` (waypoints copied from ../shared/reference/pmm_paths.json so
+//! reference paths `cuboid` and `race` (waypoints copied from data/reference/pmm_paths.json so
 //! the bench does not depend on that file). Each figure is the median over repetitions of one
 //! planning call; the multi-waypoint figure is the median over its problems' medians.
 use super::{median, Figure};

@@ -60,7 +60,7 @@ pub fn runtime_for(path: &Path) -> Result<Runtime> {
     Ok(if r.meta(aerodash_policy::FORMAT_KEY).is_ok() { Runtime::PolicyCrate } else { Runtime::Nn })
 }
 
-/// Reads the observations CSV: `rows × 23` values (26 with `task.obs_integral`), row-major. Errors
+/// Reads the observations CSV: `rows × 23` values, row-major. Errors
 /// name the line and column.
 pub fn read_obs_csv(path: &Path) -> Result<(Vec<f32>, usize)> {
     let text = std::fs::read_to_string(path)
@@ -80,17 +80,9 @@ pub fn parse_obs_csv(text: &str) -> Result<(Vec<f32>, usize)> {
             continue;
         }
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        // The width is the first data row's: 23, or 26 for a policy with `task.obs_integral`.
-        let want = *width.get_or_insert(fields.len());
-        if fields.len() != want || ![task::OBS_DIM, task::OBS_DIM + task::INTEGRAL_DIM].contains(&want) {
-            bail!(
-                "line {line_no}: {} columns, expected {} (one observation per row: {} values, or {} for a policy \
-                 with task.obs_integral)",
-                fields.len(),
-                if want == fields.len() { task::OBS_DIM } else { want },
-                task::OBS_DIM,
-                task::OBS_DIM + task::INTEGRAL_DIM
-            );
+        let want = *width.get_or_insert(task::OBS_DIM);
+        if fields.len() != want {
+            bail!("line {line_no}: {} columns, expected {want} (one observation per row)", fields.len());
         }
         for (c, f) in fields.iter().enumerate() {
             let v: f32 = f.parse().map_err(|_| anyhow!("line {line_no}, column {}: `{f}` is not a number", c + 1))?;
@@ -107,7 +99,7 @@ pub fn parse_obs_csv(text: &str) -> Result<(Vec<f32>, usize)> {
     Ok((values, rows))
 }
 
-/// Commands through tract for `rows × width` observations (23, or 26 with `task.obs_integral`): the model's first output, `rows × 4`.
+/// Commands through tract for `rows × width` observations (23 wide): the model's first output, `rows × 4`.
 /// Needs the `tract` cargo feature; without it, an error that says so.
 #[cfg(not(feature = "tract"))]
 pub fn tract_actions(model_path: &Path, _obs: &[f32], _rows: usize) -> Result<Vec<f32>> {
@@ -122,7 +114,7 @@ pub fn tract_actions(model_path: &Path, _obs: &[f32], _rows: usize) -> Result<Ve
 /// Whether this binary can run ONNX files (the `tract` feature).
 pub const HAS_TRACT: bool = cfg!(feature = "tract");
 
-/// Commands through tract for `rows × width` observations (23, or 26 with `task.obs_integral`): the model's first output, `rows × 4`.
+/// Commands through tract for `rows × width` observations (23 wide): the model's first output, `rows × 4`.
 #[cfg(feature = "tract")]
 pub fn tract_actions(model_path: &Path, obs: &[f32], rows: usize) -> Result<Vec<f32>> {
     use tract_onnx::prelude::*;
@@ -147,7 +139,7 @@ pub fn tract_actions(model_path: &Path, obs: &[f32], rows: usize) -> Result<Vec<
     Ok(view.iter().copied().collect())
 }
 
-/// Commands through the `policy` crate for `rows × width` observations (23 or 26) from a deployment
+/// Commands through the `policy` crate for `rows × width` observations (23 wide) from a deployment
 /// file's bytes.
 pub fn crate_actions(bytes: &[u8], obs: &[f32], rows: usize) -> Result<Vec<f32>> {
     let mut p = aerodash_policy::Policy::from_bytes(bytes)?;
@@ -191,7 +183,7 @@ pub fn run(args: ActArgs, global: &Global) -> Result<()> {
                     "the policy maps {} → {}, the rows hold {od} observations (expected {} → {})",
                     lp.policy.obs_dim(),
                     lp.policy.act_dim(),
-                    lp.config.task.obs_dim(),
+                    task::OBS_DIM,
                     task::ACT_DIM
                 );
             }

@@ -78,6 +78,20 @@ fn policy_dir(args: &ControllerArgs) -> Result<&Path> {
     }
 }
 
+/// The scenarios of `--scenarios FILE`, or the built-in paper shapes without it, with a name of
+/// where they came from for messages.
+pub fn scenarios(file: Option<&Path>) -> Result<(Vec<eval::FlightTask>, String)> {
+    match file {
+        None => Ok((eval::paper_shapes(), "data/scenarios/paper_shapes.json".to_string())),
+        Some(f) => {
+            let text = std::fs::read_to_string(f)
+                .with_context(|| format!("--scenarios: cannot read the scenarios file {}", f.display()))?;
+            let all = eval::parse_scenarios(&text).with_context(|| format!("--scenarios {}", f.display()))?;
+            Ok((all, f.display().to_string()))
+        }
+    }
+}
+
 /// Simulator steps per control step, and a factory of fresh controllers.
 pub type Factory = Box<dyn Fn() -> Result<Box<dyn Controller>, EvalError> + Sync>;
 
@@ -131,14 +145,11 @@ pub fn factory(cfg: &Config, args: &ControllerArgs) -> Result<(usize, Factory)> 
             let (_, f_max) = nominal.motor_thrust_range_n();
             let map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / nominal.mass_kg, cfg.sim.gravity_mps2)?;
             let radius = cfg.eval.waypoint_switch_radius_m;
-            let frame = cfg.task.obs_frame;
-            let integral = cfg.task.obs_integral.clone();
-            eval::PolicyController::new(policy.clone(), map, frame, integral.clone(), radius)?;
+            eval::PolicyController::new(policy.clone(), map, radius)?;
             Ok((
                 cfg.task.substeps,
                 Box::new(move || {
-                    Ok(Box::new(eval::PolicyController::new(policy.clone(), map, frame, integral.clone(), radius)?)
-                        as Box<dyn Controller>)
+                    Ok(Box::new(eval::PolicyController::new(policy.clone(), map, radius)?) as Box<dyn Controller>)
                 }),
             ))
         }

@@ -103,7 +103,7 @@ impl Deployment {
         config: &Config,
         vehicle: &sim::VehicleParams,
     ) -> Result<Self> {
-        let od = config.task.obs_dim();
+        let od = task::OBS_DIM;
         if policy.obs_dim() != od || policy.act_dim() != task::ACT_DIM {
             bail!(
                 "the policy maps {} observations to {} actions; its config's task (and the export) needs {} → {}",
@@ -133,9 +133,7 @@ impl Deployment {
             action_max,
             metadata: Vec::new(),
         };
-        let obs_layout: Vec<serde_json::Value> = config
-            .task
-            .obs_layout()
+        let obs_layout: Vec<serde_json::Value> = task::OBS_LAYOUT
             .iter()
             .map(|(name, start, len, unit)| serde_json::json!({"name": name, "start": start, "len": len, "unit": unit}))
             .collect();
@@ -161,19 +159,13 @@ impl Deployment {
             ("aerodash.obs_layout", serde_json::Value::Array(obs_layout).to_string()),
             (
                 "aerodash.obs_frame",
-                match config.task.obs_frame {
-                    task::ObsFrame::World => "world: vel, rotation and position blocks in the world frame as in aerodash.obs_layout".to_string(),
-                    task::ObsFrame::Heading => "heading: vel, rotation and position blocks turned into the heading frame, \
-                         v_h = Rz(psi)^T v, R_h = Rz(psi)^T R, p_h = Rz(psi)^T (p - p_goal) with psi = 2 atan2(q_z, q_w) \
-                         of the body-to-world quaternion [w, x, y, z] (docs/TASK.md)"
-                        .to_string(),
-                },
+                "world: vel, rotation and position blocks in the world frame as in aerodash.obs_layout".to_string(),
             ),
             ("aerodash.action_layout", serde_json::Value::Array(action_layout).to_string()),
             (
                 "aerodash.action_map",
                 serde_json::json!({
-                    "thrust_map": map.thrust_map,
+                    "thrust_map": "linear",
                     "thrust_min_mps2": map.thrust_min_mps2,
                     "thrust_hover_mps2": map.thrust_hover_mps2,
                     "thrust_max_mps2": map.thrust_max_mps2,
@@ -201,22 +193,6 @@ impl Deployment {
             ("aerodash.producer", format!("aerodash {}", env!("CARGO_PKG_VERSION"))),
         ];
         d.metadata = meta.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
-        let oi = &config.task.obs_integral;
-        if oi.enabled() {
-            // The caller keeps the integral (docs/TASK.md, "Integral of the position error").
-            d.metadata.push((
-                "aerodash.obs_integral".to_string(),
-                serde_json::json!({
-                    "radius_m": oi.radius_m,
-                    "limit_m_s": oi.limit_m_s,
-                    "frame": oi.frame(config.task.obs_frame).name(),
-                    "rule": "obs[23..26] = I / limit_m_s, I = 0 at the start and at each new goal; after each control \
-                             period dt: I = clamp(I + (p - p_goal) dt, -limit_m_s, limit_m_s) per axis while |p - p_goal| < \
-                             radius_m, else I = 0 (world axes); observed in `frame` (heading: turned by Rz(psi)^T as in aerodash.obs_frame)",
-                })
-                .to_string(),
-            ));
-        }
         Ok(d)
     }
 
@@ -398,10 +374,7 @@ pub fn action_coefficients(map: &task::ActionMap) -> Result<Coefficients> {
     let g = map.thrust_hover_mps2;
     let (tmin, tmax) = (map.thrust_min_mps2, map.thrust_max_mps2);
     let r = map.rate_max_body_rad_s;
-    let (up, down) = match map.thrust_map {
-        task::ThrustMap::Linear => (tmax - g, tmax - g),
-        task::ThrustMap::Piecewise => (tmax - g, g - tmin),
-    };
+    let (up, down) = (tmax - g, tmax - g);
     let f = |v: [f64; 4]| v.map(|x| x as f32);
     let c = (
         f([up, r[0], r[1], r[2]]),

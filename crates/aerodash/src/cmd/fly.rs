@@ -14,12 +14,13 @@ pub struct FlyArgs {
     /// The flight's points "x,y,z;x,y,z;..." in metres: start first, goal last.
     #[arg(long, value_name = "POINTS", conflicts_with = "scenario", allow_hyphen_values = true)]
     pub waypoints: Option<String>,
-    /// A scenario id from --scenarios (e.g. line, zigzag, semicircle).
+    /// A scenario id: one of the paper's shapes (line, zigzag, semicircle), or one of --scenarios.
     #[arg(long, value_name = "ID")]
     pub scenario: Option<String>,
-    /// Scenario file ({"scenarios": [{"id", "waypoints"}]}).
-    #[arg(long, value_name = "FILE", default_value = "../shared/scenarios/paper_shapes.json")]
-    pub scenarios: PathBuf,
+    /// Scenario file ({"scenarios": [{"id", "waypoints"}]}); default: the paper's shapes
+    /// (data/scenarios/paper_shapes.json, built in).
+    #[arg(long, value_name = "FILE")]
+    pub scenarios: Option<PathBuf>,
     /// Start heading (yaw of the body x axis from world x) [rad]; default 0. The goal heading stays 0.
     #[arg(long, value_name = "RAD", default_value_t = 0.0, allow_hyphen_values = true)]
     pub start_heading: f64,
@@ -66,13 +67,11 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     let mut task = match (&args.waypoints, &args.scenario) {
         (Some(w), _) => eval::from_waypoints("flight", &parse_points(w)?)?,
         (None, Some(id)) => {
-            let text = std::fs::read_to_string(&args.scenarios)
-                .with_context(|| format!("cannot read the scenarios file {}", args.scenarios.display()))?;
-            let all = eval::parse_scenarios(&text).with_context(|| format!("{}", args.scenarios.display()))?;
+            let (all, source) = super::common::scenarios(args.scenarios.as_deref())?;
             let ids: Vec<String> = all.iter().map(|t| t.id.clone()).collect();
             all.into_iter()
                 .find(|t| &t.id == id)
-                .with_context(|| format!("--scenario `{id}` is not in {} (it has {ids:?})", args.scenarios.display()))?
+                .with_context(|| format!("--scenario `{id}` is not in {source} (it has {ids:?})"))?
         }
         (None, None) => bail!("give --waypoints \"x,y,z;...\" or --scenario ID"),
     };

@@ -50,7 +50,7 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
     let nominal = cfg.sim.resolve_vehicle().context("sim.vehicle")?;
     let (_, f_max) = nominal.motor_thrust_range_n();
     let action_map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / nominal.mass_kg, cfg.sim.gravity_mps2)?;
-    let od = cfg.task.obs_dim();
+    let od = task::OBS_DIM;
     if policy.obs_dim() != od || policy.act_dim() != task::ACT_DIM {
         bail!(
             "the initial policy maps {} observations to {} actions; its config's task needs {od} → {}",
@@ -73,8 +73,6 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
         mpc_cfg: &cfg.mpc,
         mpc_model: eval::mpc_model_for(&nominal, &cfg.mpc.model, cfg.sim.gravity_mps2),
         action_map,
-        obs_frame: cfg.task.obs_frame,
-        obs_integral: cfg.task.obs_integral.clone(),
         substeps: cfg.task.substeps,
         randomize_dynamics: ic.randomize_dynamics,
     };
@@ -105,10 +103,9 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
         let (mut success, mut arrived, mut med, mut p90, mut err) = (f64::NAN, f64::NAN, None, None, f64::NAN);
         if ic.eval_flights > 0 {
             let p = Arc::new(policy.clone());
-            let (frame, integral, radius) =
-                (cfg.task.obs_frame, cfg.task.obs_integral.clone(), cfg.eval.waypoint_switch_radius_m);
+            let radius = cfg.eval.waypoint_switch_radius_m;
             let make = move || -> Result<Box<dyn eval::Controller>, eval::EvalError> {
-                Ok(Box::new(eval::PolicyController::new(p.clone(), action_map, frame, integral.clone(), radius)?))
+                Ok(Box::new(eval::PolicyController::new(p.clone(), action_map, radius)?))
             };
             let es = eval::EvalSetup {
                 sim_cfg: &cfg.sim,

@@ -1,6 +1,5 @@
 //! One module per subcommand.
 pub mod act;
-pub mod average;
 pub mod common;
 pub mod eval;
 pub mod export;

@@ -63,9 +63,10 @@ pub struct ReportArgs {
     /// Seed of the random tasks and randomised vehicles.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Scenario file with the paper shapes ({"scenarios": [{"id", "waypoints"}]}).
-    #[arg(long, value_name = "FILE", default_value = "../shared/scenarios/paper_shapes.json")]
-    pub scenarios: PathBuf,
+    /// Scenario file ({"scenarios": [{"id", "waypoints"}]}); default: the paper's shapes
+    /// (data/scenarios/paper_shapes.json, built in).
+    #[arg(long, value_name = "FILE")]
+    pub scenarios: Option<PathBuf>,
     /// Also write every figure as SVG.
     #[arg(long)]
     pub svg: bool,
@@ -231,11 +232,9 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
     };
     let ablation = args.ablation.as_deref().map(|d| read_run(d, "--ablation")).transpose()?;
 
-    let text = std::fs::read_to_string(&args.scenarios)
-        .with_context(|| format!("--scenarios: cannot read the scenarios file {}", args.scenarios.display()))?;
-    let shapes = eval::parse_scenarios(&text).with_context(|| format!("--scenarios {}", args.scenarios.display()))?;
+    let (shapes, shapes_source) = super::common::scenarios(args.scenarios.as_deref())?;
     if shapes.is_empty() {
-        bail!("--scenarios {}: no scenarios", args.scenarios.display());
+        bail!("--scenarios {shapes_source}: no scenarios");
     }
 
     let (pol_sub, pol_make) = factory(&cfg, &pol_args)?;
@@ -520,7 +519,7 @@ fn write_header(md: &mut String, command: &str, args: &ReportArgs, cfg: &Config,
         "- Policy: `{}`. Shapes: `{}`. Seed {}; random tasks: {} (robustness: the first {} of them), \
          starts uniform in ±{} m per axis, heading in ±π, goal hover at the origin.",
         args.policy.display(),
-        args.scenarios.display(),
+        args.scenarios.as_deref().map_or("data/scenarios/paper_shapes.json".to_string(), |p| p.display().to_string()),
         args.seed,
         s.gen_tasks,
         s.robust_tasks,

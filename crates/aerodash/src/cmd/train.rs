@@ -61,28 +61,13 @@ pub fn build_env(cfg: &Config) -> Result<Box<dyn ppo::VecEnv>> {
 }
 
 /// What a checkpoint's tensors and environment state are shaped by, which `--set` on `--resume`
-/// may not change: the environment, the network, the number of environments, the observation's
-/// frame (the network was trained on it, and its normaliser's statistics are in it) and its width
-/// (`task.obs_integral` on or off; its radius and limit may change).
+/// may not change: the environment, the network and the number of environments.
 fn refuse_shape_changes(stored: &Config, new: &Config) -> Result<()> {
     if stored.train.env != new.train.env {
         bail!("--set on --resume: train.env cannot change ({} → {})", stored.train.env, new.train.env);
     }
     if stored.ppo.num_envs != new.ppo.num_envs {
         bail!("--set on --resume: ppo.num_envs cannot change ({} → {})", stored.ppo.num_envs, new.ppo.num_envs);
-    }
-    if stored.task.obs_frame != new.task.obs_frame {
-        bail!(
-            "--set on --resume: task.obs_frame cannot change ({} → {})",
-            stored.task.obs_frame.name(),
-            new.task.obs_frame.name()
-        );
-    }
-    if stored.task.obs_integral.obs_dim() != new.task.obs_integral.obs_dim() {
-        bail!(
-            "--set on --resume: task.obs_integral cannot be turned on or off (the network observes {} values)",
-            stored.task.obs_dim()
-        );
     }
     let nn = |c: &Config| toml::to_string(&c.nn).unwrap_or_default();
     if nn(stored) != nn(new) {
