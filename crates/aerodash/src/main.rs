@@ -6,7 +6,6 @@
 
 mod bench;
 mod cmd;
-mod config;
 mod onnx;
 
 use anyhow::{Context, Result};
@@ -29,8 +28,8 @@ pub struct Global {
 
 impl Global {
     /// The resolved configuration tree.
-    pub fn config(&self) -> Result<config::Config> {
-        config::Config::load(self.config.as_deref(), &self.set)
+    pub fn config(&self) -> Result<setup::Config> {
+        Ok(setup::Config::load(self.config.as_deref(), &self.set)?)
     }
 }
 

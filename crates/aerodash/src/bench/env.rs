@@ -2,9 +2,9 @@
 //! no network (each step: action mapping, 10 simulator steps with the rate controller, PMM
 //! reference sampling, the reward terms, the observation, auto-resets with a PMM plan each).
 use super::{median, Figure};
-use crate::config::Config;
 use anyhow::Result;
 use ppo::{StepBuffers, VecEnv};
+use setup::Config;
 use std::time::Instant;
 
 fn measure(cfg: &Config, threads: usize, quick: bool) -> Result<f64> {

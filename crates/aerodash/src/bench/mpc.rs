@@ -11,9 +11,9 @@
 //! interleaved repetition by repetition so that both see the same machine load; the `mpc_cmp_*`
 //! keys give its figures and the ratio of the medians.
 use super::{median, Figure};
-use crate::config::Config;
 use anyhow::{Context, Result};
 use mpc::{bang_bang_line, fly_model_plant, MpcConfig, MpcState, Nmpc, QpSolver};
+use setup::Config;
 
 /// Figures of one solver over all repetitions.
 #[derive(Default)]

@@ -7,9 +7,9 @@
 //! the bench does not depend on that file). Each figure is the median over repetitions of one
 //! planning call; the multi-waypoint figure is the median over its problems' medians.
 use super::{median, Figure};
-use crate::config::Config;
 use anyhow::Result;
 use pmm::{plan, state_to_state, Limits};
+use setup::Config;
 use std::time::Instant;
 
 const CUBOID: &[[f64; 3]] =

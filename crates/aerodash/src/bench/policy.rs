@@ -11,9 +11,9 @@
 
 use super::{median, Figure};
 use crate::cmd::export::{reference_actions, sample_observations, Deployment};
-use crate::config::Config;
 use anyhow::Result;
 use rand::SeedableRng;
+use setup::Config;
 use std::hint::black_box;
 use std::time::Instant;
 

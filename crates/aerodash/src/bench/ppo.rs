@@ -7,11 +7,11 @@
 //! normalisation + actor + critic forward, in calls per second. Each figure is measured on a fresh
 //! rayon pool of 1 and of 2 threads; the two headline keys use the global pool (`--threads`).
 use super::{median, Figure};
-use crate::config::Config;
 use anyhow::{Context, Result};
 use ppo::learner::{Learner, LossCoefs, Minibatch};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
+use setup::Config;
 use std::time::Instant;
 
 const OBS_DIM: usize = 23;

@@ -6,10 +6,10 @@
 //! local rayon pools of 1 and 2 threads; the figure is the median over repetitions.
 
 use super::{median, Figure};
-use crate::config::Config;
 use anyhow::{Context, Result};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
+use setup::Config;
 use sim::{Batch, Ctbr, Quadrotor, State};
 use std::time::Instant;
 

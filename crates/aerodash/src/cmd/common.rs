@@ -1,9 +1,9 @@
 //! What `fly` and `eval` share: choosing and building a controller, loading a policy directory.
 
-use crate::config::Config;
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use eval::{Controller, EvalError};
+use setup::Config;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -52,7 +52,7 @@ pub struct ControllerArgs {
 pub fn resolve_config(global: &Global, args: &ControllerArgs) -> Result<Config> {
     if args.controller == ControllerKind::Policy && global.config.is_none() {
         if let Some(path) = training_config_of(policy_dir(args)?) {
-            return Config::load(Some(&path), &global.set);
+            return Ok(Config::load(Some(&path), &global.set)?);
         }
     }
     global.config()

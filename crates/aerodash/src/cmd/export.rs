@@ -19,11 +19,11 @@
 //! safetensors) and compared with the `nn` forward pass + `task::ActionMap` on 64 observations.
 
 use super::common::{load_policy, LoadedPolicy};
-use crate::config::Config;
 use crate::onnx;
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use rand::{RngExt, SeedableRng};
+use setup::Config;
 use std::path::PathBuf;
 
 /// Output format of `aerodash export`.

@@ -6,10 +6,10 @@
 //! table used), `imitate.csv` (one row per round) and `rounds/policy_R.safetensors`.
 
 use super::common::{load_weights, training_config_of};
-use crate::config::Config;
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
+use setup::Config;
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;

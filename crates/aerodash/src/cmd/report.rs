@@ -18,12 +18,12 @@
 //! command line it quotes.
 
 use super::common::{factory, resolve_config, ControllerArgs, ControllerKind, Factory};
-use crate::config::Config;
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use eval::{FlightResult, FlightTask, LogRow, Perturbation, Summary, TrainingMetrics};
 use rayon::prelude::*;
 use serde::Serialize;
+use setup::Config;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -7,9 +7,9 @@
 //! replaces `config.resolved.toml` and each `--set` is logged in `RUN_DIR/amendments.log` with the
 //! iteration it took effect at. The network, `ppo.num_envs` and `train.env` cannot change.
 //! Ctrl-C stops after the current iteration, with a checkpoint.
-use crate::config::Config;
 use crate::Global;
 use anyhow::{bail, Context, Result};
+use setup::Config;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -35,29 +35,6 @@ pub struct TrainArgs {
     /// to the plots or for a copied run.
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "resume", "until_steps"])]
     pub replot: Option<PathBuf>,
-}
-
-/// The environment `cfg.train.env` names, with `cfg.ppo.num_envs` copies.
-pub fn build_env(cfg: &Config) -> Result<Box<dyn ppo::VecEnv>> {
-    match cfg.train.env.as_str() {
-        "pointmass" => Ok(Box::new(
-            ppo::envs::PointMassEnv::new(cfg.ppo.pointmass.clone(), cfg.ppo.num_envs, cfg.ppo.seed)
-                .context("building the point-mass environment")?,
-        )),
-        "quadrotor" => {
-            // The environments' random streams derive from both seeds, so `--set ppo.seed=N`
-            // alone gives an independent run.
-            let mut task_cfg = cfg.task.clone();
-            task_cfg.seed = task_cfg.seed ^ cfg.ppo.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-            let limits = pmm::Limits::from_config(&cfg.pmm);
-            limits.validate().context("[pmm] limits of the PMM reference")?;
-            Ok(Box::new(
-                task::QuadEnv::new(cfg.ppo.num_envs, &task_cfg, &cfg.sim, limits)
-                    .context("building the quadrotor environment")?,
-            ))
-        }
-        other => bail!("train.env: unknown environment `{other}` (known: pointmass, quadrotor)"),
-    }
 }
 
 /// What a checkpoint's tensors and environment state are shaped by, which `--set` on `--resume`
@@ -123,20 +100,20 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
         let text = ppo::Trainer::checkpoint_config(dir)
             .with_context(|| format!("cannot read the checkpoint in {}", dir.display()))?;
         let table: toml::Table = text.parse().context("the checkpoint's stored config is not valid TOML")?;
-        let stored = Config::from_table(table.clone()).context("the checkpoint's stored config")?;
+        let stored = Config::from_table(table.clone(), "the checkpoint's stored config")?;
         let (cfg, amended) = if global.set.is_empty() {
             (stored, None)
         } else {
             let mut table = table;
             for item in &global.set {
-                crate::config::apply_override(&mut table, item)?;
+                setup::apply_override(&mut table, item)?;
             }
-            let cfg = Config::from_table(table).context("the checkpoint's config amended by --set")?;
+            let cfg = Config::from_table(table, "the checkpoint's config amended by --set")?;
             refuse_shape_changes(&stored, &cfg)?;
             let text = cfg.to_toml()?;
             (cfg.clone(), Some((cfg.ppo.clone(), text)))
         };
-        let env = build_env(&cfg)?;
+        let env = setup::build_env(&cfg)?;
         let was_amended = amended.is_some();
         let t = ppo::Trainer::resume_amended(dir, env, amended)
             .with_context(|| format!("cannot resume {}", dir.display()))?;
@@ -152,7 +129,7 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
                 std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
             PathBuf::from(format!("runs/{}-{secs}", cfg.train.env))
         });
-        let env = build_env(&cfg)?;
+        let env = setup::build_env(&cfg)?;
         let t = ppo::Trainer::new(cfg.ppo.clone(), cfg.nn.clone(), env, &out, &cfg.to_toml()?)
             .with_context(|| format!("cannot start a run in {}", out.display()))?;
         eprintln!("training `{}` into {}", cfg.train.env, out.display());

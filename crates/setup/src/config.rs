@@ -6,9 +6,14 @@
 //! keys, and the error names the full path of the offending key. The resolved tree is written next
 //! to every run's output (`config.resolved.toml`).
 
-use anyhow::{bail, Context, Result};
+use crate::SetupError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The name of the resolved config written into run, policy and report directories.
+pub const RESOLVED_FILE: &str = "config.resolved.toml";
+
+type Result<T> = std::result::Result<T, SetupError>;
 
 /// The whole configuration tree. Each field is one crate's section.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -54,9 +59,9 @@ impl Config {
         let mut table: toml::Table = match file {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("cannot read config file {}", path.display()))?;
+                    .map_err(|source| SetupError::Read { path: path.to_path_buf(), source })?;
                 text.parse::<toml::Table>()
-                    .with_context(|| format!("malformed TOML in config file {}", path.display()))?
+                    .map_err(|source| SetupError::Toml { what: format!("config file {}", path.display()), source })?
             }
             None => toml::Table::new(),
         };
@@ -67,29 +72,37 @@ impl Config {
             Some(p) => format!("config file {} with overrides", p.display()),
             None => "defaults with overrides".to_string(),
         };
-        Self::from_table(table).with_context(|| format!("invalid configuration ({source})"))
+        Self::from_table(table, &source)
     }
 
-    /// Deserialises a TOML table, naming the full key path of any error.
-    pub fn from_table(table: toml::Table) -> Result<Self> {
+    /// Parses a stored config's text (a checkpoint's, a policy's), naming `what` in errors.
+    pub fn from_text(text: &str, what: &str) -> Result<Self> {
+        let table =
+            text.parse::<toml::Table>().map_err(|source| SetupError::Toml { what: what.to_string(), source })?;
+        Self::from_table(table, what)
+    }
+
+    /// Deserialises a TOML table, naming the full key path of any error and `source_name`, where
+    /// the table came from.
+    pub fn from_table(table: toml::Table, source_name: &str) -> Result<Self> {
         let value = toml::Value::Table(table);
-        let cfg: Config = serde_path_to_error::deserialize(value).map_err(|e| {
-            let path = e.path().to_string();
-            anyhow::anyhow!("at key `{}`: {}", path, e.into_inner())
-        })?;
-        Ok(cfg)
+        serde_path_to_error::deserialize(value).map_err(|e| SetupError::Invalid {
+            source_name: source_name.to_string(),
+            key: e.path().to_string(),
+            message: e.into_inner().to_string(),
+        })
     }
 
     /// The resolved tree as TOML text.
     pub fn to_toml(&self) -> Result<String> {
-        toml::to_string_pretty(self).context("cannot serialise the resolved config")
+        toml::to_string_pretty(self).map_err(SetupError::Serialise)
     }
 
-    /// Writes `config.resolved.toml` into `dir` (created if needed).
+    /// Writes [`RESOLVED_FILE`] into `dir` (created if needed).
     pub fn write_resolved(&self, dir: &Path) -> Result<()> {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create output directory {}", dir.display()))?;
-        let path = dir.join("config.resolved.toml");
-        std::fs::write(&path, self.to_toml()?).with_context(|| format!("cannot write {}", path.display()))
+        std::fs::create_dir_all(dir).map_err(|source| SetupError::Write { path: dir.to_path_buf(), source })?;
+        let path = dir.join(RESOLVED_FILE);
+        std::fs::write(&path, self.to_toml()?).map_err(|source| SetupError::Write { path, source })
     }
 
     /// Writes the resolved tree beside the output file `out`, as `STEM.config.resolved.toml`
@@ -100,19 +113,20 @@ impl Config {
     pub fn write_resolved_beside(&self, out: &Path) -> Result<()> {
         let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
         let path = out.with_file_name(format!("{stem}.config.resolved.toml"));
-        std::fs::write(&path, self.to_toml()?).with_context(|| format!("cannot write {}", path.display()))
+        std::fs::write(&path, self.to_toml()?).map_err(|source| SetupError::Write { path, source })
     }
 }
 
 /// Applies one `a.b.c=value` override. The value is read as a TOML value (number, bool, string in
 /// quotes, array, inline table); anything that does not parse as one is taken as a bare string.
 pub fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
+    let bad = |reason: String| SetupError::Override { item: item.to_string(), reason };
     let Some((key, raw)) = item.split_once('=') else {
-        bail!("--set expects key.path=value, got `{item}`");
+        return Err(bad("expected key.path=value".into()));
     };
     let key = key.trim();
     if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
-        bail!("--set: empty key segment in `{key}`");
+        return Err(bad(format!("empty key segment in `{key}`")));
     }
     let raw = raw.trim();
     let value: toml::Value = match format!("v = {raw}").parse::<toml::Table>() {
@@ -129,7 +143,7 @@ pub fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
         let entry = cur.entry((*part).to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
         cur = match entry {
             toml::Value::Table(t) => t,
-            _ => bail!("--set {key}: `{}` is not a table", parts[..=i].join(".")),
+            _ => return Err(bad(format!("`{}` is not a table", parts[..=i].join(".")))),
         };
     }
     Ok(())
@@ -142,10 +156,10 @@ mod tests {
     #[test]
     fn unknown_key_is_named() {
         let err = Config::load(None, &["sim.no_such_key=1".into()]).unwrap_err();
-        let msg = format!("{err:#}");
-        assert!(msg.contains("no_such_key"), "{msg}");
+        let msg = err.to_string();
+        assert!(msg.contains("sim.no_such_key"), "{msg}");
         let err = Config::load(None, &["nosection.x=1".into()]).unwrap_err();
-        assert!(format!("{err:#}").contains("nosection"));
+        assert!(err.to_string().contains("nosection"));
     }
 
     #[test]
@@ -175,7 +189,7 @@ mod tests {
     fn defaults_round_trip() {
         let cfg = Config::default();
         let text = cfg.to_toml().unwrap();
-        let back = Config::from_table(text.parse().unwrap()).unwrap();
+        let back = Config::from_text(&text, "test").unwrap();
         assert_eq!(cfg, back);
     }
 }

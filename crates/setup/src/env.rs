@@ -1,0 +1,42 @@
+//! From a resolved config to the training environment.
+
+use crate::{Config, SetupError};
+
+/// The environment `cfg.train.env` names, with `cfg.ppo.num_envs` copies.
+///
+/// For the quadrotor, the environments' random streams derive from both `task.seed` and
+/// `ppo.seed`, so `--set ppo.seed=N` alone gives an independent run.
+pub fn build_env(cfg: &Config) -> Result<Box<dyn ppo::VecEnv>, SetupError> {
+    match cfg.train.env.as_str() {
+        "pointmass" => Ok(Box::new(
+            ppo::envs::PointMassEnv::new(cfg.ppo.pointmass.clone(), cfg.ppo.num_envs, cfg.ppo.seed)
+                .map_err(SetupError::Ppo)?,
+        )),
+        "quadrotor" => {
+            let mut task_cfg = cfg.task.clone();
+            task_cfg.seed ^= cfg.ppo.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            let limits = pmm::Limits::from_config(&cfg.pmm);
+            limits.validate().map_err(SetupError::Pmm)?;
+            Ok(Box::new(task::QuadEnv::new(cfg.ppo.num_envs, &task_cfg, &cfg.sim, limits).map_err(SetupError::Task)?))
+        }
+        other => Err(SetupError::UnknownEnv(other.to_string())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builds_each_environment_and_names_an_unknown_one() {
+        let mut cfg = Config::default();
+        cfg.ppo.num_envs = 3;
+        assert_eq!(build_env(&cfg).unwrap().num_envs(), 3);
+        cfg.train.env = "quadrotor".into();
+        let env = build_env(&cfg).unwrap();
+        assert_eq!((env.num_envs(), env.obs_dim(), env.act_dim()), (3, task::OBS_DIM, task::ACT_DIM));
+        cfg.train.env = "boat".into();
+        let e = build_env(&cfg).err().unwrap().to_string();
+        assert!(e.contains("train.env") && e.contains("boat"), "{e}");
+    }
+}
