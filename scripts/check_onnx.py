@@ -29,7 +29,7 @@ TOLERANCE_COMPRESSED = 1e-4
 
 
 def random_observations(rows: int, seed: int, width: int = 23) -> np.ndarray:
-    """`width` 23, or 26 for a policy with task.obs_integral (23..26: the integral / its clamp)."""
+    """`rows` plausible raw observations of `width` values (the 23 of docs/TASK.md)."""
     rng = np.random.default_rng(seed)
     obs = np.zeros((rows, width), dtype=np.float32)
     obs[:, 0:3] = rng.uniform(-20, 20, (rows, 3))  # vel_world, m/s
@@ -93,17 +93,14 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
         if outputs != ["action", "action_normalised"]:
             failures.append(f"outputs {outputs}: expected action, action_normalised")
         meta = sess.get_modelmeta().custom_metadata_map
-        for key in ["aerodash.obs_layout", "aerodash.action_layout", "aerodash.vehicle", "aerodash.action_map"]:
+        for key in ["aerodash.obs_layout", "aerodash.action_layout", "aerodash.vehicle", "aerodash.action_map",
+                    "aerodash_bundle"]:
             if key not in meta:
                 failures.append(f"metadata {key} missing")
             else:
                 json.loads(meta[key])
         if "aerodash.obs_frame" not in meta:
             failures.append("metadata aerodash.obs_frame missing")
-        if (width == 26) != ("aerodash.obs_integral" in meta):
-            failures.append(f"{width} inputs but metadata aerodash.obs_integral {'missing' if width == 26 else 'present'}")
-        elif width == 26:
-            json.loads(meta["aerodash.obs_integral"])
         action, normalised = sess.run(None, {"obs": obs})
         if np.abs(normalised).max() > 1:
             failures.append("action_normalised leaves [-1, 1]")

@@ -6,7 +6,6 @@
 
 mod bench;
 mod cmd;
-mod onnx;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};

@@ -71,7 +71,6 @@ fn make_policy(
         (0..23 * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % 23) as f32) + (i % 7) as f32).collect();
     obs_norm.update(&data, 200);
     let policy = nn::GaussianPolicy { actor, log_std: vec![-0.5; 4], obs_norm };
-    policy.save(&dir.join("policy.safetensors")).unwrap();
     let c = action_config(high_floor);
     let toml = format!(
         "[nn]\nactivation = \"{}\"\n\n[task.action]\nthrust_min_mps2 = {:?}\nthrust_max_mps2 = {:?}\nrate_max_body_rad_s = {:?}\n",
@@ -81,7 +80,17 @@ fn make_policy(
         c.rate_max_body_rad_s,
     );
     std::fs::write(dir.join("config.resolved.toml"), toml).unwrap();
+    save_bundle(dir, &policy);
     policy
+}
+
+/// Saves `policy` into `dir` as a policy bundle described by `dir/config.resolved.toml` (the
+/// defaults where there is none), as training writes it.
+fn save_bundle(dir: &Path, policy: &nn::GaussianPolicy) {
+    let cfg_file = dir.join("config.resolved.toml");
+    let cfg = setup::Config::load(cfg_file.is_file().then_some(cfg_file.as_path()), &[]).unwrap();
+    let spec = task::BundleSpec::for_training(&cfg.task, &cfg.sim).unwrap();
+    task::PolicyBundle { policy: policy.clone(), spec }.save(&dir.join("policy.safetensors")).unwrap();
 }
 
 /// `rows` observations: most within ±3σ of the normaliser's mean, every 8th far outside (so the
@@ -341,17 +350,28 @@ fn bad_input_is_refused_naming_the_row_column_or_field() {
     let small = temp_dir("bad_input_shape");
     let mut actor = nn::Mlp::new(&[5, 4, 4], nn::Activation::Relu).unwrap();
     actor.params.iter_mut().for_each(|p| *p = 0.1);
-    nn::GaussianPolicy { actor, log_std: vec![0.0; 4], obs_norm: nn::RunningNorm::new(5, 5.0) }
-        .save(&small.join("policy.safetensors"))
-        .unwrap();
-    let out = aerodash()
-        .args(["export", "--format", "onnx", "--out"])
-        .arg(small.join("x.onnx"))
-        .arg("--policy")
-        .arg(&small)
-        .output()
-        .unwrap();
-    assert!(!out.status.success() && stderr(&out).contains("5 observations"), "{}", stderr(&out));
+    let narrow = nn::GaussianPolicy { actor, log_std: vec![0.0; 4], obs_norm: nn::RunningNorm::new(5, 5.0) };
+    let export_small = || {
+        aerodash()
+            .args(["export", "--format", "onnx", "--out"])
+            .arg(small.join("x.onnx"))
+            .arg("--policy")
+            .arg(&small)
+            .output()
+            .unwrap()
+    };
+    // A bare network file does not say what its inputs are: refused.
+    narrow.save(&small.join("policy.safetensors")).unwrap();
+    let out = export_small();
+    assert!(!out.status.success() && stderr(&out).contains("no `aerodash_bundle`"), "{}", stderr(&out));
+    // A bundle whose network does not take the 23 observations it describes: refused.
+    save_bundle(&small, &narrow);
+    let out = export_small();
+    assert!(
+        !out.status.success() && stderr(&out).contains("network widths") && stderr(&out).contains("5 → 4"),
+        "{}",
+        stderr(&out)
+    );
     let out = aerodash()
         .args(["export", "--format", "safetensors", "--set", "task.action.thrust_max_mps2=5", "--out"])
         .arg(dir.join("x.safetensors"))
@@ -461,7 +481,7 @@ fn compressed_observations_give_the_same_commands_through_every_runtime() {
     let data: Vec<f32> = (0..23 * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % 23) as f32)).collect();
     norm.update(&data, 200);
     policy.obs_norm = norm;
-    policy.save(&dir.join("policy.safetensors")).unwrap();
+    save_bundle(&dir, &policy);
     let (model, deploy) = (dir.join("p.onnx"), dir.join("p.safetensors"));
     export(&dir, "onnx", &model);
     export(&dir, "safetensors", &deploy);

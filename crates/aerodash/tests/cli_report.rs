@@ -30,9 +30,18 @@ fn make_policy(dir: &Path) {
     let mut actor = nn::Mlp::new(&[23, 16, 16, 4], nn::Activation::Tanh).unwrap();
     actor.init_orthogonal(2f64.sqrt(), 0.01, &mut rng);
     let policy = nn::GaussianPolicy { actor, log_std: vec![-0.5; 4], obs_norm: nn::RunningNorm::new(23, 5.0) };
-    policy.save(&dir.join("policy.safetensors")).unwrap();
     std::fs::write(dir.join("config.resolved.toml"), "[nn]\nactivation = \"tanh\"\n").unwrap();
+    save_bundle(dir, &policy);
     write_metrics(dir, &[(100.0, -5.0, 80.0, 0.0), (200.0, -3.0, 120.0, 1.0)]);
+}
+
+/// Saves `policy` into `dir` as a policy bundle described by `dir/config.resolved.toml` (the
+/// defaults where there is none), as training writes it.
+fn save_bundle(dir: &Path, policy: &nn::GaussianPolicy) {
+    let cfg_file = dir.join("config.resolved.toml");
+    let cfg = setup::Config::load(cfg_file.is_file().then_some(cfg_file.as_path()), &[]).unwrap();
+    let spec = task::BundleSpec::for_training(&cfg.task, &cfg.sim).unwrap();
+    task::PolicyBundle { policy: policy.clone(), spec }.save(&dir.join("policy.safetensors")).unwrap();
 }
 
 fn write_metrics(dir: &Path, rows: &[(f64, f64, f64, f64)]) {

@@ -94,6 +94,16 @@ impl GaussianPolicy {
         self.to_writer()?.write(path)
     }
 
+    /// [`GaussianPolicy::save`] with extra string metadata entries in the file's header (e.g. what
+    /// the network's inputs and outputs mean, written by the crate that knows it).
+    pub fn save_with_metadata(&self, path: &Path, metadata: &[(String, String)]) -> Result<(), NnError> {
+        let mut w = self.to_writer()?;
+        for (k, v) in metadata {
+            w.metadata.insert(k.clone(), v.clone());
+        }
+        w.write(path)
+    }
+
     /// Reads a file written by [`GaussianPolicy::save`], checking every shape against the header.
     pub fn load(path: &Path) -> Result<Self, NnError> {
         let r = TensorReader::open(path)?;

@@ -1,13 +1,19 @@
 //! `setup`: the one configuration tree of Aerodash ([`Config`]) and the wiring from a resolved
 //! config to the objects it describes: the training environment ([`build_env`]) that `ppo`'s
-//! trainer runs. The command-line tool and the end-to-end tests go through these functions, so a
+//! trainer runs, the controllers that fly evaluations ([`controller_factory`]) and a policy with
+//! the config it flies under ([`load_policy`]). The command-line tool and the end-to-end tests go through these functions, so a
 //! run in a test is built exactly as `aerodash train` builds it.
 
 mod config;
 mod env;
+mod flight;
 
 pub use config::{apply_override, Config, TrainSection, RESOLVED_FILE};
 pub use env::build_env;
+pub use flight::{
+    controller_factory, load_policy, policy_config, policy_file, training_config_of, ControllerChoice, ControllerKind,
+    Factory, LoadedPolicy,
+};
 
 use std::path::PathBuf;
 
@@ -74,4 +80,39 @@ pub enum SetupError {
     /// The PPO crate rejected its configuration.
     #[error("building the point-mass environment")]
     Ppo(#[source] ppo::PpoError),
+    /// The simulator rejected its configuration.
+    #[error("[sim]")]
+    Sim(#[source] sim::SimError),
+    /// The NMPC rejected its configuration.
+    #[error("[mpc]")]
+    Mpc(#[source] mpc::MpcError),
+    /// The evaluation settings or a controller are invalid.
+    #[error("evaluation")]
+    Eval(#[source] eval::EvalError),
+    /// A policy file could not be used.
+    #[error("policy")]
+    Bundle(#[source] task::BundleError),
+    /// No policy at the path given.
+    #[error("--policy {0}: no such file or directory")]
+    NoPolicy(PathBuf),
+    /// The config would fly a policy otherwise than it was trained.
+    #[error("{path}: {what}: the policy was trained with {file}, the config gives {config}")]
+    PolicyMismatch {
+        /// The policy file.
+        path: PathBuf,
+        /// Which setting.
+        what: &'static str,
+        /// The policy file's value.
+        file: String,
+        /// The config's value.
+        config: String,
+    },
+    /// A command-line argument is invalid.
+    #[error("{flag}: {reason}")]
+    Argument {
+        /// The flag.
+        flag: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
 }

@@ -130,9 +130,7 @@ impl QuadEnv {
             return Err(TaskError::Invalid { field: "ppo.num_envs", reason: "must be ≥ 1".into() });
         }
         let nominal = sim_cfg.resolve_vehicle()?;
-        let g = sim_cfg.gravity_mps2;
-        let (_, f_max) = nominal.motor_thrust_range_n();
-        let action_map = ActionMap::new(&cfg.action, 4.0 * f_max / nominal.mass_kg, g)?;
+        let action_map = crate::action_map_for(&cfg.action, &nominal)?;
         let max_steps = ((cfg.episode_s / (sim_cfg.dt_s * cfg.substeps as f64)).round() as u32).max(1);
         let quad = sim_cfg.make_quadrotor(cfg.goal_world)?;
         let slots = (0..num_envs)

@@ -13,12 +13,14 @@
 //! Choices where the paper is silent or ambiguous are listed, with reasons, in `docs/TASK.md`.
 
 pub mod action;
+pub mod bundle;
 pub mod curriculum;
 pub mod env;
 pub mod obs;
 pub mod reward;
 
 pub use action::{ActionConfig, ActionMap};
+pub use bundle::{BundleError, BundleSpec, PolicyBundle, BUNDLE_KEY};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use env::QuadEnv;
 pub use obs::{ObsFrame, ACT_DIM, OBS_DIM, OBS_LAYOUT};
@@ -38,6 +40,13 @@ pub enum TaskError {
     /// The PMM planner rejected the reference problem.
     #[error("PMM reference: {0}")]
     Pmm(#[from] pmm::PmmError),
+}
+
+/// The action map of `cfg` for `vehicle` (its maximum mass-normalised thrust `4 f_max / m` and its
+/// gravity): the map the training environment uses and a policy file carries.
+pub fn action_map_for(cfg: &ActionConfig, vehicle: &sim::VehicleParams) -> Result<ActionMap, TaskError> {
+    let (_, f_max) = vehicle.motor_thrust_range_n();
+    ActionMap::new(cfg, 4.0 * f_max / vehicle.mass_kg, vehicle.gravity_mps2)
 }
 
 /// How episodes start (the `[task.start]` table).

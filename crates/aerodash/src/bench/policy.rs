@@ -10,8 +10,8 @@
 //!   binary built with the `tract` feature).
 
 use super::{median, Figure};
-use crate::cmd::export::{reference_actions, sample_observations, Deployment};
 use anyhow::Result;
+use deploy::{reference_actions, sample_observations, Deployment};
 use rand::SeedableRng;
 use setup::Config;
 use std::hint::black_box;
@@ -55,10 +55,11 @@ fn time_per_call(samples: usize, reps: usize, mut f: impl FnMut(usize)) -> f64 {
 
 pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
     let policy = random_policy(cfg)?;
-    let vehicle = cfg.sim.resolve_vehicle()?;
-    let (_, f_max) = vehicle.motor_thrust_range_n();
-    let map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / vehicle.mass_kg, cfg.sim.gravity_mps2)?;
-    let dep = Deployment::new(&policy, &map, cfg, &vehicle)?;
+    let spec = task::BundleSpec::for_training(&cfg.task, &cfg.sim)?;
+    let map = spec.action_map;
+    let bundle = task::PolicyBundle { policy, spec };
+    let dep = Deployment::new(&bundle)?;
+    let policy = bundle.policy;
     let mut deployed = aerodash_policy::Policy::from_bytes(&dep.to_safetensors()?)?;
     let obs = sample_observations(&policy, N_OBS, 5);
     let row = |i: usize| &obs[(i % N_OBS) * task::OBS_DIM..(i % N_OBS + 1) * task::OBS_DIM];

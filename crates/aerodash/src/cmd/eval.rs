@@ -70,7 +70,7 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
     let record = if args.plot_paths.is_some() { args.plot_n } else { 0 };
     let (results, paths) = eval::evaluate_recorded(&tasks, make.as_ref(), &setup, record)?;
     let summary = eval::summarize(&results);
-    let name = args.ctl.controller.name();
+    let name = args.ctl.kind().name();
     let doc = serde_json::json!({"controller": name, "results": results, "summary": summary});
     if let Some(dir) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

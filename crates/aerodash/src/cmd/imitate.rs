@@ -5,11 +5,10 @@
 //! `policy.safetensors`, `config.resolved.toml` (the initial policy's config with the `[imitate]`
 //! table used), `imitate.csv` (one row per round) and `rounds/policy_R.safetensors`.
 
-use super::common::{load_weights, training_config_of};
+use super::common::load_policy;
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
-use setup::Config;
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -38,18 +37,15 @@ fn round_seed(seed: u64, r: usize) -> u64 {
 const MEASURE_SEED: u64 = 999_999;
 
 pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
-    let cfg = match (&global.config, training_config_of(&args.init)) {
-        (None, Some(path)) => Config::load(Some(&path), &global.set)?,
-        _ => global.config()?,
-    };
+    let lp = load_policy(global, &args.init)?;
+    let cfg = lp.config.clone();
     let ic = cfg.imitate.clone();
     ic.validate()?;
     cfg.eval.validate()?;
     cfg.mpc.validate().context("[mpc]")?;
-    let mut policy = load_weights(&args.init)?;
+    let mut policy = lp.bundle.policy.clone();
     let nominal = cfg.sim.resolve_vehicle().context("sim.vehicle")?;
-    let (_, f_max) = nominal.motor_thrust_range_n();
-    let action_map = task::ActionMap::new(&cfg.task.action, 4.0 * f_max / nominal.mass_kg, cfg.sim.gravity_mps2)?;
+    let action_map = lp.bundle.spec.action_map;
     let od = task::OBS_DIM;
     if policy.obs_dim() != od || policy.act_dim() != task::ACT_DIM {
         bail!(
@@ -98,8 +94,9 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
         data.extend(&d);
         let lr = ic.lr(r);
         let loss = imitate::fit(&mut policy, &data, ic.epochs_per_round, ic.minibatch_size, lr, &mut adam, &mut rng);
-        policy.save(&args.out.join("rounds").join(format!("policy_{r}.safetensors")))?;
-        policy.save(&args.out.join("policy.safetensors"))?;
+        let bundle = task::PolicyBundle { policy: policy.clone(), spec: lp.bundle.spec.clone() };
+        bundle.save(&args.out.join("rounds").join(format!("policy_{r}.safetensors")))?;
+        bundle.save(&args.out.join("policy.safetensors"))?;
         let (mut success, mut arrived, mut med, mut p90, mut err) = (f64::NAN, f64::NAN, None, None, f64::NAN);
         if ic.eval_flights > 0 {
             let p = Arc::new(policy.clone());

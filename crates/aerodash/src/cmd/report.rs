@@ -17,13 +17,14 @@
 //! report (README.md, report.json) is the same for the same seed whatever `--threads` — except the
 //! command line it quotes.
 
-use super::common::{factory, resolve_config, ControllerArgs, ControllerKind, Factory};
+use super::common::{factory, resolve_config, ControllerArgs, ControllerFlag};
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use eval::{FlightResult, FlightTask, LogRow, Perturbation, Summary, TrainingMetrics};
 use rayon::prelude::*;
 use serde::Serialize;
 use setup::Config;
+use setup::Factory;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -180,7 +181,7 @@ struct Rollouts {
 /// `--config`), recording every path.
 fn rollouts(global: &Global, dir: &Path, n: usize, range_m: f64, seed: u64) -> Result<Rollouts> {
     let args =
-        ControllerArgs { controller: ControllerKind::Policy, policy: Some(dir.to_path_buf()), pmm_max_vel: None };
+        ControllerArgs { controller: ControllerFlag::Policy, policy: Some(dir.to_path_buf()), pmm_max_vel: None };
     let cfg = resolve_config(global, &args)?;
     let (substeps, make) = factory(&cfg, &args)?;
     let tasks = eval::random_tasks(n, range_m, seed);
@@ -215,8 +216,8 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
     }
     let sizes = Sizes::from_args(&args)?;
     let pol_args =
-        ControllerArgs { controller: ControllerKind::Policy, policy: Some(args.policy.clone()), pmm_max_vel: None };
-    let nmpc_args = ControllerArgs { controller: ControllerKind::Nmpc, policy: None, pmm_max_vel: None };
+        ControllerArgs { controller: ControllerFlag::Policy, policy: Some(args.policy.clone()), pmm_max_vel: None };
+    let nmpc_args = ControllerArgs { controller: ControllerFlag::Nmpc, policy: None, pmm_max_vel: None };
     let cfg = resolve_config(global, &pol_args)?;
 
     // Training runs: an explicit --main-run or --ablation must be readable; the default main run
@@ -408,7 +409,7 @@ fn fly_shapes(
         .into_par_iter()
         .map(|i| {
             let args =
-                ControllerArgs { controller: ControllerKind::Nmpc, policy: None, pmm_max_vel: Some(reduced[i].0) };
+                ControllerArgs { controller: ControllerFlag::Nmpc, policy: None, pmm_max_vel: Some(reduced[i].0) };
             let (sub, make) = factory(cfg, &args)?;
             fly_one(&shapes[i], (sub, &make), pmm_times[i])
         })

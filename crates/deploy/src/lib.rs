@@ -1,0 +1,51 @@
+//! `deploy`: a trained policy as files for flight software, and the runtimes that run them.
+//!
+//! - [`export`]: the [`Deployment`] of a [`task::PolicyBundle`] (network, normaliser, action map)
+//!   and its two formats, an ONNX model ([`onnx`], a hand-written encoder) and the safetensors file
+//!   of the no_std `policy` crate (`aerodash_policy`, the reader and C ABI). Both carry the
+//!   bundle's spec (observation layout and frame, vehicle, control period) in their metadata.
+//! - [`runtime`]: the same observations through our own forward pass, the `policy` crate or tract
+//!   (feature `tract`), for `aerodash act` and the read-back check after `aerodash export`.
+//!
+//! The contract for a caller is in docs/DEPLOYMENT.md.
+
+pub mod export;
+pub mod onnx;
+pub mod runtime;
+
+pub use export::{reference_actions, sample_observations, Deployment, ACTION_LAYOUT};
+pub use runtime::{crate_actions, tract_actions, Runtime, HAS_TRACT};
+
+use std::path::PathBuf;
+
+/// Errors of exporting and running policies.
+#[derive(Debug, thiserror::Error)]
+pub enum DeployError {
+    /// The input cannot be exported or run as given (the message names the place).
+    #[error("{0}")]
+    Invalid(String),
+    /// A file that is neither a policy directory, an ONNX model nor a safetensors file.
+    #[error("--policy {path}: neither a directory, an .onnx file nor a safetensors file")]
+    NotAPolicy {
+        /// The path given.
+        path: PathBuf,
+        /// Why it is not a safetensors file.
+        #[source]
+        source: nn::NnError,
+    },
+    /// Reading a file failed.
+    #[error("cannot read {path}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The network crate failed (serialising a file).
+    #[error("network")]
+    Nn(#[from] nn::NnError),
+    /// The `policy` crate refused a deployment file or an observation.
+    #[error("the policy crate")]
+    PolicyCrate(#[source] aerodash_policy::PolicyError),
+}
