@@ -46,8 +46,6 @@ def random_observations(rows: int, seed: int, width: int = 23) -> np.ndarray:
     obs[:, 15:18] = rng.uniform(-6, 6, (rows, 3))  # omega_body, rad/s
     obs[:, 18] = rng.uniform(-np.pi, np.pi, rows)  # heading_rel_goal, rad
     obs[:, 19:23] = rng.uniform(-1, 1, (rows, 4))  # prev_action
-    if width > 23:
-        obs[:, 23:width] = rng.uniform(-1, 1, (rows, width - 23))  # pos_err_integral, in [-1, 1]
     return obs
 
 
@@ -74,7 +72,7 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
         run([aerodash, "export", "--policy", policy, "--format", "onnx", "--out", model])
         sess = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
         width = sess.get_inputs()[0].shape[1]
-        width = width if width in (23, 26) else 23  # a wrong width is reported below
+        width = 23  # a wrong width is reported below
         obs = random_observations(rows, seed, width)
         csv = tmp / "obs.csv"
         np.savetxt(csv, obs, delimiter=",", fmt="%.9g", header=",".join(f"o{i}" for i in range(width)), comments="")
@@ -88,8 +86,8 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
         inputs = [(i.name, i.shape) for i in sess.get_inputs()]
         outputs = [o.name for o in sess.get_outputs()]
         failures = []
-        if [n for n, _ in inputs] != ["obs"] or inputs[0][1][1] not in (23, 26) or isinstance(inputs[0][1][0], int):
-            failures.append(f"inputs {inputs}: expected obs [batch, 23] (or 26) with a symbolic batch")
+        if [n for n, _ in inputs] != ["obs"] or inputs[0][1][1] != 23 or isinstance(inputs[0][1][0], int):
+            failures.append(f"inputs {inputs}: expected obs [batch, 23] with a symbolic batch")
         if outputs != ["action", "action_normalised"]:
             failures.append(f"outputs {outputs}: expected action, action_normalised")
         meta = sess.get_modelmeta().custom_metadata_map
