@@ -240,3 +240,42 @@ fn eval_two_random_tasks_writes_results_and_summary() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The README's "see it fly" commands, run from an empty directory with a copy of the shipped
+/// policy and nothing else beside it: the paper's shapes are built in, the policy directory says
+/// what its network means, and the plot is written.
+#[test]
+fn readme_flights_run_from_an_empty_directory() {
+    let dir = temp_dir("readme_fly");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    std::fs::create_dir_all(dir.join("policies/s2s")).unwrap();
+    for f in ["policy.safetensors", "config.resolved.toml"] {
+        std::fs::copy(root.join("policies/s2s").join(f), dir.join("policies/s2s").join(f)).unwrap();
+    }
+    let fly = |args: &[&str]| {
+        let out = aerodash().current_dir(&dir).args(args).output().expect("runs");
+        assert!(out.status.success(), "{args:?}: {}", stderr(&out));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let policy = fly(&[
+        "fly",
+        "--controller",
+        "policy",
+        "--policy",
+        "policies/s2s",
+        "--scenario",
+        "zigzag",
+        "--plot",
+        "zigzag.png",
+    ]);
+    assert!(policy.lines().any(|l| l.starts_with("success") && l.trim_end().ends_with("true")), "{policy}");
+    assert!(std::fs::metadata(dir.join("zigzag.png")).unwrap().len() > 10_000);
+    let nmpc = fly(&["fly", "--controller", "nmpc", "--scenario", "zigzag", "--plot", "zigzag_nmpc.png"]);
+    assert!(nmpc.lines().any(|l| l.starts_with("success") && l.trim_end().ends_with("true")), "{nmpc}");
+    let free = fly(&["fly", "--controller", "policy", "--policy", "policies/s2s", "--waypoints", "0,0,0;12,-4,3"]);
+    assert!(free.lines().any(|l| l.starts_with("success") && l.trim_end().ends_with("true")), "{free}");
+    let out =
+        aerodash().current_dir(&dir).args(["fly", "--controller", "nmpc", "--scenario", "loop"]).output().unwrap();
+    assert!(!out.status.success() && stderr(&out).contains("zigzag"), "{}", stderr(&out));
+    let _ = std::fs::remove_dir_all(&dir);
+}

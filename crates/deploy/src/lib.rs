@@ -9,6 +9,8 @@
 //!
 //! The contract for a caller is in docs/DEPLOYMENT.md.
 
+#![forbid(unsafe_code)]
+
 pub mod export;
 pub mod onnx;
 pub mod runtime;

@@ -17,6 +17,8 @@
 //! Definitions (arrival, duration, success, `pmm_time`) are in docs/EVALUATION.md, their constants
 //! in [`EvalConfig`] (the `[eval]` table).
 
+#![forbid(unsafe_code)]
+
 pub mod controller;
 pub mod flight;
 pub mod perturb;

@@ -18,7 +18,7 @@
 //! - **Mass** (× scale): the true mass; the rate controller keeps the nominal mass in its model
 //!   (the mass-normalised thrust command is turned into force with it, like a fixed thrust curve on
 //!   a real flight controller), and the NMPC's model keeps the nominal mass too. Inertia is not
-//!   changed (mass alone, as in the issue).
+//!   changed (mass alone).
 //!
 //! The controllers' own models (the NMPC's [`crate::mpc_model_for`], the policy's action map) are
 //! built by the caller from the *nominal* vehicle: only the simulated plant changes.
@@ -143,7 +143,7 @@ pub enum Perturbation {
 }
 
 impl Perturbation {
-    /// The set of the issue: motor time constant ±50 %, delays of 10, 20, 30 ms, rate-controller
+    /// The standard set: motor time constant ±50 %, delays of 10, 20, 30 ms, rate-controller
     /// gains ±30 %, mass ±30 %.
     pub fn standard_set() -> Vec<Perturbation> {
         use Perturbation::*;

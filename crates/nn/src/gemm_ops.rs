@@ -7,7 +7,7 @@
 //! where transposes are expressed through strides (no copy) and `gemm` picks its AVX2/NEON
 //! micro-kernel at run time. Both are always single-threaded (`Parallelism::None` for
 //! `gemm`) because the callers split batches into fixed row chunks across rayon workers, which was
-//! measured faster than threading one product (NOTES.md) and keeps results independent of the
+//! measured faster than threading one product (docs/BENCHMARKS.md) and keeps results independent of the
 //! thread count: each product is a pure function of its inputs.
 //!
 //! Measured (`cargo test --release -p nn -- --ignored gemm_rate --nocapture`, GFLOP per CPU-second,

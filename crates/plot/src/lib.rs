@@ -9,6 +9,8 @@
 //! DejaVu licence in `assets/DejaVuSans.LICENSE`) through plotters' pure-Rust `ab_glyph` backend, so
 //! no system font library is needed.
 
+#![forbid(unsafe_code)]
+
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -182,7 +184,7 @@ fn draw_line_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &LineCh
         // Dense, noisy series (training curves: thousands of iterations) are drawn 1 px wide:
         // plotters strokes wider lines with unlimited miter joins, and at the sharp turns of such
         // data the joins become spikes that run out of the chart, across the whole image
-        // (plotters issue #549, open; seen in reports/paper/fig2 and the runs' curves.png).
+        // (an open plotters bug, #549 upstream; seen in reports/paper/fig2 and the runs' curves.png).
         let width = if pts.len() > DENSE_POINTS { 1 } else { 2 };
         chart
             .draw_series(LineSeries::new(pts, col.stroke_width(width)))

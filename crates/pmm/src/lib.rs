@@ -35,6 +35,8 @@
 //! Sampling before the start gives the start state; at or after the end, the end state with zero
 //! acceleration (at rest when the end velocity is zero).
 
+#![forbid(unsafe_code)]
+
 pub mod axis;
 pub mod multi;
 pub mod segment;

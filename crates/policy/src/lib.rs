@@ -13,10 +13,10 @@
 //!    `task::action::sanitize` does) — this is the `action_normalised` the next observation's
 //!    `prev_action` block must carry;
 //! 4. action map: `phys = clamp(max(a,0)·scale_pos + min(a,0)·scale_neg + offset, min, max)`,
-//!    which covers both thrust maps of `task::action` — `linear`: `T = clamp(g + a0 (T_max − g),
-//!    T_min, T_max)` (`scale_pos = scale_neg`); `piecewise`: `a0 ∈ [−1,0] → [T_min, g]`,
-//!    `[0,1] → [g, T_max]` — for the collective mass-normalised thrust (m/s²), and
-//!    `ω_i = a_i·rate_max_i` for the body rates (rad/s).
+//!    which covers the thrust map of `task::action`, `T = clamp(g + a0 (T_max − g), T_min, T_max)`
+//!    (`scale_pos = scale_neg`; the two scales let a map with another slope below hover be
+//!    expressed too), for the collective mass-normalised thrust (m/s²), and `ω_i = a_i·rate_max_i`
+//!    for the body rates (rad/s).
 //!
 //! # File layout (safetensors, all tensors little-endian F32)
 //! | tensor | shape | meaning |

@@ -10,6 +10,8 @@
 //!   checkpoints, policy.safetensors), progress display, bit-exact resume.
 //! - [`PpoConfig`]: the `[ppo]` table, every hyperparameter documented with its unit.
 
+#![forbid(unsafe_code)]
+
 pub mod config;
 pub mod env;
 pub mod envs;

@@ -4,6 +4,8 @@
 //! the config it flies under ([`load_policy`]). The command-line tool and the end-to-end tests go through these functions, so a
 //! run in a test is built exactly as `aerodash train` builds it.
 
+#![forbid(unsafe_code)]
+
 mod config;
 mod env;
 mod flight;

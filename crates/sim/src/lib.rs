@@ -22,6 +22,8 @@
 //! [`dynamics`]): 1 front-left, 2 front-right, 3 rear-right, 4 rear-left; 1 and 3 spin clockwise
 //! seen from above, 2 and 4 counter-clockwise. The derivations are in `docs/SIM.md`.
 
+#![forbid(unsafe_code)]
+
 pub mod batch;
 pub mod controller;
 pub mod dynamics;

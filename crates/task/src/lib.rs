@@ -12,6 +12,8 @@
 //!
 //! Choices where the paper is silent or ambiguous are listed, with reasons, in `docs/TASK.md`.
 
+#![forbid(unsafe_code)]
+
 pub mod action;
 pub mod bundle;
 pub mod curriculum;
