@@ -7,6 +7,7 @@
 mod bench;
 mod cmd;
 mod onnx;
+mod progress;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};

@@ -107,24 +107,31 @@ fn the_replanning_nmpc_flies_an_eval() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `scripts/put_actor.py` puts an imitated network into a PPO run's checkpoint: the run resumed
-/// (one iteration at a learning rate of 1e-12, so the weights stay) writes the imitated weights,
-/// not its own, and its amendments log says so.
+/// `train --init-actor` gives a run an imitated network: resumed into a copy (one iteration at a
+/// learning rate of 1e-12, so the weights stay) the run writes the imitated weights and normaliser,
+/// not its own, logs it in amendments.log and leaves the source run as it was; a fresh run starts
+/// from the imitated network; a network of other sizes is refused.
 #[test]
-fn put_actor_script_gives_a_run_the_imitated_network_to_resume_with() {
-    if Command::new("python3").arg("--version").output().map(|o| !o.status.success()).unwrap_or(true) {
-        eprintln!("skipped: no python3");
-        return;
-    }
-    let dir = temp_dir("put_actor");
-    let (src, im, dst) = (dir.join("src"), dir.join("im"), dir.join("dst"));
-    let tiny = ["ppo.num_envs=8", "ppo.rollout_steps=16", "ppo.total_env_steps=384", "ppo.minibatch_size=64"];
-    let mut cmd = aerodash();
-    cmd.arg("train");
-    for s in tiny.iter().chain(&["nn.actor_hidden=[16]", "nn.critic_hidden=[16]", "train.env=quadrotor"]) {
-        cmd.args(["--set", s]);
-    }
-    let out = cmd.args(["--quiet", "--out"]).arg(&src).output().unwrap();
+fn init_actor_gives_a_resumed_or_fresh_run_the_imitated_network() {
+    let dir = temp_dir("init_actor");
+    let (src, im, dst, fresh) = (dir.join("src"), dir.join("im"), dir.join("dst"), dir.join("fresh"));
+    let tiny = [
+        "ppo.num_envs=8",
+        "ppo.rollout_steps=16",
+        "ppo.minibatch_size=64",
+        "nn.actor_hidden=[16]",
+        "nn.critic_hidden=[16]",
+        "train.env=quadrotor",
+    ];
+    let train = |sets: &[&str]| {
+        let mut cmd = aerodash();
+        for s in sets {
+            cmd.args(["--set", s]);
+        }
+        cmd.args(["train", "--quiet"]);
+        cmd
+    };
+    let out = train(&[&tiny[..], &["ppo.total_env_steps=384"]].concat()).arg("--out").arg(&src).output().unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
     let out = aerodash()
         .args(["--set", "imitate.rounds=1", "--set", "imitate.flights_per_round=2", "--set", "imitate.eval_flights=0"])
@@ -136,59 +143,59 @@ fn put_actor_script_gives_a_run_the_imitated_network_to_resume_with() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scripts/put_actor.py");
-    let out =
-        Command::new("python3").arg(script).arg(&src).arg(im.join("policy.safetensors")).arg(&dst).output().unwrap();
-    assert!(out.status.success(), "{}", stderr(&out));
-    let log = std::fs::read_to_string(dst.join("amendments.log")).unwrap();
-    assert!(log.contains("env_steps 384: actor and log_std from") && log.contains("put_actor.py"), "{log}");
-    let out = aerodash()
-        .args(["--set", "ppo.total_env_steps=512", "--set", "ppo.lr_start=1e-12", "--set", "ppo.lr_end=1e-12"])
-        .args(["train", "--quiet", "--resume"])
+    let policy_file = im.join("policy.safetensors");
+    let src_checkpoint = std::fs::read(src.join("checkpoint.safetensors")).unwrap();
+    let out = train(&["ppo.total_env_steps=512", "ppo.lr_start=1e-12", "ppo.lr_end=1e-12"])
+        .arg("--resume")
+        .arg(&src)
+        .arg("--out")
         .arg(&dst)
+        .arg("--init-actor")
+        .arg(&policy_file)
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("finished after 4 iterations"));
+    let log = std::fs::read_to_string(dst.join("amendments.log")).unwrap();
+    assert!(log.contains("iteration 3, env_steps 384: continued from a copy of"), "{log}");
+    assert!(log.contains("iteration 3, env_steps 384: --set ppo.total_env_steps=512"), "{log}");
+    assert!(log.contains(&format!("iteration 3, env_steps 384: --init-actor {}", policy_file.display())), "{log}");
+    assert_eq!(std::fs::read_to_string(dst.join("metrics.csv")).unwrap().lines().count(), 1 + 4);
+    assert!(std::fs::read(src.join("checkpoint.safetensors")).unwrap() == src_checkpoint, "the source run changed");
     let load = |p: PathBuf| nn::GaussianPolicy::load(&p).unwrap();
-    let (imitated, resumed, own) = (
-        load(im.join("policy.safetensors")),
-        load(dst.join("policy.safetensors")),
-        load(src.join("policy.safetensors")),
-    );
+    let (imitated, resumed, own) =
+        (load(policy_file.clone()), load(dst.join("policy.safetensors")), load(src.join("policy.safetensors")));
     let max_diff = |a: &nn::GaussianPolicy, b: &nn::GaussianPolicy| {
         a.actor.params.iter().zip(&b.actor.params).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max)
     };
     assert!(max_diff(&imitated, &resumed) < 1e-6, "{}", max_diff(&imitated, &resumed));
     assert!(max_diff(&own, &resumed) > 1e-3, "the run kept its own network");
-    // The run's normaliser count is kept by default and taken from the policy file with --count:
-    // the source run goes one iteration further first (count 512 against the imitated 384).
-    let out = aerodash()
-        .args(["--set", "ppo.total_env_steps=512", "train", "--quiet", "--resume"])
-        .arg(&src)
+    // The normaliser is the policy file's, count included, plus one iteration of 8 × 16 observations.
+    assert!((resumed.obs_norm.count - (imitated.obs_norm.count + 128.0)).abs() < 1e-6, "{}", resumed.obs_norm.count);
+    // A fresh run from the imitated network.
+    let out = train(&[&tiny[..], &["ppo.total_env_steps=128", "ppo.lr_start=1e-12", "ppo.lr_end=1e-12"]].concat())
+        .arg("--init-actor")
+        .arg(&policy_file)
+        .arg("--out")
+        .arg(&fresh)
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
-    let dst2 = dir.join("dst2");
-    let out = Command::new("python3")
-        .arg(script)
-        .arg("--count")
-        .arg(&src)
-        .arg(im.join("policy.safetensors"))
-        .arg(&dst2)
+    let started = load(fresh.join("policy.safetensors"));
+    assert!(max_diff(&imitated, &started) < 1e-6, "{}", max_diff(&imitated, &started));
+    assert!(std::fs::read_to_string(fresh.join("amendments.log"))
+        .unwrap()
+        .contains("iteration 0, env_steps 0: --init-actor"));
+    // Other layer sizes are refused, naming both.
+    let out = train(&[&tiny[..5], &["nn.actor_hidden=[8]", "train.env=quadrotor"]].concat())
+        .arg("--init-actor")
+        .arg(&policy_file)
+        .arg("--out")
+        .arg(dir.join("bad"))
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", stderr(&out));
-    assert!(std::fs::read_to_string(dst2.join("amendments.log")).unwrap().contains("its count too"));
-    let out = aerodash()
-        .args(["--set", "ppo.total_env_steps=640", "train", "--quiet", "--resume"])
-        .arg(&dst2)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", stderr(&out));
-    let resumed2 = load(dst2.join("policy.safetensors"));
-    // One iteration adds 8 × 16 observations to whichever count the run starts from.
-    assert!((imitated.obs_norm.count - 384.0).abs() < 1.0, "{}", imitated.obs_norm.count);
-    assert!((resumed.obs_norm.count - 512.0).abs() < 1.0, "{}", resumed.obs_norm.count);
-    assert!((resumed2.obs_norm.count - 512.0).abs() < 1.0, "{} (640 without --count)", resumed2.obs_norm.count);
+    assert!(!out.status.success());
+    let err = stderr(&out);
+    assert!(err.contains("layer sizes") && err.contains("16") && err.contains("[23, 8, 4]"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -213,3 +213,70 @@ fn bench_ppo_json_has_the_keys() {
         assert!(v[k].as_f64().is_some_and(|x| x > 0.0), "{k}: {v}");
     }
 }
+
+/// A shipped policy (here `policies/s2s-ppo`, whose committed checkpoint is of format version 1)
+/// is resumed only into a copy: without `--out` it is refused, with `--out` the copy trains one
+/// more iteration and the policy directory stays as it was.
+#[test]
+fn a_shipped_policy_resumes_only_into_a_copy() {
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s-ppo");
+    let before: Vec<Vec<u8>> = ["checkpoint.safetensors", "policy.safetensors", "metrics.csv"]
+        .iter()
+        .map(|f| std::fs::read(shipped.join(f)).unwrap())
+        .collect();
+    let ck = ppo::Checkpoint::load(&shipped.join("checkpoint.safetensors")).unwrap();
+    assert_eq!((ck.version, ck.env_steps, ck.iteration), (1, 120_000_000, 2400));
+    let out = bin().args(["train", "--quiet", "--resume"]).arg(&shipped).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("add --out"), "{}", String::from_utf8_lossy(&out.stderr));
+    let dir = tmp("shipped");
+    let out = bin()
+        .args(["--set", "ppo.total_env_steps=120050000", "train", "--quiet", "--resume"])
+        .arg(&shipped)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("finished after 2401 iterations, 120050000 env steps"), "{stdout}");
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2401);
+    // The new leg starts at the copy's step count, at ppo.lr_start.
+    let last = csv.lines().last().unwrap();
+    let lr: f64 = last.split(',').nth(13).unwrap().parse().unwrap();
+    assert_eq!(lr, ck.ppo_config.lr_start as f32 as f64, "{last}");
+    let resumed = ppo::Checkpoint::load(&dir.join("checkpoint.safetensors")).unwrap();
+    assert_eq!((resumed.version, resumed.leg_start_env_steps), (ppo::CHECKPOINT_VERSION, 120_000_000));
+    let log = std::fs::read_to_string(dir.join("amendments.log")).unwrap();
+    assert!(log.contains("iteration 2400, env_steps 120000000: continued from a copy of"), "{log}");
+    for (f, b) in ["checkpoint.safetensors", "policy.safetensors", "metrics.csv"].iter().zip(&before) {
+        assert!(std::fs::read(shipped.join(f)).unwrap() == *b, "{f} of the shipped policy changed");
+    }
+    // A run directory with an eval.json counts as shipped too; --out into an existing run is refused.
+    let run = tmp("evaluated");
+    let out = bin().arg("train").args(TINY).arg("--out").arg(&run).arg("--quiet").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::write(run.join("eval.json"), "{}").unwrap();
+    let out = bin().args(["train", "--quiet", "--resume"]).arg(&run).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("add --out"));
+    let out = bin().args(["train", "--quiet", "--resume"]).arg(&run).arg("--out").arg(&dir).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("already holds a run"));
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::remove_dir_all(&run).ok();
+}
+
+/// The three committed checkpoints load and their stored configurations parse with today's
+/// configuration tree.
+#[test]
+fn the_committed_checkpoints_load_and_their_configs_parse() {
+    for (name, steps) in [("s2s", 150_000_000u64), ("s2s-ppo", 120_000_000), ("s2s-nocurr", 80_000_000)] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies").join(name);
+        let ck = ppo::Checkpoint::load(&path.join("checkpoint.safetensors")).unwrap();
+        assert_eq!(ck.env_steps, steps, "{name}");
+        let table: toml::Table = ck.config_toml.parse().unwrap();
+        let cfg = setup::Config::from_table(table, name).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        assert_eq!(cfg.ppo.num_envs, 500, "{name}");
+        assert_eq!(cfg.nn, ck.nn_config, "{name}");
+    }
+}

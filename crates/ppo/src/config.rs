@@ -35,9 +35,10 @@ pub struct PpoConfig {
     pub entropy_coef: f64,
     /// Global gradient L2-norm limit (0 = no clipping).
     pub max_grad_norm: f64,
-    /// Adam learning rate at step 0 (per unit gradient).
+    /// Adam learning rate where the current training leg starts (per unit gradient): step 0 for a
+    /// fresh run, the resume step for a run resumed with `--set` or `--init-actor`.
     pub lr_start: f64,
-    /// Learning rate reached at `total_env_steps` (linear in between).
+    /// Learning rate reached at `total_env_steps` (linear from the leg's start).
     pub lr_end: f64,
     /// Stop an iteration's epochs once a minibatch's approximate KL exceeds 1.5 × this (nats; 0 = off).
     pub target_kl: f64,
@@ -148,7 +149,7 @@ impl PpoConfig {
                 return bad(f, format!("must be finite and ≥ 0, got {v}"));
             }
         }
-        if !(self.clip_range > 0.0) {
+        if self.clip_range <= 0.0 {
             return bad("clip_range", format!("must be > 0, got {}", self.clip_range));
         }
         if !(self.lr_start.is_finite() && self.lr_start > 0.0 && self.lr_start < 1.0) {
@@ -175,9 +176,33 @@ impl PpoConfig {
         self.pointmass.validate()
     }
 
-    /// Learning rate after `env_steps` steps: linear from `lr_start` to `lr_end` over `total_env_steps`.
-    pub fn learning_rate(&self, env_steps: u64) -> f64 {
-        let frac = (env_steps as f64 / self.total_env_steps as f64).clamp(0.0, 1.0);
+    /// Learning rate after `env_steps` steps in a leg that started at `leg_start_env_steps`: linear
+    /// from `lr_start` at the leg's first step to `lr_end` at `total_env_steps` (`lr_end` from
+    /// there on). A run's first leg starts at step 0.
+    pub fn learning_rate(&self, env_steps: u64, leg_start_env_steps: u64) -> f64 {
+        let done = env_steps.saturating_sub(leg_start_env_steps) as f64;
+        let span = self.total_env_steps.saturating_sub(leg_start_env_steps) as f64;
+        let frac = if span > 0.0 { (done / span).clamp(0.0, 1.0) } else { 1.0 };
         self.lr_start + (self.lr_end - self.lr_start) * frac
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn learning_rate_is_linear_over_the_leg() {
+        let c = PpoConfig { lr_start: 1e-3, lr_end: 1e-4, total_env_steps: 1000, ..Default::default() };
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-15;
+        assert_eq!(c.learning_rate(0, 0), 1e-3);
+        assert!(close(c.learning_rate(500, 0), 5.5e-4));
+        assert_eq!(c.learning_rate(600, 600), 1e-3);
+        assert!(close(c.learning_rate(800, 600), 5.5e-4));
+        assert!(close(c.learning_rate(2000, 600), 1e-4));
+        assert!(close(c.learning_rate(1000, 1000), 1e-4));
+        // Leg start 0 is the whole-run schedule: env_steps / total_env_steps, bit for bit.
+        let frac = 333.0f64 / 1000.0;
+        assert_eq!(c.learning_rate(333, 0), 1e-3 + (1e-4 - 1e-3) * frac);
     }
 }

@@ -10,7 +10,7 @@
 //! with V_T the value of the observation after the last step (`last_values`).
 
 /// Fills `advantages` and `returns` (both T·N).
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 pub fn compute_gae(
     rewards: &[f32],
     values: &[f32],
@@ -23,7 +23,7 @@ pub fn compute_gae(
     returns: &mut [f32],
 ) {
     let total = rewards.len();
-    assert!(num_envs > 0 && total % num_envs == 0, "GAE: length not a multiple of num_envs");
+    assert!(num_envs > 0 && total.is_multiple_of(num_envs), "GAE: length not a multiple of num_envs");
     assert!(values.len() == total && dones.len() == total && advantages.len() == total && returns.len() == total);
     let steps = total / num_envs;
     for e in 0..num_envs {

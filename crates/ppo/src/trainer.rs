@@ -1,169 +1,69 @@
-//! The PPO training loop, run directory, metrics, plots, progress display and checkpoints.
+//! The training loop over a run directory: [`Trainer`] drives the algorithm ([`crate::algorithm`])
+//! for `total_env_steps`, appends each [`IterationRecord`] to `metrics.csv`, writes checkpoints
+//! ([`crate::Checkpoint`]) and policy snapshots ([`crate::run_dir`]), and tells a
+//! [`TrainObserver`] (progress display, plots: the caller's) what happened.
 //!
-//! Run directory layout:
-//! - `config.resolved.toml`: the resolved configuration tree (text given by the caller).
-//! - `metrics.csv`: one row per iteration, columns [`METRIC_COLUMNS`] then the environment's metrics.
-//! - `checkpoint.safetensors`: everything needed to continue bit for bit (written atomically).
-//! - `policy.safetensors`: the policy artefact (see `nn::GaussianPolicy`), written with each checkpoint.
-//! - `curves.png`: the main learning curves, redrawn every `plot_every_iters` iterations.
-//! - `snapshots/policy_<env steps>.safetensors`: a kept copy of the policy every
-//!   `snapshot_every_iters` iterations (0 = none).
-//!
-//! Determinism: all random draws come from one `Pcg64Mcg` seeded from `ppo.seed` (action noise in
-//! env order, minibatch shuffles), and the network maths is thread-count independent (see
-//! [`crate::learner`]), so a run is reproducible bit for bit and a resumed run equals a straight one.
+//! Determinism: a run is reproducible bit for bit, whatever the thread count, and a resumed run
+//! equals a straight one (see [`crate::algorithm`]).
 
-use crate::gae::compute_gae;
-use crate::learner::{Learner, LossCoefs, Minibatch};
-use crate::{PpoConfig, PpoError, StepBuffers, VecEnv};
-use nn::io::{TensorReader, TensorWriter};
+use crate::algorithm::Ppo;
+use crate::checkpoint::{AdamMoments, Checkpoint, CHECKPOINT_VERSION};
+use crate::learner::Learner;
+use crate::metrics::IterationRecord;
+use crate::observer::TrainObserver;
+use crate::run_dir::RunDir;
+use crate::{PpoConfig, PpoError, VecEnv};
 use nn::NnConfig;
-use rand::{RngExt, SeedableRng};
-use rand_distr::StandardNormal;
-use rand_pcg::Pcg64Mcg;
-use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Instant;
-
-/// Fixed leading columns of `metrics.csv` (environment metrics follow, in the order it reports them).
-pub const METRIC_COLUMNS: [&str; 17] = [
-    "iteration",
-    "env_steps",
-    "wall_time_s",
-    "sps",
-    "episodes",
-    "ep_return_mean",
-    "ep_length_mean",
-    "policy_loss",
-    "value_loss",
-    "entropy",
-    "approx_kl",
-    "clip_fraction",
-    "explained_variance",
-    "learning_rate",
-    "grad_norm",
-    "epochs_done",
-    "update_time_s",
-];
-
-/// File names inside a run directory.
-pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
-pub const POLICY_FILE: &str = "policy.safetensors";
-/// Directory of the periodic policy snapshots inside a run directory.
-pub const SNAPSHOT_DIR: &str = "snapshots";
-pub const METRICS_FILE: &str = "metrics.csv";
-pub const CONFIG_FILE: &str = "config.resolved.toml";
-pub const PLOT_FILE: &str = "curves.png";
-
-/// The metrics of one iteration.
-#[derive(Debug, Clone, PartialEq)]
-pub struct IterationRecord {
-    /// Values of [`METRIC_COLUMNS`], in order.
-    pub values: Vec<f64>,
-    /// The environment's metrics.
-    pub env_metrics: Vec<(String, f64)>,
-}
-
-impl IterationRecord {
-    /// The value of a fixed column by name.
-    pub fn get(&self, column: &str) -> Option<f64> {
-        METRIC_COLUMNS
-            .iter()
-            .position(|c| *c == column)
-            .map(|i| self.values[i])
-            .or_else(|| self.env_metrics.iter().find(|(n, _)| n == column).map(|(_, v)| *v))
-    }
-}
 
 /// How a call to [`Trainer::run`] ended.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSummary {
+    /// Iterations of the run completed (count, all calls together).
     pub iterations: u64,
+    /// Environment steps of the run.
     pub env_steps: u64,
-    /// True when the stop flag (Ctrl-C) ended the run early (a checkpoint was written).
+    /// True when the stop flag (Ctrl-C) or the pause point ended the run early (a checkpoint was
+    /// written).
     pub stopped: bool,
+    /// The metrics of the last iteration of this call (none if it trained nothing).
     pub last: Option<IterationRecord>,
 }
 
-/// PPO trainer over any [`VecEnv`].
+/// PPO trainer over any [`VecEnv`], keeping a run directory.
 pub struct Trainer {
-    cfg: PpoConfig,
+    algo: Ppo,
     nn_cfg: NnConfig,
     config_toml: String,
     env: Box<dyn VecEnv>,
-    run_dir: PathBuf,
-    pub learner: Learner,
-    rng: Pcg64Mcg,
-    iteration: u64,
-    env_steps: u64,
-    wall_time_s: f64,
-    obs: Vec<f32>,
-    ep_return: Vec<f64>,
-    ep_length: Vec<u64>,
-    step: StepBuffers,
-    buf: Rollout,
+    dir: RunDir,
     stop: Option<Arc<AtomicBool>>,
     /// Stop (with a checkpoint) once `env_steps` reaches this, whatever `total_env_steps` says.
     pause_at_env_steps: Option<u64>,
-    quiet: bool,
     env_metric_names: Option<Vec<String>>,
 }
 
-/// Rollout storage (time-major) and minibatch gather buffers, allocated once.
-struct Rollout {
-    obs: Vec<f32>,
-    actions: Vec<f32>,
-    log_prob: Vec<f32>,
-    values: Vec<f32>,
-    rewards: Vec<f32>,
-    dones: Vec<bool>,
-    advantages: Vec<f32>,
-    returns: Vec<f32>,
-    mean: Vec<f32>,
-    last_values: Vec<f32>,
-    trunc_obs: Vec<f32>,
-    trunc_mean: Vec<f32>,
-    trunc_values: Vec<f32>,
-    perm: Vec<u32>,
-    mb_obs: Vec<f32>,
-    mb_act: Vec<f32>,
-    mb_logp: Vec<f32>,
-    mb_adv: Vec<f32>,
-    mb_ret: Vec<f32>,
+fn adam_moments(a: &nn::Adam) -> AdamMoments {
+    AdamMoments { m: a.m.clone(), v: a.v.clone(), t: a.t }
 }
 
-impl Rollout {
-    fn new(n: usize, t: usize, od: usize, ad: usize, mb: usize) -> Self {
-        let s = n * t;
-        let mb = mb.min(s);
-        Self {
-            obs: vec![0.0; s * od],
-            actions: vec![0.0; s * ad],
-            log_prob: vec![0.0; s],
-            values: vec![0.0; s],
-            rewards: vec![0.0; s],
-            dones: vec![false; s],
-            advantages: vec![0.0; s],
-            returns: vec![0.0; s],
-            mean: vec![0.0; n * ad],
-            last_values: vec![0.0; n],
-            trunc_obs: vec![0.0; n * od],
-            trunc_mean: vec![0.0; n * ad],
-            trunc_values: vec![0.0; n],
-            perm: (0..s as u32).collect(),
-            mb_obs: vec![0.0; mb * od],
-            mb_act: vec![0.0; mb * ad],
-            mb_logp: vec![0.0; mb],
-            mb_adv: vec![0.0; mb],
-            mb_ret: vec![0.0; mb],
-        }
+fn restore_adam(name: &str, dst: &mut nn::Adam, src: AdamMoments) -> Result<(), PpoError> {
+    len_check(&format!("adam_{name}.m"), src.m.len(), dst.m.len())?;
+    len_check(&format!("adam_{name}.v"), src.v.len(), dst.v.len())?;
+    dst.m = src.m;
+    dst.v = src.v;
+    dst.t = src.t;
+    Ok(())
+}
+
+fn len_check(name: &str, got: usize, want: usize) -> Result<(), PpoError> {
+    if got == want {
+        Ok(())
+    } else {
+        Err(PpoError::Checkpoint(format!("{name}: length {got}, expected {want}")))
     }
-}
-
-fn io_err(path: &Path, e: impl std::fmt::Display) -> PpoError {
-    PpoError::Io(format!("{}: {e}", path.display()))
 }
 
 impl Trainer {
@@ -177,27 +77,16 @@ impl Trainer {
         run_dir: &Path,
         config_toml: &str,
     ) -> Result<Self, PpoError> {
-        // Validation, the learner's initialisation and the buffers are shared with `resume`.
         let mut t = Self::skeleton(cfg, nn_cfg, env, run_dir, config_toml)?;
-        if run_dir.join(CHECKPOINT_FILE).exists() {
-            return Err(PpoError::Config(format!(
-                "{} already holds a run (use --resume to continue it, or another --out)",
-                run_dir.display()
-            )));
-        }
-        std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
-        let cfg_path = run_dir.join(CONFIG_FILE);
-        std::fs::write(&cfg_path, config_toml).map_err(|e| io_err(&cfg_path, e))?;
-        let _ = std::fs::remove_file(run_dir.join(METRICS_FILE));
-        t.env.reset_all(&mut t.obs);
+        t.dir.create(config_toml)?;
+        t.env.reset_all(&mut t.algo.obs);
         Ok(t)
     }
 
     /// The resolved configuration text stored in `run_dir`'s checkpoint (to rebuild the
     /// environment before [`Trainer::resume`]).
     pub fn checkpoint_config(run_dir: &Path) -> Result<String, PpoError> {
-        let r = TensorReader::open(&run_dir.join(CHECKPOINT_FILE))?;
-        Ok(r.meta("config_toml")?)
+        Checkpoint::read_config_toml(&RunDir::new(run_dir).checkpoint_path())
     }
 
     /// Continues the run in `run_dir` from its checkpoint; `env` must be built from the same
@@ -208,7 +97,8 @@ impl Trainer {
 
     /// [`Trainer::resume`] with an amended configuration: `amended = (ppo config, resolved config
     /// text)` replaces the stored ones from here on (learning-rate schedule, σ floor, epochs, ...;
-    /// the new text is written to `config.resolved.toml` and stored in later checkpoints). What the
+    /// the new text is written to `config.resolved.toml` and stored in later checkpoints), and a
+    /// new leg of the learning-rate schedule starts at the checkpoint's step. What the
     /// checkpoint's tensors are shaped by cannot change: `ppo.num_envs` is refused here, and the
     /// network (the stored `nn` config is kept) is checked by the tensor lengths. Without an
     /// amendment the run continues bit for bit as if never stopped.
@@ -217,14 +107,10 @@ impl Trainer {
         env: Box<dyn VecEnv>,
         amended: Option<(PpoConfig, String)>,
     ) -> Result<Self, PpoError> {
-        let path = run_dir.join(CHECKPOINT_FILE);
-        let r = TensorReader::open(&path)?;
-        let json = |k: &str| -> Result<String, PpoError> { Ok(r.meta(k)?) };
-        let bad = |e: serde_json::Error| PpoError::Checkpoint(format!("{}: {e}", path.display()));
-        let mut cfg: PpoConfig = serde_json::from_str(&json("ppo_config")?).map_err(bad)?;
-        let nn_cfg: NnConfig = serde_json::from_str(&json("nn_config")?).map_err(bad)?;
-        let mut config_toml = json("config_toml")?;
-        let mut amend = false;
+        let dir = RunDir::new(run_dir);
+        let ck = Checkpoint::load(&dir.checkpoint_path())?;
+        let (mut cfg, mut config_toml) = (ck.ppo_config.clone(), ck.config_toml.clone());
+        let amend = amended.is_some();
         if let Some((new_cfg, new_toml)) = amended {
             if new_cfg.num_envs != cfg.num_envs {
                 return Err(PpoError::Config(format!(
@@ -234,67 +120,17 @@ impl Trainer {
             }
             cfg = new_cfg;
             config_toml = new_toml;
-            amend = true;
         }
-        // Build a trainer skeleton without touching the run directory's files.
-        let mut t = Self::skeleton(cfg, nn_cfg, env, run_dir, &config_toml)?;
-        let len_check = |name: &str, got: usize, want: usize| {
-            if got == want {
-                Ok(())
-            } else {
-                Err(PpoError::Checkpoint(format!("{name}: length {got}, expected {want}")))
-            }
-        };
-        let l = &mut t.learner;
-        for (name, dst) in [
-            ("actor", &mut l.actor.params),
-            ("critic", &mut l.critic.params),
-            ("log_std", &mut l.log_std),
-            ("adam_actor.m", &mut l.adam_actor.m),
-            ("adam_actor.v", &mut l.adam_actor.v),
-            ("adam_critic.m", &mut l.adam_critic.m),
-            ("adam_critic.v", &mut l.adam_critic.v),
-            ("adam_log_std.m", &mut l.adam_log_std.m),
-            ("adam_log_std.v", &mut l.adam_log_std.v),
-            ("obs", &mut t.obs),
-        ] {
-            let (_, v) = r.f32(name)?;
-            len_check(name, v.len(), dst.len())?;
-            dst.copy_from_slice(&v);
+        let mut t = Self::skeleton(cfg, ck.nn_config.clone(), env, run_dir, &config_toml)?;
+        t.restore(ck)?;
+        if amend {
+            t.algo.leg_start_env_steps = t.algo.env_steps;
         }
-        let mean = r.f64("obs_norm.mean")?;
-        let var = r.f64("obs_norm.var")?;
-        len_check("obs_norm.mean", mean.len(), l.obs_norm.mean.len())?;
-        len_check("obs_norm.var", var.len(), l.obs_norm.var.len())?;
-        l.obs_norm.mean = mean;
-        l.obs_norm.var = var;
-        let scalars = r.f64("scalars")?; // [obs_norm.count, wall_time_s]
-        len_check("scalars", scalars.len(), 2)?;
-        l.obs_norm.count = scalars[0];
-        t.wall_time_s = scalars[1];
-        let counters = r.u64("counters")?; // [iteration, env_steps, adam t ×3]
-        len_check("counters", counters.len(), 5)?;
-        t.iteration = counters[0];
-        t.env_steps = counters[1];
-        l.adam_actor.t = counters[2];
-        l.adam_critic.t = counters[3];
-        l.adam_log_std.t = counters[4];
-        let ep_ret = r.f64("ep_return")?;
-        let ep_len = r.u64("ep_length")?;
-        len_check("ep_return", ep_ret.len(), t.ep_return.len())?;
-        len_check("ep_length", ep_len.len(), t.ep_length.len())?;
-        t.ep_return = ep_ret;
-        t.ep_length = ep_len;
-        t.rng = serde_json::from_str(&json("rng")?).map_err(bad)?;
-        let names: Vec<String> = serde_json::from_str(&json("env_metric_names")?).map_err(bad)?;
-        t.env_metric_names = if names.is_empty() && t.iteration == 0 { None } else { Some(names) };
-        t.env.load_state(&r.u8("env_state")?).map_err(|e| PpoError::Checkpoint(format!("environment state: {e}")))?;
         // Drop metric rows past the checkpoint (they will be recomputed identically).
-        t.truncate_metrics()?;
+        t.dir.truncate_metrics(t.algo.iteration)?;
         if amend {
             // Only now that the amended config validated and the checkpoint loaded.
-            let cfg_path = run_dir.join(CONFIG_FILE);
-            std::fs::write(&cfg_path, &t.config_toml).map_err(|e| io_err(&cfg_path, e))?;
+            t.dir.write_config(&t.config_toml)?;
         }
         Ok(t)
     }
@@ -307,7 +143,6 @@ impl Trainer {
         config_toml: &str,
     ) -> Result<Self, PpoError> {
         cfg.validate()?;
-        nn_cfg.validate()?;
         if env.num_envs() != cfg.num_envs {
             return Err(PpoError::Config(format!(
                 "ppo.num_envs is {} but the environment has {} envs",
@@ -315,337 +150,211 @@ impl Trainer {
                 env.num_envs()
             )));
         }
-        let (od, ad, n) = (env.obs_dim(), env.act_dim(), cfg.num_envs);
-        let mut rng = Pcg64Mcg::seed_from_u64(cfg.seed);
-        let mut learner = Learner::new(
-            od,
-            ad,
-            &nn_cfg.actor_hidden,
-            &nn_cfg.critic_hidden,
-            nn_cfg.activation,
-            cfg.log_std_init as f32,
-            nn_cfg.obs_clip,
-            &mut rng,
-        )?;
-        if !nn_cfg.obs_asinh_scale.is_empty() {
-            if nn_cfg.obs_asinh_scale.len() != od {
-                return Err(PpoError::Config(format!(
-                    "nn.obs_asinh_scale has {} values but the environment observes {od}",
-                    nn_cfg.obs_asinh_scale.len()
-                )));
-            }
-            learner.obs_norm.asinh_scale = nn_cfg.obs_asinh_scale.clone();
-        }
+        let algo = Ppo::new(cfg, &nn_cfg, env.obs_dim(), env.act_dim())?;
         Ok(Self {
-            buf: Rollout::new(n, cfg.rollout_steps, od, ad, cfg.minibatch_size),
-            step: StepBuffers::new(n, od),
-            cfg,
+            algo,
             nn_cfg,
             config_toml: config_toml.to_string(),
             env,
-            run_dir: run_dir.to_path_buf(),
-            learner,
-            rng,
-            iteration: 0,
-            env_steps: 0,
-            wall_time_s: 0.0,
-            obs: vec![0.0; n * od],
-            ep_return: vec![0.0; n],
-            ep_length: vec![0; n],
+            dir: RunDir::new(run_dir),
             stop: None,
             pause_at_env_steps: None,
-            quiet: false,
             env_metric_names: None,
         })
     }
 
-    /// A flag that, once set (e.g. by a Ctrl-C handler), ends [`Trainer::run`] after the current
-    /// iteration with a checkpoint.
+    /// Puts a checkpoint's state into a skeleton built from its configuration.
+    fn restore(&mut self, ck: Checkpoint) -> Result<(), PpoError> {
+        let a = &mut self.algo;
+        let l = &mut a.learner;
+        for (name, dst, src) in [
+            ("actor", &mut l.actor.params, ck.actor),
+            ("critic", &mut l.critic.params, ck.critic),
+            ("log_std", &mut l.log_std, ck.log_std),
+            ("obs", &mut a.obs, ck.obs),
+        ] {
+            len_check(name, src.len(), dst.len())?;
+            *dst = src;
+        }
+        restore_adam("actor", &mut l.adam_actor, ck.adam_actor)?;
+        restore_adam("critic", &mut l.adam_critic, ck.adam_critic)?;
+        restore_adam("log_std", &mut l.adam_log_std, ck.adam_log_std)?;
+        len_check("obs_norm.mean", ck.obs_norm_mean.len(), l.obs_norm.mean.len())?;
+        len_check("obs_norm.var", ck.obs_norm_var.len(), l.obs_norm.var.len())?;
+        if !ck.obs_asinh_scale.is_empty() {
+            len_check("obs_norm.asinh_scale", ck.obs_asinh_scale.len(), l.obs_norm.mean.len())?;
+        }
+        l.obs_norm.mean = ck.obs_norm_mean;
+        l.obs_norm.var = ck.obs_norm_var;
+        l.obs_norm.count = ck.obs_norm_count;
+        l.obs_norm.asinh_scale = ck.obs_asinh_scale;
+        len_check("ep_return", ck.ep_return.len(), a.ep_return.len())?;
+        len_check("ep_length", ck.ep_length.len(), a.ep_length.len())?;
+        a.ep_return = ck.ep_return;
+        a.ep_length = ck.ep_length;
+        a.wall_time_s = ck.wall_time_s;
+        a.iteration = ck.iteration;
+        a.env_steps = ck.env_steps;
+        a.leg_start_env_steps = ck.leg_start_env_steps;
+        a.rng = ck.rng;
+        let names = ck.env_metric_names;
+        self.env_metric_names = if names.is_empty() && a.iteration == 0 { None } else { Some(names) };
+        self.env.load_state(&ck.env_state).map_err(PpoError::EnvState)?;
+        Ok(())
+    }
+
+    /// The run's state as a checkpoint.
+    pub fn to_checkpoint(&self) -> Checkpoint {
+        let a = &self.algo;
+        let l = &a.learner;
+        Checkpoint {
+            version: CHECKPOINT_VERSION,
+            iteration: a.iteration,
+            env_steps: a.env_steps,
+            leg_start_env_steps: a.leg_start_env_steps,
+            wall_time_s: a.wall_time_s,
+            ppo_config: a.cfg.clone(),
+            nn_config: self.nn_cfg.clone(),
+            config_toml: self.config_toml.clone(),
+            rng: a.rng.clone(),
+            env_metric_names: self.env_metric_names.clone().unwrap_or_default(),
+            actor: l.actor.params.clone(),
+            critic: l.critic.params.clone(),
+            log_std: l.log_std.clone(),
+            adam_actor: adam_moments(&l.adam_actor),
+            adam_critic: adam_moments(&l.adam_critic),
+            adam_log_std: adam_moments(&l.adam_log_std),
+            obs_norm_mean: l.obs_norm.mean.clone(),
+            obs_norm_var: l.obs_norm.var.clone(),
+            obs_norm_count: l.obs_norm.count,
+            obs_asinh_scale: l.obs_norm.asinh_scale.clone(),
+            obs: a.obs.clone(),
+            ep_return: a.ep_return.clone(),
+            ep_length: a.ep_length.clone(),
+            env_state: self.env.save_state(),
+        }
+    }
+
+    /// Replaces the actor network, log-std and observation normaliser (mean, variance, count,
+    /// asinh scale) with `policy`'s, resets the Adam state of actor and log-std, and starts a new
+    /// leg of the learning-rate schedule at the present step. The critic, its Adam state, the
+    /// environments and the counters are kept. Refused when the policy's layer sizes, activation,
+    /// observation or action width or observation clip differ from the run's network.
+    pub fn init_actor(&mut self, policy: &nn::GaussianPolicy) -> Result<(), PpoError> {
+        let l = &mut self.algo.learner;
+        let mismatch = |what: &str, run: String, file: String| {
+            Err(PpoError::ActorMismatch(format!("{what}: the run has {run}, the policy file {file}")))
+        };
+        if policy.actor.sizes() != l.actor.sizes() {
+            return mismatch(
+                "actor layer sizes [obs, hidden..., act]",
+                format!("{:?}", l.actor.sizes()),
+                format!("{:?}", policy.actor.sizes()),
+            );
+        }
+        if policy.actor.activation() != l.actor.activation() {
+            return mismatch(
+                "activation",
+                format!("{:?}", l.actor.activation()),
+                format!("{:?}", policy.actor.activation()),
+            );
+        }
+        if policy.log_std.len() != l.log_std.len() || policy.obs_norm.mean.len() != l.obs_norm.mean.len() {
+            return mismatch(
+                "observation/action width",
+                format!("{}/{}", l.obs_norm.mean.len(), l.log_std.len()),
+                format!("{}/{}", policy.obs_norm.mean.len(), policy.log_std.len()),
+            );
+        }
+        if policy.obs_norm.clip != l.obs_norm.clip {
+            return mismatch(
+                "observation clip (nn.obs_clip)",
+                l.obs_norm.clip.to_string(),
+                policy.obs_norm.clip.to_string(),
+            );
+        }
+        l.actor.params.clone_from(&policy.actor.params);
+        l.log_std.clone_from(&policy.log_std);
+        l.obs_norm = policy.obs_norm.clone();
+        l.adam_actor = nn::Adam::new(l.actor.params.len());
+        l.adam_log_std = nn::Adam::new(l.log_std.len());
+        self.algo.leg_start_env_steps = self.algo.env_steps;
+        Ok(())
+    }
+
+    /// Sets the flag that stops the run (with a checkpoint) after the current iteration.
     pub fn set_stop_flag(&mut self, flag: Arc<AtomicBool>) {
         self.stop = Some(flag);
     }
 
-    /// Ends [`Trainer::run`] with a checkpoint (a resumable stop, as with the stop flag) once the
-    /// run has at least `env_steps` environment steps. The learning-rate schedule still runs to
-    /// `ppo.total_env_steps`, so a run paused at N steps is the first N steps of the full run (e.g. a
-    /// curriculum ablation trained for as many steps as the main run).
+    /// Stops the run (with a checkpoint, resumable) once it has `env_steps` steps; `None` = never.
+    /// The learning-rate schedule still runs to `total_env_steps`.
     pub fn set_pause_at(&mut self, env_steps: Option<u64>) {
         self.pause_at_env_steps = env_steps;
     }
 
-    /// Suppresses the progress bar / progress lines.
-    pub fn set_quiet(&mut self, quiet: bool) {
-        self.quiet = quiet;
-    }
-
+    /// Iterations completed (count).
     pub fn iteration(&self) -> u64 {
-        self.iteration
+        self.algo.iteration
     }
+    /// Environment steps taken.
     pub fn env_steps(&self) -> u64 {
-        self.env_steps
+        self.algo.env_steps
     }
+    /// Environment step at which the current learning-rate leg started.
+    pub fn leg_start_env_steps(&self) -> u64 {
+        self.algo.leg_start_env_steps
+    }
+    /// The `[ppo]` settings in force.
     pub fn config(&self) -> &PpoConfig {
-        &self.cfg
+        &self.algo.cfg
     }
+    /// The run directory.
     pub fn run_dir(&self) -> &Path {
-        &self.run_dir
+        self.dir.path()
+    }
+    /// The networks, Adam states and normaliser.
+    pub fn learner(&self) -> &Learner {
+        &self.algo.learner
     }
 
     fn done(&self) -> bool {
-        self.env_steps >= self.cfg.total_env_steps
+        self.algo.env_steps >= self.algo.cfg.total_env_steps
     }
 
-    /// Trains until `total_env_steps` (or the stop flag), checkpointing every
-    /// `checkpoint_every_iters` iterations and at the end.
-    pub fn run(&mut self) -> Result<RunSummary, PpoError> {
-        let tty = std::io::stderr().is_terminal() && !self.quiet;
-        let bar = if tty {
-            let pb = indicatif::ProgressBar::new(self.cfg.total_env_steps);
-            pb.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:30.cyan/blue} {human_pos}/{human_len} steps  {msg}  ETA {eta}",
-                )
-                .expect("valid template"),
-            );
-            pb.set_position(self.env_steps);
-            Some(pb)
-        } else {
-            None
-        };
+    /// Trains until `total_env_steps` (or the stop flag, or the pause point), checkpointing every
+    /// `checkpoint_every_iters` iterations and at the end, and telling `observer` as it goes.
+    pub fn run(&mut self, observer: &mut dyn TrainObserver) -> Result<RunSummary, PpoError> {
+        observer.on_start(self.algo.env_steps, self.algo.cfg.total_env_steps);
         let mut last = None;
-        let mut stopped = false;
-        if self.pause_at_env_steps.is_some_and(|n| self.env_steps >= n) && !self.done() {
-            stopped = true;
-        }
+        let mut stopped = self.pause_at_env_steps.is_some_and(|n| self.algo.env_steps >= n) && !self.done();
         while !self.done() && !stopped {
             let rec = self.train_iteration()?;
-            let line = progress_line(&rec, self.cfg.total_env_steps);
-            match &bar {
-                Some(pb) => {
-                    pb.set_position(self.env_steps);
-                    pb.set_message(line);
-                }
-                None if !self.quiet => eprintln!("{line}"),
-                None => {}
-            }
-            last = Some(rec);
             let stop_now = self.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
-                || self.pause_at_env_steps.is_some_and(|n| self.env_steps >= n);
-            if self.iteration % self.cfg.checkpoint_every_iters == 0 || self.done() || stop_now {
+                || self.pause_at_env_steps.is_some_and(|n| self.algo.env_steps >= n);
+            let it = self.algo.iteration;
+            if it.is_multiple_of(self.algo.cfg.checkpoint_every_iters) || self.done() || stop_now {
                 self.save_checkpoint()?;
+                observer.on_checkpoint(self.dir.path(), self.algo.env_steps);
             }
-            let snap = self.cfg.snapshot_every_iters;
-            if snap > 0 && self.iteration % snap == 0 {
+            let snap = self.algo.cfg.snapshot_every_iters;
+            if snap > 0 && it.is_multiple_of(snap) {
                 self.save_snapshot()?;
             }
-            if self.cfg.plot_every_iters > 0 && self.iteration % self.cfg.plot_every_iters == 0 {
-                self.plot()?;
-            }
-            if stop_now {
-                stopped = true;
-                break;
-            }
+            observer.on_iteration(&rec, self.dir.path());
+            last = Some(rec);
+            stopped = stop_now;
         }
-        if let Some(pb) = bar {
-            pb.finish();
-        }
-        if last.is_some() {
-            self.plot()?;
-        }
-        Ok(RunSummary { iterations: self.iteration, env_steps: self.env_steps, stopped, last })
+        observer.on_finish(self.dir.path(), last.is_some());
+        Ok(RunSummary { iterations: self.algo.iteration, env_steps: self.algo.env_steps, stopped, last })
     }
 
-    /// One iteration: a rollout of `rollout_steps` per env, GAE, `epochs` passes of minibatch
-    /// updates; appends one row to `metrics.csv`.
+    /// One iteration ([`Ppo::iterate`]); appends its row to `metrics.csv`.
     pub fn train_iteration(&mut self) -> Result<IterationRecord, PpoError> {
-        let t_start = Instant::now();
-        let (n, od, ad, steps) =
-            (self.cfg.num_envs, self.learner.obs_dim(), self.learner.act_dim(), self.cfg.rollout_steps);
-        let gamma = self.cfg.gamma;
-        let mut finished_returns = Vec::new();
-        let mut finished_lengths = Vec::new();
-        for t in 0..steps {
-            let (s0, s1) = (t * n, (t + 1) * n);
-            self.learner.obs_norm.update(&self.obs, n);
-            let b = &mut self.buf;
-            self.learner.obs_norm.normalise(&self.obs, &mut b.obs[s0 * od..s1 * od], n);
-            self.learner.forward(&b.obs[s0 * od..s1 * od], n, &mut b.mean, &mut b.values[s0..s1]);
-            let acts = &mut b.actions[s0 * ad..s1 * ad];
-            for e in 0..n {
-                for j in 0..ad {
-                    let eps: f32 = self.rng.sample(StandardNormal);
-                    acts[e * ad + j] = b.mean[e * ad + j] + self.learner.log_std[j].exp() * eps;
-                }
-                b.log_prob[s0 + e] = nn::gaussian_log_prob(
-                    &b.mean[e * ad..(e + 1) * ad],
-                    &self.learner.log_std,
-                    &acts[e * ad..(e + 1) * ad],
-                );
-            }
-            self.env.step(acts, &mut self.step);
-            let st = &self.step;
-            // Bootstrap time-limit truncations: r += γ·V(final_obs).
-            let trunc: Vec<usize> = (0..n).filter(|&e| st.truncated[e] && !st.terminated[e]).collect();
-            if !trunc.is_empty() {
-                for (k, &e) in trunc.iter().enumerate() {
-                    let src = &st.final_obs[e * od..(e + 1) * od];
-                    b.trunc_obs[k * od..(k + 1) * od].copy_from_slice(src);
-                }
-                let k = trunc.len();
-                let raw = b.trunc_obs[..k * od].to_vec();
-                self.learner.obs_norm.normalise(&raw, &mut b.trunc_obs[..k * od], k);
-                self.learner.forward(&b.trunc_obs[..k * od], k, &mut b.trunc_mean, &mut b.trunc_values);
-            }
-            for e in 0..n {
-                let r = st.reward[e];
-                b.rewards[s0 + e] = r;
-                let ended = st.terminated[e] || st.truncated[e];
-                b.dones[s0 + e] = ended;
-                self.ep_return[e] += r as f64;
-                self.ep_length[e] += 1;
-                if ended {
-                    finished_returns.push(self.ep_return[e]);
-                    finished_lengths.push(self.ep_length[e] as f64);
-                    self.ep_return[e] = 0.0;
-                    self.ep_length[e] = 0;
-                }
-            }
-            for (k, &e) in trunc.iter().enumerate() {
-                b.rewards[s0 + e] += (gamma * b.trunc_values[k] as f64) as f32;
-            }
-            self.obs.copy_from_slice(&st.obs);
-        }
-        // Values of the observations after the last step.
-        {
-            let b = &mut self.buf;
-            let raw = self.obs.clone();
-            let mut x = vec![0.0; n * od];
-            self.learner.obs_norm.normalise(&raw, &mut x, n);
-            self.learner.forward(&x, n, &mut b.mean, &mut b.last_values);
-            compute_gae(
-                &b.rewards,
-                &b.values,
-                &b.dones,
-                &b.last_values,
-                n,
-                gamma,
-                self.cfg.gae_lambda,
-                &mut b.advantages,
-                &mut b.returns,
-            );
-        }
-        let t_update = Instant::now();
-        let lr = self.cfg.learning_rate(self.env_steps) as f32;
-        let (stats, epochs_done, grad_norm) = self.update(lr);
-        let update_time_s = t_update.elapsed().as_secs_f64();
-        let ev = explained_variance(&self.buf.values, &self.buf.returns);
-        self.env_steps += (n * steps) as u64;
-        self.iteration += 1;
-        let dt = t_start.elapsed().as_secs_f64();
-        self.wall_time_s += dt;
-        let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
-        let values = vec![
-            self.iteration as f64,
-            self.env_steps as f64,
-            self.wall_time_s,
-            (n * steps) as f64 / dt.max(1e-9),
-            finished_returns.len() as f64,
-            mean(&finished_returns),
-            mean(&finished_lengths),
-            stats.policy_loss,
-            stats.value_loss,
-            stats.entropy,
-            stats.approx_kl,
-            stats.clip_fraction,
-            ev,
-            lr as f64,
-            grad_norm,
-            epochs_done as f64,
-            update_time_s,
-        ];
-        let env_metrics = self.env.take_metrics();
-        let rec = IterationRecord { values, env_metrics };
-        self.append_metrics(&rec)?;
-        Ok(rec)
-    }
-
-    /// Minibatch epochs; returns mean loss statistics, epochs completed and the mean gradient norm.
-    fn update(&mut self, lr: f32) -> (crate::learner::LossStats, usize, f64) {
-        let (od, ad) = (self.learner.obs_dim(), self.learner.act_dim());
-        let total = self.buf.returns.len();
-        let mb_size = self.cfg.minibatch_size.min(total);
-        let coefs = LossCoefs {
-            clip_range: self.cfg.clip_range as f32,
-            value_coef: self.cfg.value_coef as f32,
-            entropy_coef: self.cfg.entropy_coef as f32,
-        };
-        let mut acc = crate::learner::LossStats::default();
-        let mut count = 0usize;
-        let mut norm_sum = 0.0;
-        let mut epochs_done = 0;
-        'epochs: for _ in 0..self.cfg.epochs {
-            // Fisher–Yates shuffle of the identity from the trainer's RNG (starting from the identity
-            // each epoch, so the order depends on nothing but the RNG state — resumable).
-            let perm = &mut self.buf.perm;
-            perm.iter_mut().enumerate().for_each(|(i, p)| *p = i as u32);
-            for i in (1..perm.len()).rev() {
-                let j = self.rng.random_range(0..=i);
-                perm.swap(i, j);
-            }
-            let mut start = 0;
-            while start < total {
-                let m = mb_size.min(total - start);
-                let b = &mut self.buf;
-                for (k, &idx) in b.perm[start..start + m].iter().enumerate() {
-                    let i = idx as usize;
-                    b.mb_obs[k * od..(k + 1) * od].copy_from_slice(&b.obs[i * od..(i + 1) * od]);
-                    b.mb_act[k * ad..(k + 1) * ad].copy_from_slice(&b.actions[i * ad..(i + 1) * ad]);
-                    b.mb_logp[k] = b.log_prob[i];
-                    b.mb_adv[k] = b.advantages[i];
-                    b.mb_ret[k] = b.returns[i];
-                }
-                if self.cfg.normalise_advantages {
-                    normalise_in_place(&mut b.mb_adv[..m]);
-                }
-                let mb = Minibatch {
-                    obs: &b.mb_obs[..m * od],
-                    actions: &b.mb_act[..m * ad],
-                    old_log_prob: &b.mb_logp[..m],
-                    advantages: &b.mb_adv[..m],
-                    returns: &b.mb_ret[..m],
-                };
-                let s = self.learner.compute_gradients(mb, coefs);
-                if self.cfg.target_kl > 0.0 && s.approx_kl > 1.5 * self.cfg.target_kl {
-                    break 'epochs;
-                }
-                norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm);
-                self.learner.clamp_log_std(self.cfg.log_std_min as f32, self.cfg.log_std_max as f32);
-                acc.policy_loss += s.policy_loss;
-                acc.value_loss += s.value_loss;
-                acc.entropy += s.entropy;
-                acc.approx_kl += s.approx_kl;
-                acc.clip_fraction += s.clip_fraction;
-                count += 1;
-                start += m;
-            }
-            epochs_done += 1;
-        }
-        let c = count.max(1) as f64;
-        acc.policy_loss /= c;
-        acc.value_loss /= c;
-        acc.entropy /= c;
-        acc.approx_kl /= c;
-        acc.clip_fraction /= c;
-        (acc, epochs_done, norm_sum / c)
-    }
-
-    fn append_metrics(&mut self, rec: &IterationRecord) -> Result<(), PpoError> {
-        use std::io::Write;
-        let path = self.run_dir.join(METRICS_FILE);
+        let rec = self.algo.iterate(self.env.as_mut());
         let names: Vec<String> = rec.env_metrics.iter().map(|(n, _)| n.clone()).collect();
-        let write_header = !path.exists();
         match &self.env_metric_names {
-            None => self.env_metric_names = Some(names.clone()),
+            None => self.env_metric_names = Some(names),
             Some(prev) if *prev != names => {
                 return Err(PpoError::Config(format!(
                     "the environment changed its metric names from {prev:?} to {names:?} (they must be a stable set)"
@@ -653,198 +362,26 @@ impl Trainer {
             }
             _ => {}
         }
-        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&path).map_err(|e| io_err(&path, e))?;
-        let mut s = String::new();
-        if write_header {
-            let mut cols: Vec<String> = METRIC_COLUMNS.iter().map(|c| c.to_string()).collect();
-            cols.extend(names);
-            s.push_str(&cols.join(","));
-            s.push('\n');
-        }
-        let vals: Vec<String> =
-            rec.values.iter().chain(rec.env_metrics.iter().map(|(_, v)| v)).map(|v| format!("{v}")).collect();
-        s.push_str(&vals.join(","));
-        s.push('\n');
-        f.write_all(s.as_bytes()).map_err(|e| io_err(&path, e))
-    }
-
-    fn truncate_metrics(&self) -> Result<(), PpoError> {
-        let path = self.run_dir.join(METRICS_FILE);
-        let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
-        let mut out = String::new();
-        for (i, line) in text.lines().enumerate() {
-            let keep = i == 0
-                || line
-                    .split(',')
-                    .next()
-                    .and_then(|v| v.parse::<f64>().ok())
-                    .is_some_and(|it| it <= self.iteration as f64);
-            if keep {
-                out.push_str(line);
-                out.push('\n');
-            }
-        }
-        nn::io::write_atomic(&path, out.as_bytes())?;
-        Ok(())
+        self.dir.append_metrics(&rec)?;
+        Ok(rec)
     }
 
     /// Writes `checkpoint.safetensors` and `policy.safetensors` atomically.
     pub fn save_checkpoint(&self) -> Result<(), PpoError> {
-        let l = &self.learner;
-        let mut w = TensorWriter::new();
-        let flat = |w: &mut TensorWriter, name: &str, v: &[f32]| w.f32(name, &[v.len()], v);
-        flat(&mut w, "actor", &l.actor.params);
-        flat(&mut w, "critic", &l.critic.params);
-        flat(&mut w, "log_std", &l.log_std);
-        flat(&mut w, "adam_actor.m", &l.adam_actor.m);
-        flat(&mut w, "adam_actor.v", &l.adam_actor.v);
-        flat(&mut w, "adam_critic.m", &l.adam_critic.m);
-        flat(&mut w, "adam_critic.v", &l.adam_critic.v);
-        flat(&mut w, "adam_log_std.m", &l.adam_log_std.m);
-        flat(&mut w, "adam_log_std.v", &l.adam_log_std.v);
-        flat(&mut w, "obs", &self.obs);
-        w.f64("obs_norm.mean", &l.obs_norm.mean);
-        w.f64("obs_norm.var", &l.obs_norm.var);
-        w.f64("scalars", &[l.obs_norm.count, self.wall_time_s]);
-        w.u64("counters", &[self.iteration, self.env_steps, l.adam_actor.t, l.adam_critic.t, l.adam_log_std.t]);
-        w.f64("ep_return", &self.ep_return);
-        w.u64("ep_length", &self.ep_length);
-        w.u8("env_state", &self.env.save_state());
-        let js = |v: &dyn erased::Ser| v.json();
-        w.metadata.insert("ppo_config".into(), js(&self.cfg));
-        w.metadata.insert("nn_config".into(), js(&self.nn_cfg));
-        w.metadata.insert("rng".into(), js(&self.rng));
-        w.metadata.insert("env_metric_names".into(), js(&self.env_metric_names.clone().unwrap_or_default()));
-        w.metadata.insert("config_toml".into(), self.config_toml.clone());
-        w.write(&self.run_dir.join(CHECKPOINT_FILE))?;
-        l.policy().save(&self.run_dir.join(POLICY_FILE))?;
+        self.to_checkpoint().save(&self.dir.checkpoint_path())?;
+        self.algo.learner.policy().save(&self.dir.policy_path())?;
         Ok(())
     }
 
     /// Writes `snapshots/policy_<env steps>.safetensors` (see `PpoConfig::snapshot_every_iters`).
     pub fn save_snapshot(&self) -> Result<std::path::PathBuf, PpoError> {
-        let dir = self.run_dir.join(SNAPSHOT_DIR);
-        std::fs::create_dir_all(&dir).map_err(|e| PpoError::Io(format!("creating {}: {e}", dir.display())))?;
-        let path = dir.join(format!("policy_{:012}.safetensors", self.env_steps));
-        self.learner.policy().save(&path)?;
-        Ok(path)
-    }
-
-    /// Redraws `curves.png` from `metrics.csv`.
-    pub fn plot(&self) -> Result<(), PpoError> {
-        plot_curves(&self.run_dir)
+        self.dir.save_snapshot(&self.algo.learner.policy(), self.algo.env_steps)
     }
 
     /// Parameters of actor, critic and log-std (for tests comparing runs).
     pub fn parameters(&self) -> (&[f32], &[f32], &[f32]) {
-        (&self.learner.actor.params, &self.learner.critic.params, &self.learner.log_std)
-    }
-}
-
-/// Redraws `run_dir/curves.png` from `run_dir/metrics.csv` (nothing when there is no metrics file
-/// yet; a drawing failure, e.g. nothing finite yet, is ignored so that it never stops training).
-pub fn plot_curves(run_dir: &Path) -> Result<(), PpoError> {
-    {
-        let path = run_dir.join(METRICS_FILE);
-        let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
-        let mut lines = text.lines();
-        let Some(header) = lines.next() else { return Ok(()) };
-        let cols: Vec<&str> = header.split(',').collect();
-        let rows: Vec<Vec<f64>> =
-            lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
-        let col = |name: &str| cols.iter().position(|c| *c == name);
-        let xi = col("env_steps").expect("fixed column");
-        let series = |name: &str| {
-            let i = col(name)?;
-            Some(plot::Series::new(name, rows.iter().filter(|r| r.len() > i).map(|r| (r[xi], r[i])).collect()))
-        };
-        let chart = |title: &str, names: &[&str]| plot::LineChart {
-            title: title.into(),
-            x_label: "env steps".into(),
-            y_label: String::new(),
-            series: names.iter().filter_map(|n| series(n)).collect(),
-        };
-        let mut charts = vec![
-            chart("episode return", &["ep_return_mean"]),
-            chart("episode length (steps)", &["ep_length_mean"]),
-            chart("losses", &["policy_loss", "value_loss"]),
-            chart("approx KL, clip fraction", &["approx_kl", "clip_fraction"]),
-            chart("explained variance", &["explained_variance"]),
-            chart("entropy (nats)", &["entropy"]),
-            chart("learning rate", &["learning_rate"]),
-            chart("samples per second", &["sps"]),
-        ];
-        for name in cols.iter().skip(METRIC_COLUMNS.len()) {
-            charts.push(chart(name, &[name]));
-        }
-        // A plot failure (e.g. nothing finite yet) must not stop training.
-        let _ = plot::line_chart_grid(&run_dir.join(PLOT_FILE), &charts, 4);
-        Ok(())
-    }
-}
-
-mod erased {
-    /// Object-safe JSON serialisation for the checkpoint metadata.
-    pub trait Ser {
-        fn json(&self) -> String;
-    }
-    impl<T: serde::Serialize> Ser for T {
-        fn json(&self) -> String {
-            serde_json::to_string(self).expect("plain data serialises")
-        }
-    }
-}
-
-fn progress_line(rec: &IterationRecord, total: u64) -> String {
-    let g = |c: &str| rec.get(c).unwrap_or(f64::NAN);
-    let stage = rec
-        .env_metrics
-        .iter()
-        .find(|(n, _)| n.contains("stage"))
-        .map(|(_, v)| format!("  stage {v}"))
-        .unwrap_or_default();
-    let eta = (total as f64 - g("env_steps")).max(0.0) / g("sps").max(1e-9);
-    format!(
-        "iter {:>5}  steps {:>12}/{}  SPS {:>8.0}  return {:>9.3}  len {:>6.1}{}  ETA {:.0} s",
-        g("iteration"),
-        g("env_steps"),
-        total,
-        g("sps"),
-        g("ep_return_mean"),
-        g("ep_length_mean"),
-        stage,
-        eta
-    )
-}
-
-fn normalise_in_place(x: &mut [f32]) {
-    let n = x.len() as f64;
-    if x.is_empty() {
-        return;
-    }
-    let mean = x.iter().map(|&v| v as f64).sum::<f64>() / n;
-    let var = x.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-    let inv = 1.0 / (var.sqrt() + 1e-8);
-    x.iter_mut().for_each(|v| *v = ((*v as f64 - mean) * inv) as f32);
-}
-
-/// 1 − Var(R − V)/Var(R): 1 is a perfect critic, 0 no better than a constant, NaN if Var(R) = 0.
-pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
-    let n = returns.len() as f64;
-    if returns.is_empty() {
-        return f64::NAN;
-    }
-    let var = |it: &mut dyn Iterator<Item = f64>| {
-        let v: Vec<f64> = it.collect();
-        let m = v.iter().sum::<f64>() / n;
-        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n
-    };
-    let vr = var(&mut returns.iter().map(|&r| r as f64));
-    let vd = var(&mut returns.iter().zip(values).map(|(&r, &v)| (r - v) as f64));
-    if vr == 0.0 {
-        f64::NAN
-    } else {
-        1.0 - vd / vr
+        let l = &self.algo.learner;
+        (&l.actor.params, &l.critic.params, &l.log_std)
     }
 }
 
@@ -852,6 +389,9 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
 mod tests {
     use super::*;
     use crate::envs::{PointMassConfig, PointMassEnv};
+    use crate::run_dir::{CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, POLICY_FILE};
+    use crate::{NoObserver, StepBuffers};
+    use std::path::PathBuf;
 
     fn small_cfg(total: u64) -> (PpoConfig, NnConfig) {
         let cfg = PpoConfig {
@@ -888,16 +428,15 @@ mod tests {
         let (cfg, nn_cfg) = small_cfg(64 * 64 * 30);
         let dir = tmp("learn");
         let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &dir, "# test\n").unwrap();
-        t.set_quiet(true);
         let first = t.train_iteration().unwrap();
-        let s = t.run().unwrap();
+        let s = t.run(&mut NoObserver).unwrap();
         let last = s.last.unwrap();
         let r0 = first.get("ep_return_mean").unwrap();
         let r1 = last.get("ep_return_mean").unwrap();
         let succ = last.get("pm_success_rate").unwrap();
         assert!(r1 > 1.8 && succ > 0.8, "return {r0} -> {r1}, success {succ}");
         // Run directory contents.
-        for f in [METRICS_FILE, CHECKPOINT_FILE, POLICY_FILE, CONFIG_FILE, PLOT_FILE] {
+        for f in [METRICS_FILE, CHECKPOINT_FILE, POLICY_FILE, CONFIG_FILE] {
             assert!(dir.join(f).exists(), "{f} missing");
         }
         let csv = std::fs::read_to_string(dir.join(METRICS_FILE)).unwrap();
@@ -933,12 +472,10 @@ mod tests {
         cfg.checkpoint_every_iters = 1;
         let straight_dir = tmp("straight");
         let mut a = Trainer::new(cfg.clone(), nn_cfg.clone(), env(&cfg), &straight_dir, "x = 1\n").unwrap();
-        a.set_quiet(true);
-        a.run().unwrap();
+        a.run(&mut NoObserver).unwrap();
 
         let dir = tmp("resumed");
         let mut b = Trainer::new(cfg.clone(), nn_cfg.clone(), env(&cfg), &dir, "x = 1\n").unwrap();
-        b.set_quiet(true);
         b.train_iteration().unwrap();
         b.train_iteration().unwrap();
         b.save_checkpoint().unwrap();
@@ -949,17 +486,15 @@ mod tests {
             // Another fresh run matches the straight one (a run is reproducible).
             let d2 = tmp("fresh2");
             let mut f = Trainer::new(cfg.clone(), nn_cfg.clone(), env(&cfg), &d2, "").unwrap();
-            f.set_quiet(true);
-            f.run().unwrap();
+            f.run(&mut NoObserver).unwrap();
             assert!(f.parameters() == a.parameters(), "two fresh runs differ");
             std::fs::remove_dir_all(&d2).ok();
         }
         let mut c = Trainer::resume(&dir, env(&cfg)).unwrap();
-        c.set_quiet(true);
         assert_eq!(c.iteration(), 2);
-        c.run().unwrap();
+        c.run(&mut NoObserver).unwrap();
         assert!(a.parameters() == c.parameters(), "resumed run differs from the straight one");
-        assert_eq!(a.learner.adam_actor.m, c.learner.adam_actor.m);
+        assert_eq!(a.learner().adam_actor.m, c.learner().adam_actor.m);
         assert_eq!(a.env_steps(), c.env_steps());
         // metrics.csv matches row for row except the timing columns.
         let strip = |p: &Path| -> Vec<String> {
@@ -988,20 +523,12 @@ mod tests {
         let (cfg, nn_cfg) = small_cfg(64 * 64 * 100);
         let dir = tmp("stop");
         let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &dir, "").unwrap();
-        t.set_quiet(true);
         let flag = Arc::new(AtomicBool::new(true));
         t.set_stop_flag(flag);
-        let s = t.run().unwrap();
+        let s = t.run(&mut NoObserver).unwrap();
         assert!(s.stopped && s.iterations == 1);
         assert!(dir.join(CHECKPOINT_FILE).exists());
         std::fs::remove_dir_all(&dir).ok();
-    }
-
-    #[test]
-    fn explained_variance_cases() {
-        assert!((explained_variance(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]) - 1.0).abs() < 1e-12);
-        assert!(explained_variance(&[0.0, 0.0, 0.0], &[1.0, 2.0, 3.0]).abs() < 1e-12);
-        assert!(explained_variance(&[0.0, 0.0], &[1.0, 1.0]).is_nan());
     }
 
     #[test]
@@ -1028,5 +555,93 @@ mod tests {
         cfg.log_std_max = -3.5;
         let e = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("bad_max"), "").err().unwrap();
         assert!(e.to_string().contains("ppo.log_std_max"), "{e}");
+    }
+
+    #[test]
+    fn checkpoint_round_trips_and_refuses_an_unknown_version() {
+        let (cfg, nn_cfg) = small_cfg(64 * 64 * 4);
+        let dir = tmp("ck_version");
+        let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &dir, "a = 1\n").unwrap();
+        t.train_iteration().unwrap();
+        t.save_checkpoint().unwrap();
+        let path = dir.join(CHECKPOINT_FILE);
+        let ck = Checkpoint::load(&path).unwrap();
+        assert_eq!(ck.version, CHECKPOINT_VERSION);
+        assert_eq!((ck.iteration, ck.env_steps, ck.leg_start_env_steps), (1, 4096, 0));
+        assert_eq!(ck, t.to_checkpoint());
+        // The same file with another version number in its header is refused, naming both.
+        let bytes = std::fs::read(&path).unwrap();
+        // The header is a JSON string inside the file's JSON header (quotes escaped).
+        let (from, to) = (br#"{\"version\":2}"#, br#"{\"version\":7}"#);
+        let at = bytes.windows(from.len()).position(|w| w == from).expect("format header");
+        let mut edited = bytes.clone();
+        edited[at..at + to.len()].copy_from_slice(to);
+        std::fs::write(&path, &edited).unwrap();
+        let e = Checkpoint::load(&path).unwrap_err().to_string();
+        assert!(e.contains("version 7") && e.contains("writes version 2"), "{e}");
+        let e = Trainer::resume(&dir, env(&cfg)).err().unwrap().to_string();
+        assert!(e.contains("version 7"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn an_amended_resume_starts_a_learning_rate_leg_that_a_plain_resume_keeps() {
+        let (cfg, nn_cfg) = small_cfg(64 * 64 * 2);
+        let dir = tmp("leg");
+        let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &dir, "").unwrap();
+        let first = t.run(&mut NoObserver).unwrap();
+        assert_eq!(first.last.unwrap().learning_rate, (1e-3 + (3e-4 - 1e-3) * 0.5) as f32 as f64);
+        drop(t);
+        // Extended to 4 iterations with a new rate: the leg starts at 8192 steps, at lr_start.
+        let amended = PpoConfig { total_env_steps: 64 * 64 * 4, lr_start: 2e-4, lr_end: 1e-4, ..cfg.clone() };
+        let mut t = Trainer::resume_amended(&dir, env(&cfg), Some((amended, String::new()))).unwrap();
+        assert_eq!(t.leg_start_env_steps(), 8192);
+        let rec = t.train_iteration().unwrap();
+        assert_eq!(rec.learning_rate, 2e-4f32 as f64);
+        t.save_checkpoint().unwrap();
+        drop(t);
+        let mut t = Trainer::resume(&dir, env(&cfg)).unwrap();
+        assert_eq!(t.leg_start_env_steps(), 8192);
+        let rec = t.train_iteration().unwrap();
+        assert_eq!(rec.learning_rate, (2e-4 + (1e-4 - 2e-4) * 0.5) as f32 as f64);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn init_actor_takes_the_policy_and_keeps_the_critic() {
+        let (cfg, nn_cfg) = small_cfg(64 * 64 * 3);
+        let (da, db) = (tmp("init_a"), tmp("init_b"));
+        let other = PpoConfig { seed: 5, ..cfg.clone() };
+        let mut a = Trainer::new(other.clone(), nn_cfg.clone(), env(&other), &da, "").unwrap();
+        a.train_iteration().unwrap();
+        let policy = a.learner().policy();
+        let mut b = Trainer::new(cfg.clone(), nn_cfg.clone(), env(&cfg), &db, "").unwrap();
+        b.train_iteration().unwrap();
+        let critic = b.learner().critic.params.clone();
+        let adam_critic_t = b.learner().adam_critic.t;
+        let own_mean = b.learner().obs_norm.mean.clone();
+        assert!(adam_critic_t > 0 && b.learner().adam_actor.t == adam_critic_t);
+        b.init_actor(&policy).unwrap();
+        let l = b.learner();
+        assert_eq!(l.actor.params, policy.actor.params);
+        assert_eq!(l.log_std, policy.log_std);
+        assert_eq!((&l.obs_norm.mean, l.obs_norm.count), (&policy.obs_norm.mean, policy.obs_norm.count));
+        assert_ne!(l.obs_norm.mean, own_mean);
+        assert_eq!(l.critic.params, critic);
+        assert_eq!((l.adam_actor.t, l.adam_log_std.t, l.adam_critic.t), (0, 0, adam_critic_t));
+        assert!(l.adam_actor.m.iter().all(|&m| m == 0.0));
+        assert_eq!(b.leg_start_env_steps(), 4096);
+        // The checkpoint keeps the new actor; a network of other sizes is refused.
+        b.save_checkpoint().unwrap();
+        let resumed = Trainer::resume(&db, env(&cfg)).unwrap();
+        assert_eq!(resumed.parameters().0, policy.actor.params.as_slice());
+        let small = NnConfig { actor_hidden: vec![32], ..nn_cfg.clone() };
+        let dc = tmp("init_c");
+        let c = Trainer::new(cfg.clone(), small, env(&cfg), &dc, "").unwrap();
+        let e = b.init_actor(&c.learner().policy()).unwrap_err().to_string();
+        assert!(e.contains("layer sizes") && e.contains("[6, 64, 64, 3]") && e.contains("[6, 32, 3]"), "{e}");
+        for d in [da, db, dc] {
+            std::fs::remove_dir_all(&d).ok();
+        }
     }
 }

@@ -4,25 +4,50 @@
 //! `aerodash train --resume RUN_DIR` continues one from its checkpoint with the configuration stored
 //! in it (no other flag needed); `--resume RUN_DIR --set k=v ...` continues it with that
 //! configuration amended (e.g. a new `ppo.total_env_steps` or `ppo.log_std_min`): the amended tree
-//! replaces `config.resolved.toml` and each `--set` is logged in `RUN_DIR/amendments.log` with the
-//! iteration it took effect at. The network, `ppo.num_envs` and `train.env` cannot change.
+//! replaces `config.resolved.toml`, each `--set` is logged in `RUN_DIR/amendments.log` with the
+//! iteration it took effect at, and a new leg of the learning-rate schedule starts there. The
+//! network, `ppo.num_envs` and `train.env` cannot change. `--resume SRC --out NEW` continues a copy
+//! of SRC in NEW and leaves SRC as it is; a shipped policy is only resumed that way.
+//! `--init-actor POLICY_FILE` gives a fresh or resumed run the actor of a policy file.
 //! Ctrl-C stops after the current iteration, with a checkpoint.
+use crate::progress::{plot_curves, TrainProgress, PLOT_FILE};
 use crate::Global;
 use anyhow::{bail, Context, Result};
+use ppo::run_dir::{CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE};
 use setup::Config;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// Arguments of `aerodash train`.
+///
+/// Fine-tuning from another network: `--init-actor POLICY_FILE` takes the actor network, log-std
+/// and observation normaliser (mean, variance, count, asinh scale) of a `policy.safetensors` file
+/// (as `nn::GaussianPolicy::save` writes it, e.g. the output of `aerodash imitate`). With
+/// `--resume RUN` the run continues from its checkpoint (critic and its Adam state, environments,
+/// curriculum and counters kept) with that actor and a fresh Adam state for it, logged in
+/// `amendments.log`; without `--resume` a fresh run starts with that actor (`--config`, `--set`,
+/// `--out` as usual). Either way a new leg of the learning-rate schedule starts: `ppo.lr_start` at
+/// the present step, `ppo.lr_end` at `ppo.total_env_steps`. A policy whose layer sizes, activation,
+/// observation width or observation clip differ from the run's network is refused.
+///
+/// Shipped policies: `--resume DIR` without `--out` is refused when DIR holds an `eval.json`
+/// (an evaluated, shipped policy) or lies directly in a directory named `policies`; `--resume DIR
+/// --out NEW` copies the run (checkpoint, config.resolved.toml, metrics.csv, amendments.log) into
+/// NEW and continues there, leaving DIR unchanged.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
-    /// Run directory to create (default: runs/<env>-<unix seconds>).
+    /// Run directory to create (default: runs/<env>-<unix seconds>); with `--resume`, the directory
+    /// a copy of the resumed run continues in.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Continue the run in DIR from its checkpoint (uses the configuration stored there).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with = "out")]
+    #[arg(long, value_name = "RUN_DIR")]
     pub resume: Option<PathBuf>,
+    /// Take the actor network, log-std and observation normaliser from this policy file (see
+    /// above); with `--resume`, into the resumed run.
+    #[arg(long, value_name = "POLICY_FILE")]
+    pub init_actor: Option<PathBuf>,
     /// Stop (with a checkpoint; `--resume` continues) once the run has N environment steps. The
     /// learning-rate schedule still runs to `ppo.total_env_steps`, so the result is the first N steps
     /// of the full run: e.g. a curriculum ablation trained for exactly as many steps as the main run.
@@ -33,7 +58,7 @@ pub struct TrainArgs {
     pub quiet: bool,
     /// Only redraw RUN_DIR/curves.png from RUN_DIR/metrics.csv (no training), e.g. after a change
     /// to the plots or for a copied run.
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "resume", "until_steps"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["out", "resume", "until_steps", "init_actor"])]
     pub replot: Option<PathBuf>,
 }
 
@@ -53,34 +78,92 @@ fn refuse_shape_changes(stored: &Config, new: &Config) -> Result<()> {
     Ok(())
 }
 
-/// Appends the amendment to `RUN_DIR/amendments.log` (one line per `--set`, with the iteration and
-/// environment step it takes effect at), so the run's history stays readable next to metrics.csv.
-fn record_amendment(dir: &std::path::Path, iteration: u64, env_steps: u64, sets: &[String]) -> Result<()> {
+/// Appends `lines` to `RUN_DIR/amendments.log`, each prefixed with the iteration and environment
+/// step it takes effect at, so the run's history stays readable next to metrics.csv.
+fn record_amendment(dir: &Path, iteration: u64, env_steps: u64, lines: &[String]) -> Result<()> {
     use std::io::Write;
+    if lines.is_empty() {
+        return Ok(());
+    }
     let path = dir.join(AMENDMENTS_FILE);
     let mut f = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(&path)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    for s in sets {
-        writeln!(f, "iteration {iteration}, env_steps {env_steps}: --set {s}")
+    for s in lines {
+        writeln!(f, "iteration {iteration}, env_steps {env_steps}: {s}")
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
 }
 
-/// The file in a run directory that lists the `--set` amendments made on `--resume`.
+/// The file in a run directory that lists the amendments made on `--resume` (`--set`,
+/// `--init-actor`, copies).
 pub const AMENDMENTS_FILE: &str = "amendments.log";
+
+/// The files `--resume SRC --out NEW` copies (those present).
+const RUN_FILES: [&str; 4] = [CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, AMENDMENTS_FILE];
+
+/// True for a directory that is a shipped policy: it holds an `eval.json`, or its parent directory
+/// is named `policies`.
+fn is_shipped_policy(dir: &Path) -> bool {
+    if dir.join("eval.json").is_file() {
+        return true;
+    }
+    let dir = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
+    dir.parent().and_then(|p| p.file_name()).is_some_and(|n| n == "policies")
+}
+
+/// Copies the run files of `src` into `dst` (created; refused when it already holds a run).
+fn copy_run(src: &Path, dst: &Path) -> Result<()> {
+    if !src.join(CHECKPOINT_FILE).is_file() {
+        bail!("--resume {}: no {CHECKPOINT_FILE} there", src.display());
+    }
+    if dst.join(CHECKPOINT_FILE).exists() {
+        bail!("--out {} already holds a run (resume it directly, or choose another --out)", dst.display());
+    }
+    std::fs::create_dir_all(dst).with_context(|| format!("cannot create {}", dst.display()))?;
+    for f in RUN_FILES {
+        if src.join(f).is_file() {
+            std::fs::copy(src.join(f), dst.join(f))
+                .with_context(|| format!("cannot copy {} into {}", src.join(f).display(), dst.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Reads the policy file of `--init-actor`.
+fn load_policy(path: &Path) -> Result<nn::GaussianPolicy> {
+    nn::GaussianPolicy::load(path)
+        .with_context(|| format!("--init-actor {}: cannot read the policy file", path.display()))
+}
+
+/// The run directory `--resume SRC [--out NEW]` continues in (a copy of SRC in NEW when given).
+fn resume_dir(src: &Path, out: Option<&Path>) -> Result<PathBuf> {
+    let same = |a: &Path, b: &Path| a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
+    match out {
+        Some(out) if !same(src, out) => {
+            copy_run(src, out)?;
+            Ok(out.to_path_buf())
+        }
+        _ if is_shipped_policy(src) => bail!(
+            "--resume {}: this is a shipped policy (it holds eval.json or lies in policies/); add --out NEW \
+             to continue a copy of it in NEW",
+            src.display()
+        ),
+        _ => Ok(src.to_path_buf()),
+    }
+}
 
 pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
     if let Some(dir) = &args.replot {
-        let metrics = dir.join("metrics.csv");
+        let metrics = dir.join(METRICS_FILE);
         if !metrics.is_file() {
             bail!("--replot {}: no metrics.csv there", dir.display());
         }
-        ppo::plot_curves(dir)?;
-        eprintln!("redrew {}", dir.join(ppo::trainer::PLOT_FILE).display());
+        plot_curves(dir);
+        eprintln!("redrew {}", dir.join(PLOT_FILE).display());
         return Ok(());
     }
     let stop = Arc::new(AtomicBool::new(false));
@@ -93,12 +176,17 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
             }
         });
     }
-    let mut trainer = if let Some(dir) = &args.resume {
+    let policy = args.init_actor.as_deref().map(load_policy).transpose()?;
+    let init_line = |p: &Path| {
+        format!("--init-actor {} (actor, log_std and observation normaliser; actor Adam state reset)", p.display())
+    };
+    let (mut trainer, plot_every_iters) = if let Some(src) = &args.resume {
         if global.config.is_some() {
             bail!("--resume uses the configuration stored in the run's checkpoint; drop --config (--set amends it)");
         }
-        let text = ppo::Trainer::checkpoint_config(dir)
-            .with_context(|| format!("cannot read the checkpoint in {}", dir.display()))?;
+        // Read before anything is copied, so that a bad source leaves no directory behind.
+        let text = ppo::Trainer::checkpoint_config(src)
+            .with_context(|| format!("cannot read the checkpoint in {}", src.display()))?;
         let table: toml::Table = text.parse().context("the checkpoint's stored config is not valid TOML")?;
         let stored = Config::from_table(table.clone(), "the checkpoint's stored config")?;
         let (cfg, amended) = if global.set.is_empty() {
@@ -113,15 +201,27 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
             let text = cfg.to_toml()?;
             (cfg.clone(), Some((cfg.ppo.clone(), text)))
         };
+        let dir = resume_dir(src, args.out.as_deref())?;
         let env = setup::build_env(&cfg)?;
         let was_amended = amended.is_some();
-        let t = ppo::Trainer::resume_amended(dir, env, amended)
+        let mut t = ppo::Trainer::resume_amended(&dir, env, amended)
             .with_context(|| format!("cannot resume {}", dir.display()))?;
-        if was_amended {
-            record_amendment(dir, t.iteration(), t.env_steps(), &global.set)?;
+        let mut log = Vec::new();
+        if dir != *src {
+            log.push(format!("continued from a copy of {}", src.display()));
         }
+        if was_amended {
+            log.extend(global.set.iter().map(|s| format!("--set {s}")));
+        }
+        if let (Some(p), Some(path)) = (&policy, &args.init_actor) {
+            t.init_actor(p).with_context(|| format!("--init-actor {}", path.display()))?;
+            // The replaced actor is on disk before anything else happens.
+            t.save_checkpoint().context("cannot write the checkpoint with the new actor")?;
+            log.push(init_line(path));
+        }
+        record_amendment(&dir, t.iteration(), t.env_steps(), &log)?;
         eprintln!("resuming {} at iteration {} ({} env steps)", dir.display(), t.iteration(), t.env_steps());
-        t
+        (t, cfg.ppo.plot_every_iters)
     } else {
         let cfg = global.config()?;
         let out = args.out.clone().unwrap_or_else(|| {
@@ -130,16 +230,20 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
             PathBuf::from(format!("runs/{}-{secs}", cfg.train.env))
         });
         let env = setup::build_env(&cfg)?;
-        let t = ppo::Trainer::new(cfg.ppo.clone(), cfg.nn.clone(), env, &out, &cfg.to_toml()?)
+        let mut t = ppo::Trainer::new(cfg.ppo.clone(), cfg.nn.clone(), env, &out, &cfg.to_toml()?)
             .with_context(|| format!("cannot start a run in {}", out.display()))?;
+        if let (Some(p), Some(path)) = (&policy, &args.init_actor) {
+            t.init_actor(p).with_context(|| format!("--init-actor {}", path.display()))?;
+            record_amendment(&out, 0, 0, &[init_line(path)])?;
+        }
         eprintln!("training `{}` into {}", cfg.train.env, out.display());
-        t
+        (t, cfg.ppo.plot_every_iters)
     };
-    trainer.set_quiet(args.quiet);
     trainer.set_pause_at(args.until_steps);
     trainer.set_stop_flag(stop);
-    let s = trainer.run().context("training failed")?;
-    let ret = s.last.as_ref().and_then(|r| r.get("ep_return_mean")).unwrap_or(f64::NAN);
+    let mut progress = TrainProgress::new(args.quiet, plot_every_iters);
+    let s = trainer.run(&mut progress).context("training failed")?;
+    let ret = s.last.as_ref().map(|r| r.ep_return_mean).unwrap_or(f64::NAN);
     println!(
         "{} after {} iterations, {} env steps; last mean episode return {:.4}; run dir {}",
         if s.stopped { "stopped" } else { "finished" },

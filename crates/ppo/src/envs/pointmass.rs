@@ -135,7 +135,7 @@ impl PointMassEnv {
         }
         let z = vec![[0.0; 3]; num_envs];
         let s = State {
-            rng: Pcg64Mcg::seed_from_u64(seed ^ 0x5EED_0F_E4F1_0000),
+            rng: Pcg64Mcg::seed_from_u64(seed ^ 0x005E_ED0F_E4F1_0000),
             pos_m: z.clone(),
             vel_m_s: z.clone(),
             goal_m: z,
