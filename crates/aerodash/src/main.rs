@@ -1,11 +1,12 @@
 //! `aerodash`: the one command-line tool of Aerodash.
 //!
-//! Every subcommand accepts `--config FILE` and `--set key.path=value` (see [`config`]), and
+//! Every subcommand accepts `--config FILE` and `--set key.path=value` (see `setup::Config`), and
 //! `--threads N` for the size of the rayon pool (0: one per core). Library crates return typed
 //! errors; this binary turns them into messages with context and a non-zero exit.
 
 mod bench;
 mod cmd;
+mod progress;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};

@@ -43,10 +43,12 @@ pub const ACTION_LAYOUT: [(&str, &str); 4] = [
 pub struct Deployment {
     /// Layer sizes [23, hidden…, 4].
     pub sizes: Vec<usize>,
+    /// Activation of the hidden layers (the output layer is linear).
     pub activation: nn::Activation,
     /// Per-observation compression scale `s` (`obs → s·asinh(obs/s)` before the normaliser; 0:
     /// none); empty when the policy has none.
     pub obs_asinh_scale: Vec<f32>,
+    /// Normaliser mean per observation (observation units, after compression).
     pub obs_mean: Vec<f32>,
     /// 1/σ per observation, σ = √(var + 1e-8) (the normaliser's coefficients).
     pub obs_inv_std: Vec<f32>,
@@ -54,12 +56,17 @@ pub struct Deployment {
     pub obs_clip: f32,
     /// Per layer, `in × out` row-major.
     pub weights: Vec<Vec<f32>>,
+    /// Per layer, the `out` biases.
     pub biases: Vec<Vec<f32>>,
-    /// Action map (physical units per unit action), see the module docs.
+    /// Action map: physical units per unit of positive action [m/s², rad/s ×3], see the module docs.
     pub scale_pos: [f32; 4],
+    /// Physical units per unit of negative action [m/s², rad/s ×3].
     pub scale_neg: [f32; 4],
+    /// Command at zero action [m/s², rad/s ×3].
     pub offset: [f32; 4],
+    /// Lower bound of each command [m/s², rad/s ×3].
     pub action_min: [f32; 4],
+    /// Upper bound of each command [m/s², rad/s ×3].
     pub action_max: [f32; 4],
     /// `aerodash.*` metadata entries (both formats).
     pub metadata: Vec<(String, String)>,
@@ -307,6 +314,7 @@ impl Deployment {
     }
 }
 
+/// The activation's name in the metadata and the ONNX graph (`relu`, `tanh`).
 pub fn activation_name(a: nn::Activation) -> &'static str {
     match a {
         nn::Activation::Relu => "relu",

@@ -58,6 +58,7 @@ impl Pb {
 /// A dimension of a value's shape.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Dim {
+    /// A fixed size.
     Fixed(i64),
     /// A named, runtime-chosen size (e.g. the batch).
     Symbolic(String),
@@ -66,41 +67,62 @@ pub enum Dim {
 /// A graph input or output: a float tensor with a shape.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValueInfo {
+    /// The value's name in the graph.
     pub name: String,
+    /// Its shape.
     pub dims: Vec<Dim>,
+    /// Its doc string (layout and units).
     pub doc: String,
 }
 
 /// A constant float tensor (an initializer).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tensor {
+    /// The tensor's name in the graph.
     pub name: String,
+    /// Its shape.
     pub dims: Vec<i64>,
+    /// Its values, row-major.
     pub data: Vec<f32>,
 }
 
 /// One operator application (no attributes: the policy graph needs none at opset 13+).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Node {
+    /// ONNX operator (e.g. `MatMul`, `Relu`).
     pub op_type: String,
+    /// The node's unique name.
     pub name: String,
+    /// Names of its input values, in operator order.
     pub inputs: Vec<String>,
+    /// Names of its output values.
     pub outputs: Vec<String>,
 }
 
 /// The model: one graph, the default-domain opset, free-form metadata.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
+    /// ONNX IR version.
     pub ir_version: i64,
+    /// Version of the default-domain operator set.
     pub opset: i64,
+    /// Name of the program that wrote the model.
     pub producer_name: String,
+    /// Its version.
     pub producer_version: String,
+    /// The model's doc string.
     pub doc: String,
+    /// Name of the graph.
     pub graph_name: String,
+    /// Operators, in topological order.
     pub nodes: Vec<Node>,
+    /// Constant tensors (weights, biases, coefficients).
     pub initializers: Vec<Tensor>,
+    /// Graph inputs.
     pub inputs: Vec<ValueInfo>,
+    /// Graph outputs.
     pub outputs: Vec<ValueInfo>,
+    /// `metadata_props` entries (key, value).
     pub metadata: Vec<(String, String)>,
 }
 

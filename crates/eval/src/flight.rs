@@ -9,20 +9,26 @@ use sim::{Quadrotor, State, VehicleParams};
 /// One logged control step.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct LogRow {
+    /// Time since the start of the flight [s].
     pub t_s: f64,
+    /// Simulator state at `t_s`.
     pub state: State,
-    /// Reference position and velocity (NaN when the controller has none).
+    /// Reference position [m, world frame] (NaN when the controller has none).
     pub ref_pos_world: [f64; 3],
+    /// Reference velocity [m/s, world frame] (NaN when the controller has none).
     pub ref_vel_world: [f64; 3],
-    /// The command applied from this step on.
+    /// Commanded collective thrust applied from this step on [m/s², mass-normalised].
     pub thrust_mps2: f64,
+    /// Commanded body rates applied from this step on [rad/s, body frame].
     pub rates_body_rad_s: [f64; 3],
 }
 
 /// The judged outcome of one flight (one entry of RESULTS.json).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FlightResult {
+    /// The task's id.
     pub id: String,
+    /// Arrived, never out of bounds, no simulator error, and settled at the goal over the last `eval.settle_window_s`.
     pub success: bool,
     /// First time within `eval.arrival_radius_m` of the final goal [s].
     pub arrival_time_s: Option<f64>,
@@ -37,6 +43,7 @@ pub struct FlightResult {
     /// |heading − goal heading| at the end of the flight, wrapped to [0, π] [rad] (heading: the yaw
     /// of the body x axis, as in the task's observation). Not part of success.
     pub final_heading_error_rad: f64,
+    /// Left the box around the task's points (grown by `eval.bounds_margin_m`), or the simulation failed.
     pub out_of_bounds: bool,
     /// RMSE of the position to the controller's reference over the flight [m] (null without one).
     pub rmse_to_reference_m: Option<f64>,
@@ -44,12 +51,14 @@ pub struct FlightResult {
     pub duration_s: f64,
     /// First time within each of `eval.approach_radii_m` of the final goal (in that order).
     pub approach: Vec<Approach>,
+    /// Simulator or controller error that ended the flight (null if none).
     pub error: Option<String>,
 }
 
 /// When a flight first came within one approach radius of its final goal.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Approach {
+    /// The approach radius [m].
     pub radius_m: f64,
     /// First time within `radius_m` [s] (null if never).
     pub time_s: Option<f64>,
@@ -74,7 +83,9 @@ pub fn pmm_time(task: &FlightTask, limits: &pmm::Limits, pmm_cfg: &pmm::PmmConfi
 pub struct FlightSetup<'a> {
     /// The true vehicle (possibly randomised).
     pub vehicle: VehicleParams,
+    /// Simulator settings (step, integrator, rate controller).
     pub sim_cfg: &'a sim::SimConfig,
+    /// Evaluation settings (duration, radii, bounds).
     pub eval_cfg: &'a EvalConfig,
     /// Simulator steps per control step.
     pub substeps: usize,

@@ -40,18 +40,37 @@ use serde::{Deserialize, Serialize};
 /// Errors of the evaluation.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
+    /// The tasks or scenario file cannot be parsed or is inconsistent.
     #[error("tasks file: {0}")]
     TasksFile(String),
+    /// One task has a bad value.
     #[error("task `{id}`: `{field}` {reason}")]
-    Task { id: String, field: String, reason: String },
+    Task {
+        /// The task's id.
+        id: String,
+        /// The offending field of the task.
+        field: String,
+        /// Why the value was rejected.
+        reason: String,
+    },
+    /// A config value is out of its allowed range.
     #[error("invalid `{field}`: {reason}")]
-    Invalid { field: &'static str, reason: String },
+    Invalid {
+        /// Key path of the offending config value.
+        field: &'static str,
+        /// Why the value was rejected.
+        reason: String,
+    },
+    /// The policy does not fit the task (observation or action width).
     #[error("policy: {0}")]
     Policy(String),
+    /// The PMM planner failed.
     #[error(transparent)]
     Pmm(#[from] pmm::PmmError),
+    /// The NMPC failed to build.
     #[error(transparent)]
     Mpc(#[from] mpc::MpcError),
+    /// The simulator configuration is invalid.
     #[error(transparent)]
     Sim(#[from] sim::SimError),
 }
@@ -103,6 +122,7 @@ impl Default for EvalConfig {
 }
 
 impl EvalConfig {
+    /// Checks every value; the error names the offending field.
     pub fn validate(&self) -> Result<(), EvalError> {
         for (field, v) in [
             ("eval.arrival_radius_m", self.arrival_radius_m),
@@ -146,12 +166,17 @@ impl EvalConfig {
 /// The summary over many results.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
+    /// Number of flights.
     pub n: usize,
+    /// Share of successful flights [0, 1].
     pub success_rate: f64,
-    /// Median and 90th percentile of the time ratio over the tasks that arrived (null if none).
+    /// Median of the time ratio over the tasks that arrived (null if none).
     pub median_time_ratio: Option<f64>,
+    /// 90th percentile of the time ratio over the tasks that arrived (null if none).
     pub p90_time_ratio: Option<f64>,
+    /// Share of flights that arrived [0, 1].
     pub arrived_rate: f64,
+    /// Share of flights that went out of bounds [0, 1].
     pub out_of_bounds_rate: f64,
     /// Median of `final_heading_error_rad` over the flights without a simulator error (null if none).
     pub median_final_heading_error_rad: Option<f64>,
@@ -163,7 +188,9 @@ pub struct Summary {
 /// Summary of one approach radius.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ApproachSummary {
+    /// The approach radius [m].
     pub radius_m: f64,
+    /// Share of flights that came within the radius [0, 1].
     pub reached_rate: f64,
     /// Median of `time_s / pmm_time_s` over the flights that reached the radius (null if none).
     pub median_time_ratio: Option<f64>,
@@ -179,6 +206,7 @@ pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
     Some(if i + 1 < sorted.len() { sorted[i] * (1.0 - f) + sorted[i + 1] * f } else { sorted[i] })
 }
 
+/// The summary of `results` (rates are NaN when there are none).
 pub fn summarize(results: &[FlightResult]) -> Summary {
     let n = results.len();
     let frac = |k: usize| if n > 0 { k as f64 / n as f64 } else { f64::NAN };
@@ -235,15 +263,19 @@ fn task_seed(seed: u64, i: usize) -> u64 {
 
 /// What [`evaluate`] needs besides the tasks.
 pub struct EvalSetup<'a> {
+    /// Simulator settings, including the nominal vehicle and its randomisation.
     pub sim_cfg: &'a sim::SimConfig,
+    /// Evaluation settings (duration, radii, bounds).
     pub eval_cfg: &'a EvalConfig,
     /// PMM limits and settings of the reference time (`pmm_time`).
     pub limits: pmm::Limits,
+    /// PMM planner settings of the reference time.
     pub pmm_cfg: &'a pmm::PmmConfig,
     /// Simulator steps per control step of the controller.
     pub substeps: usize,
     /// Sample each task's vehicle from `sim_cfg.randomization` (else the nominal vehicle).
     pub randomize_dynamics: bool,
+    /// Seed of the per-task vehicle randomisation.
     pub seed: u64,
 }
 
@@ -256,6 +288,9 @@ pub fn evaluate(
     Ok(evaluate_recorded(tasks, make, setup, 0)?.0)
 }
 
+/// A flown path: the vehicle's position per control step [m, world frame].
+pub type FlownPath = Vec<[f64; 3]>;
+
 /// [`evaluate`], also returning the flown paths (position per control step, world frame, m) of
 /// the first `record_first` tasks (for path plots); the results are the same as `evaluate`'s.
 pub fn evaluate_recorded(
@@ -263,7 +298,7 @@ pub fn evaluate_recorded(
     make: &(dyn Fn() -> Result<Box<dyn Controller>, EvalError> + Sync),
     setup: &EvalSetup,
     record_first: usize,
-) -> Result<(Vec<FlightResult>, Vec<Vec<[f64; 3]>>), EvalError> {
+) -> Result<(Vec<FlightResult>, Vec<FlownPath>), EvalError> {
     setup.eval_cfg.validate()?;
     let nominal = setup.sim_cfg.resolve_vehicle()?;
     let flown = tasks

@@ -133,13 +133,25 @@ pub enum Perturbation {
     /// The nominal vehicle.
     Nominal,
     /// The true motor time constant is the nominal one × `scale` [-].
-    MotorTimeConstant { scale: f64 },
+    MotorTimeConstant {
+        /// Factor on the nominal motor time constant [-].
+        scale: f64,
+    },
     /// Every command arrives `delay_s` [s] late.
-    CommandDelay { delay_s: f64 },
+    CommandDelay {
+        /// Delay of every command [s].
+        delay_s: f64,
+    },
     /// The rate controller's kp, ki and kd are the configured ones × `scale` [-].
-    RateGains { scale: f64 },
+    RateGains {
+        /// Factor on the configured rate-controller gains [-].
+        scale: f64,
+    },
     /// The true mass is the nominal one × `scale` [-].
-    Mass { scale: f64 },
+    Mass {
+        /// Factor on the nominal mass [-].
+        scale: f64,
+    },
 }
 
 impl Perturbation {

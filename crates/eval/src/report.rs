@@ -9,7 +9,9 @@ use crate::EvalError;
 /// `stage`). Unparsable cells are NaN.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainingMetrics {
+    /// Column names from the header, in file order.
     pub columns: Vec<String>,
+    /// Data rows, one per PPO iteration, each with one value per column.
     pub rows: Vec<Vec<f64>>,
 }
 

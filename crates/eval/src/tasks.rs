@@ -30,10 +30,14 @@ pub struct GoalSpec {
 /// One flight: start, intermediate waypoints (in order, before the goal), goal.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FlightTask {
+    /// Unique name of the task within its file.
     pub id: String,
+    /// Where and how the flight starts.
     pub start: StartSpec,
+    /// Intermediate waypoints, in flight order [m, world frame] (default none).
     #[serde(default)]
     pub waypoints: Vec<[f64; 3]>,
+    /// Where the flight ends.
     pub goal: GoalSpec,
 }
 

@@ -46,10 +46,18 @@ use std::sync::Arc;
 /// Errors of the imitation trainer.
 #[derive(Debug, thiserror::Error)]
 pub enum ImitateError {
+    /// A config value is out of its allowed range.
     #[error("{field}: {reason}")]
-    Invalid { field: &'static str, reason: String },
+    Invalid {
+        /// Key path of the offending config value.
+        field: &'static str,
+        /// Why the value was rejected.
+        reason: String,
+    },
+    /// Flying or evaluating failed.
     #[error(transparent)]
     Eval(#[from] EvalError),
+    /// The network or its file failed.
     #[error(transparent)]
     Nn(#[from] nn::NnError),
 }
@@ -109,6 +117,7 @@ impl Default for ImitateConfig {
 }
 
 impl ImitateConfig {
+    /// Checks every value; the error names the offending field.
     pub fn validate(&self) -> Result<(), ImitateError> {
         let bad = |field, reason: String| Err(ImitateError::Invalid { field, reason });
         if self.rounds == 0 {
@@ -158,6 +167,7 @@ impl ImitateConfig {
 /// Observations and the expert's actions, row by row.
 #[derive(Debug, Clone, Default)]
 pub struct Dataset {
+    /// Observation values per row.
     pub obs_dim: usize,
     /// rows × obs_dim raw observations.
     pub obs: Vec<f32>,
@@ -166,9 +176,11 @@ pub struct Dataset {
 }
 
 impl Dataset {
+    /// Number of recorded rows.
     pub fn rows(&self) -> usize {
         self.actions.len() / task::ACT_DIM
     }
+    /// Appends the rows of `other` (same observation width).
     pub fn extend(&mut self, other: &Dataset) {
         self.obs.extend_from_slice(&other.obs);
         self.actions.extend_from_slice(&other.actions);
@@ -188,6 +200,7 @@ pub struct DaggerController {
 }
 
 impl DaggerController {
+    /// The expert flies each step with probability `beta`; `noise_std` [action units] is added to the applied action; `seed` seeds both draws.
     pub fn new(expert: ReplanningNmpc, learner: PolicyController, beta: f64, noise_std: f64, seed: u64) -> Self {
         let obs_dim = learner.policy().obs_dim();
         Self {
@@ -247,16 +260,23 @@ impl Controller for DaggerController {
 
 /// What flying needs besides the tasks and the network.
 pub struct Setup<'a> {
+    /// Simulator settings, including the nominal vehicle and its randomisation.
     pub sim_cfg: &'a sim::SimConfig,
+    /// Evaluation settings (duration, radii, bounds).
     pub eval_cfg: &'a eval::EvalConfig,
+    /// PMM limits of the expert's reference and of the reference time.
     pub pmm_limits: pmm::Limits,
+    /// PMM planner settings.
     pub pmm_cfg: &'a pmm::PmmConfig,
+    /// The expert NMPC's settings.
     pub mpc_cfg: &'a mpc::MpcConfig,
     /// What the expert believes (the nominal vehicle: [`eval::mpc_model_for`]).
     pub mpc_model: mpc::MpcModel,
+    /// Map from the network's normalised actions to thrust and body-rate commands.
     pub action_map: task::ActionMap,
     /// Simulator steps per control step (the policy's).
     pub substeps: usize,
+    /// Draw each flight's vehicle from `sim_cfg.randomization` (else the nominal vehicle).
     pub randomize_dynamics: bool,
 }
 

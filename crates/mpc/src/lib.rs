@@ -56,7 +56,12 @@ use serde::{Deserialize, Serialize};
 pub enum MpcError {
     /// A configuration or model value is out of range; `field` is its key path below `[mpc]`.
     #[error("invalid mpc config: `{field}` {reason}")]
-    InvalidConfig { field: &'static str, reason: String },
+    InvalidConfig {
+        /// Key path of the value below `[mpc]`, e.g. `weights.pos`.
+        field: &'static str,
+        /// Why the value was rejected.
+        reason: String,
+    },
     /// `clarabel` refused the QP at setup (should not happen for a validated config).
     #[error("QP solver setup failed: {0}")]
     QpSetup(String),
@@ -252,7 +257,8 @@ mod tests {
 
     #[test]
     fn invalid_values_name_their_field() {
-        let cases: Vec<(Box<dyn Fn(&mut MpcConfig)>, &str)> = vec![
+        type Mutate = Box<dyn Fn(&mut MpcConfig)>;
+        let cases: Vec<(Mutate, &str)> = vec![
             (Box::new(|c| c.horizon_steps = 0), "horizon_steps"),
             (Box::new(|c| c.step_s = -0.1), "step_s"),
             (Box::new(|c| c.step_s = f64::NAN), "step_s"),

@@ -385,12 +385,10 @@ mod tests {
 
     #[test]
     fn invalid_model_names_field() {
-        let mut m = MpcModel::default();
-        m.rate_time_constant_s = 0.0;
+        let m = MpcModel { rate_time_constant_s: 0.0, ..MpcModel::default() };
         let e = m.validate().unwrap_err().to_string();
         assert!(e.contains("rate_time_constant_s"), "{e}");
-        let mut m = MpcModel::default();
-        m.thrust_max_mps2 = 0.5;
+        let m = MpcModel { thrust_max_mps2: 0.5, ..MpcModel::default() };
         assert!(m.validate().unwrap_err().to_string().contains("thrust_max_mps2"));
     }
 }

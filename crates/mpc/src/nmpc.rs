@@ -203,17 +203,18 @@ impl Nmpc {
     }
 
     fn settings(&self) -> DefaultSettings<f64> {
-        let mut s = DefaultSettings::<f64>::default();
-        s.verbose = false;
-        s.presolve_enable = false;
-        s.input_sparse_dropzeros = false;
-        s.max_iter = self.cfg.qp_max_iter;
-        s.tol_gap_abs = self.cfg.qp_tol;
-        s.tol_gap_rel = self.cfg.qp_tol;
-        s.tol_feas = self.cfg.qp_tol;
-        s.max_threads = 1;
-        s.iterative_refinement_enable = self.cfg.qp_iterative_refinement;
-        s
+        DefaultSettings::<f64> {
+            verbose: false,
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
+            max_iter: self.cfg.qp_max_iter,
+            tol_gap_abs: self.cfg.qp_tol,
+            tol_gap_rel: self.cfg.qp_tol,
+            tol_feas: self.cfg.qp_tol,
+            max_threads: 1,
+            iterative_refinement_enable: self.cfg.qp_iterative_refinement,
+            ..DefaultSettings::<f64>::default()
+        }
     }
 
     /// The controller's model.
@@ -652,8 +653,7 @@ fn assemble_csc(stages: &[Stage], c: &mut ClarabelQp) {
 fn placeholder_solver() -> Result<DefaultSolver<f64>, MpcError> {
     let p = CscMatrix::new(1, 1, vec![0, 1], vec![0], vec![1.0]);
     let a = CscMatrix::new(1, 1, vec![0, 1], vec![0], vec![1.0]);
-    let mut s = DefaultSettings::<f64>::default();
-    s.verbose = false;
+    let s = DefaultSettings::<f64> { verbose: false, ..DefaultSettings::<f64>::default() };
     DefaultSolver::new(&p, &[0.0], &a, &[1.0], &[SupportedConeT::NonnegativeConeT(1)], s)
         .map_err(|e| MpcError::QpSetup(e.to_string()))
 }

@@ -94,6 +94,7 @@ pub enum RiccatiStatus {
 /// Result of a solve; the solution is in [`RiccatiQp::u`] and [`RiccatiQp::x`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RiccatiInfo {
+    /// How the solve ended.
     pub status: RiccatiStatus,
     /// Interior-point iterations (each one Riccati factorisation and two sweeps).
     pub iterations: u32,
@@ -689,11 +690,13 @@ mod tests {
         };
         let p = csc(pcols, nvar);
         let a = csc(cols, neq + 2 * NU * n);
-        let mut s = DefaultSettings::<f64>::default();
-        s.verbose = false;
-        s.tol_gap_abs = 1e-10;
-        s.tol_gap_rel = 1e-10;
-        s.tol_feas = 1e-10;
+        let s = DefaultSettings::<f64> {
+            verbose: false,
+            tol_gap_abs: 1e-10,
+            tol_gap_rel: 1e-10,
+            tol_feas: 1e-10,
+            ..DefaultSettings::<f64>::default()
+        };
         let cones = [SupportedConeT::ZeroConeT(neq), SupportedConeT::NonnegativeConeT(2 * NU * n)];
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, s).unwrap();
         solver.solve();

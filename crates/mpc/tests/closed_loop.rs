@@ -128,8 +128,7 @@ fn non_finite_state_falls_back_and_is_counted() {
 fn failed_qp_falls_back_without_panicking() {
     // One interior-point iteration cannot solve the QP: every step must fall back, be counted,
     // and still return bounded commands.
-    let mut cfg = MpcConfig::default();
-    cfg.qp_max_iter = 1;
+    let cfg = MpcConfig { qp_max_iter: 1, ..MpcConfig::default() };
     let mut nmpc = Nmpc::new(&cfg, cfg.model.clone()).unwrap();
     let x = MpcState::hover_at([0.0; 3]);
     for s in 0..5 {
@@ -142,8 +141,7 @@ fn failed_qp_falls_back_without_panicking() {
 
 #[test]
 fn invalid_config_is_a_typed_error_naming_the_field() {
-    let mut cfg = MpcConfig::default();
-    cfg.step_s = 0.0;
+    let cfg = MpcConfig { step_s: 0.0, ..MpcConfig::default() };
     match Nmpc::new(&cfg, MpcModel::default()) {
         Err(MpcError::InvalidConfig { field, .. }) => assert_eq!(field, "step_s"),
         Err(e) => panic!("wrong error {e}"),

@@ -15,9 +15,11 @@ pub struct TensorWriter {
 }
 
 impl TensorWriter {
+    /// An empty file: no tensors, no metadata.
     pub fn new() -> Self {
         Self::default()
     }
+    /// Adds the f32 tensor `name` with `shape` (row-major `data`).
     pub fn f32(&mut self, name: &str, shape: &[usize], data: &[f32]) {
         self.entries.push((
             name.into(),
@@ -26,6 +28,7 @@ impl TensorWriter {
             data.iter().flat_map(|x| x.to_le_bytes()).collect(),
         ));
     }
+    /// Adds the 1-D f64 tensor `name`.
     pub fn f64(&mut self, name: &str, data: &[f64]) {
         self.entries.push((
             name.into(),
@@ -34,6 +37,7 @@ impl TensorWriter {
             data.iter().flat_map(|x| x.to_le_bytes()).collect(),
         ));
     }
+    /// Adds the 1-D u64 tensor `name`.
     pub fn u64(&mut self, name: &str, data: &[u64]) {
         self.entries.push((
             name.into(),
@@ -42,6 +46,7 @@ impl TensorWriter {
             data.iter().flat_map(|x| x.to_le_bytes()).collect(),
         ));
     }
+    /// Adds the 1-D u8 tensor `name` (raw bytes).
     pub fn u8(&mut self, name: &str, data: &[u8]) {
         self.entries.push((name.into(), Dtype::U8, vec![data.len()], data.to_vec()));
     }
@@ -85,6 +90,7 @@ pub struct TensorReader {
 }
 
 impl TensorReader {
+    /// Reads and validates the safetensors file at `path`.
     pub fn open(path: &Path) -> Result<Self, NnError> {
         let bytes = std::fs::read(path).map_err(|e| NnError::Io(format!("{}: {e}", path.display())))?;
         let r = Self { bytes, name: path.display().to_string() };
@@ -120,6 +126,7 @@ impl TensorReader {
         let (s, b) = self.raw(name, Dtype::F32)?;
         Ok((s, b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect()))
     }
+    /// The values of the f64 tensor `name`, flattened.
     pub fn f64(&self, name: &str) -> Result<Vec<f64>, NnError> {
         let (_, b) = self.raw(name, Dtype::F64)?;
         Ok(b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
@@ -128,10 +135,12 @@ impl TensorReader {
     pub fn has(&self, name: &str) -> bool {
         self.st().map(|st| st.tensor(name).is_ok()).unwrap_or(false)
     }
+    /// The values of the u64 tensor `name`, flattened.
     pub fn u64(&self, name: &str) -> Result<Vec<u64>, NnError> {
         let (_, b) = self.raw(name, Dtype::U64)?;
         Ok(b.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
     }
+    /// The bytes of the u8 tensor `name`.
     pub fn u8(&self, name: &str) -> Result<Vec<u8>, NnError> {
         Ok(self.raw(name, Dtype::U8)?.1)
     }

@@ -48,7 +48,7 @@ pub fn param_count(sizes: &[usize]) -> usize {
 impl Mlp {
     /// A zero-initialised network. `sizes` = [inputs, hidden…, outputs], at least two entries, all > 0.
     pub fn new(sizes: &[usize], activation: Activation) -> Result<Self, NnError> {
-        if sizes.len() < 2 || sizes.iter().any(|&s| s == 0) {
+        if sizes.len() < 2 || sizes.contains(&0) {
             return Err(NnError::Shape(format!("layer sizes must have ≥ 2 entries, all > 0; got {sizes:?}")));
         }
         let mut offsets = Vec::with_capacity(sizes.len() - 1);
@@ -77,18 +77,23 @@ impl Mlp {
         }
     }
 
+    /// Layer sizes [inputs, hidden…, outputs].
     pub fn sizes(&self) -> &[usize] {
         &self.sizes
     }
+    /// Activation of the hidden layers (the output layer is linear).
     pub fn activation(&self) -> Activation {
         self.activation
     }
+    /// Number of weight layers (`sizes().len() − 1`).
     pub fn num_layers(&self) -> usize {
         self.sizes.len() - 1
     }
+    /// Number of inputs.
     pub fn in_dim(&self) -> usize {
         self.sizes[0]
     }
+    /// Number of outputs.
     pub fn out_dim(&self) -> usize {
         self.sizes[self.sizes.len() - 1]
     }
@@ -310,7 +315,8 @@ mod tests {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
         for (r, c) in [(4, 9), (9, 4), (6, 6)] {
             let q = orthogonal(r, c, &mut rng);
-            let (k, len, get): (usize, usize, Box<dyn Fn(usize, usize) -> f64>) =
+            type Get<'a> = Box<dyn Fn(usize, usize) -> f64 + 'a>;
+            let (k, len, get): (usize, usize, Get<'_>) =
                 if r <= c { (r, c, Box::new(|i, j| q[i * c + j])) } else { (c, r, Box::new(|i, j| q[j * c + i])) };
             for i in 0..k {
                 for j in 0..k {

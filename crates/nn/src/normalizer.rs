@@ -33,6 +33,7 @@ pub fn compress(x: f32, s: f32) -> f32 {
 }
 
 impl RunningNorm {
+    /// Fresh statistics for `dim` dimensions (mean 0, variance 1), clipping at ±`clip` standard deviations, no compression.
     pub fn new(dim: usize, clip: f32) -> Self {
         Self { mean: vec![0.0; dim], var: vec![1.0; dim], count: 1e-4, clip, asinh_scale: Vec::new() }
     }
@@ -43,6 +44,7 @@ impl RunningNorm {
         self.asinh_scale.get(j).copied().unwrap_or(0.0)
     }
 
+    /// Number of observation dimensions.
     pub fn dim(&self) -> usize {
         self.mean.len()
     }

@@ -18,8 +18,11 @@ pub struct PolicyHeader {
     pub version: u32,
     /// Layer sizes [obs_dim, hidden…, act_dim].
     pub sizes: Vec<usize>,
+    /// Activation of the actor's hidden layers.
     pub activation: Activation,
+    /// Observation dimension (actor inputs).
     pub obs_dim: usize,
+    /// Action dimension (actor outputs).
     pub act_dim: usize,
     /// Normalised observations are clipped to ±this many standard deviations.
     pub obs_clip: f32,
@@ -28,16 +31,20 @@ pub struct PolicyHeader {
 /// A diagonal Gaussian policy: `a ~ N(μ(norm(obs)), diag(exp(log_std))²)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaussianPolicy {
+    /// Actor network: normalised observation → mean action.
     pub actor: Mlp,
     /// Log standard deviation per action dimension (state-independent).
     pub log_std: Vec<f32>,
+    /// Observation normaliser applied before the actor.
     pub obs_norm: RunningNorm,
 }
 
 impl GaussianPolicy {
+    /// Observation dimension (actor inputs).
     pub fn obs_dim(&self) -> usize {
         self.actor.in_dim()
     }
+    /// Action dimension (actor outputs).
     pub fn act_dim(&self) -> usize {
         self.actor.out_dim()
     }

@@ -144,6 +144,8 @@ fn clamp_t(t: f64) -> Option<f64> {
 
 /// Builds the candidate with switching / coast velocity `vm` for the ordering `(a1, a3)`;
 /// `coast` selects bang-coast-bang (then `vm = ±vel_max`).
+// The two boundary states, both accelerations, `vm` and `coast` are this kernel's inputs.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 fn candidate(p0: f64, v0: f64, p1: f64, v1: f64, a1: f64, a3: f64, vm: f64, coast: bool) -> Option<AxisProfile> {
     let t1 = clamp_t((vm - v0) / a1)?;

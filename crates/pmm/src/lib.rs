@@ -51,13 +51,28 @@ use serde::{Deserialize, Serialize};
 pub enum PmmError {
     /// A scalar or vector argument is out of its domain.
     #[error("invalid `{field}`: {reason}")]
-    Invalid { field: &'static str, reason: &'static str },
+    Invalid {
+        /// Name of the offending argument or config field.
+        field: &'static str,
+        /// What is wrong with its value.
+        reason: &'static str,
+    },
     /// One element of a list argument is out of its domain.
     #[error("invalid `{field}[{index}]`: {reason}")]
-    InvalidAt { field: &'static str, index: usize, reason: &'static str },
+    InvalidAt {
+        /// Name of the offending list argument.
+        field: &'static str,
+        /// Index of the bad element in that list.
+        index: usize,
+        /// What is wrong with its value.
+        reason: &'static str,
+    },
     /// No profile was found (not expected for validated input; reported rather than panicking).
     #[error("no solution: {what}")]
-    NoSolution { what: &'static str },
+    NoSolution {
+        /// Which profile or segment had no solution.
+        what: &'static str,
+    },
 }
 
 /// State of a trajectory at one time: position (m), velocity (m/s), acceleration (m/s²), world.

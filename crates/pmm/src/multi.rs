@@ -248,6 +248,9 @@ struct Run {
     sweeps: u32,
 }
 
+/// Solves segment `i` with the given waypoint velocities and start acceleration box.
+type SolveFn<'a> = dyn Fn(usize, &[[f64; 3]], &[f64; 3]) -> Result<Solved, PmmError> + 'a;
+
 #[allow(clippy::too_many_arguments)]
 fn descend(
     vel: &mut [[f64; 3]],
@@ -256,7 +259,7 @@ fn descend(
     ltd: bool,
     dt_precision_s: f64,
     limits: &Limits,
-    solve: &dyn Fn(usize, &[[f64; 3]], &[f64; 3]) -> Result<Solved, PmmError>,
+    solve: &SolveFn<'_>,
     box0: &[f64; 3],
 ) -> Result<(), PmmError> {
     let n = vel.len();

@@ -233,7 +233,7 @@ mod tests {
     #[test]
     fn long_messages_are_cut_on_a_character_boundary() {
         let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-        let long: String = core::iter::repeat("é").take(400).collect(); // 800 bytes
+        let long: String = "é".repeat(400); // 800 bytes
         set_error(format_args!("{long}"));
         let e = last_error();
         assert_eq!(e.len(), ERROR_CAPACITY);

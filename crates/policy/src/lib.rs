@@ -161,6 +161,9 @@ pub struct Policy {
     buf_b: Vec<f32>,
 }
 
+/// A tensor's shape and its values (row-major).
+type Tensor = (Vec<usize>, Vec<f32>);
+
 /// A safetensors file: its parsed header and data section.
 struct TensorFile<'a> {
     header: Json,
@@ -207,7 +210,7 @@ impl<'a> TensorFile<'a> {
     }
 
     /// Shape and values of the F32 tensor `name`, `None` if absent.
-    fn f32(&self, name: &str) -> Result<Option<(Vec<usize>, Vec<f32>)>, PolicyError> {
+    fn f32(&self, name: &str) -> Result<Option<Tensor>, PolicyError> {
         let Some(entry) = self.header.get(name) else { return Ok(None) };
         let bad = |reason: String| PolicyError::Tensor { name: name.to_string(), reason };
         let dtype = entry.get("dtype").and_then(Json::as_str).ok_or_else(|| bad("no `dtype`".into()))?;
@@ -250,7 +253,7 @@ impl<'a> TensorFile<'a> {
         Ok(Some((shape, values)))
     }
 
-    fn required(&self, name: &str) -> Result<(Vec<usize>, Vec<f32>), PolicyError> {
+    fn required(&self, name: &str) -> Result<Tensor, PolicyError> {
         self.f32(name)?.ok_or_else(|| PolicyError::MissingTensor(name.to_string()))
     }
 

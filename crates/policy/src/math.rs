@@ -4,7 +4,7 @@
 //! (`obs_asinh_scale`) needs `asinh`; the paper's ReLU network needs neither.
 
 /// ln 2 split in a high part exact in 32 bits and a low correction (Cody–Waite range reduction).
-const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+const LN2_HI: f64 = 6.931_471_803_691_238e-1;
 const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
 const LOG2_E: f64 = core::f64::consts::LOG2_E;
 

@@ -315,8 +315,10 @@ mod tests {
         // The derivative uses the same map: motor 1 alone accelerates ω by τ/J.
         let p = VehicleParams { arm_length_m: l, torque_coeff_m: k, ..VehicleParams::a300() };
         let c = Consts::new(&p);
-        let mut s = State::default();
-        s.motor_speed_rad_s = [(1.0 / p.thrust_coeff_n_per_rad_s2).sqrt(), 0.0, 0.0, 0.0];
+        let s = State {
+            motor_speed_rad_s: [(1.0 / p.thrust_coeff_n_per_rad_s2).sqrt(), 0.0, 0.0, 0.0],
+            ..State::default()
+        };
         let d = derivative(&c, &pack(&s), &s.motor_speed_rad_s);
         for i in 0..3 {
             assert!((d[10 + i] - t1[i] / p.inertia_kg_m2[i]).abs() < 1e-9, "{i}");

@@ -182,14 +182,12 @@ mod tests {
 
     #[test]
     fn config_validation_names_fields() {
-        let mut cfg = SimConfig::default();
-        cfg.dt_s = -1.0;
+        let cfg = SimConfig { dt_s: -1.0, ..SimConfig::default() };
         assert!(cfg.validate().unwrap_err().to_string().contains("sim.dt_s"));
         let mut cfg = SimConfig::default();
         cfg.randomization.mass_rel = 1.5;
         assert!(cfg.validate().unwrap_err().to_string().contains("mass_rel"));
-        let mut cfg = SimConfig::default();
-        cfg.vehicle = "nope".into();
+        let cfg = SimConfig { vehicle: "nope".into(), ..SimConfig::default() };
         assert!(matches!(cfg.resolve_vehicle(), Err(SimError::UnknownVehicle { .. })));
         let err = toml::from_str::<SimConfig>("dt_s = 0.001\nbogus = 1\n").unwrap_err();
         assert!(err.to_string().contains("bogus"));
@@ -197,8 +195,7 @@ mod tests {
 
     #[test]
     fn gravity_override_applies() {
-        let mut cfg = SimConfig::default();
-        cfg.gravity_mps2 = 3.71;
+        let cfg = SimConfig { gravity_mps2: 3.71, ..SimConfig::default() };
         assert_eq!(cfg.resolve_vehicle().unwrap().gravity_mps2, 3.71);
     }
 }

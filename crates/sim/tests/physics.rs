@@ -52,8 +52,7 @@ fn drag_decelerates_along_body_axes() {
 #[test]
 fn free_fall_accelerates_at_g() {
     let p = VehicleParams { motor_speed_min_rad_s: 0.0, drag_coeff_body_n_per_mps: [0.0; 3], ..VehicleParams::a300() };
-    let mut s = State::default();
-    s.pos_world = [0.0, 0.0, 100.0];
+    let s = State { pos_world: [0.0, 0.0, 100.0], ..State::default() };
     let mut q = quad(p, s);
     let n = 1500;
     for _ in 0..n {
@@ -101,8 +100,7 @@ fn torque_free_spin_keeps_angular_momentum_and_unit_quaternion() {
         gravity_mps2: 0.0,
         ..VehicleParams::a300()
     };
-    let mut s = State::default();
-    s.omega_body = [3.0, -5.0, 8.0];
+    let s = State { omega_body: [3.0, -5.0, 8.0], ..State::default() };
     let mut q = quad(p, s);
     let l0 = angular_momentum_world(&q);
     let mut max_norm_err: f64 = 0.0;

@@ -33,6 +33,7 @@ impl Default for CurriculumConfig {
 }
 
 impl CurriculumConfig {
+    /// Checks every value; the error names the offending field.
     pub fn validate(&self) -> Result<(), crate::TaskError> {
         use crate::TaskError::Invalid;
         if self.ranges_m.is_empty() {
@@ -60,6 +61,7 @@ impl CurriculumConfig {
 /// Curriculum state: the stage and the window of final errors. Serialised into checkpoints.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Curriculum {
+    /// The configuration it runs with.
     pub cfg: CurriculumConfig,
     /// Current stage, 0-based.
     pub stage: usize,
@@ -70,6 +72,7 @@ pub struct Curriculum {
 }
 
 impl Curriculum {
+    /// Starts at stage 0, or at the last stage when the curriculum is disabled.
     pub fn new(cfg: CurriculumConfig) -> Self {
         let stage = if cfg.enabled { 0 } else { cfg.ranges_m.len() - 1 };
         Self { cfg, stage, window: VecDeque::new(), promoted_at_steps: Vec::new() }

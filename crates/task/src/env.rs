@@ -740,7 +740,7 @@ mod tests {
         e.reset_all(&mut obs);
         assert!(e.slots.iter().all(|s| s.switches_left == 1 && s.goal_offset_world == [0.0; 3]));
         let mut out = StepBuffers::new(6, OBS_DIM);
-        e.step(&vec![0f32; 6 * ACT_DIM], &mut out);
+        e.step(&[0f32; 6 * ACT_DIM], &mut out);
         for (i, (s, q)) in e.slots.iter().zip(&e.quads).enumerate() {
             assert_eq!(s.switches_left, 0, "slot {i} did not switch");
             assert!(s.goal_offset_world.iter().any(|o| *o != 0.0));
@@ -761,7 +761,7 @@ mod tests {
             }
         }
         // No second switch, and switching is off by default (no extra random draw either).
-        e.step(&vec![0f32; 6 * ACT_DIM], &mut out);
+        e.step(&[0f32; 6 * ACT_DIM], &mut out);
         assert!(e.slots.iter().all(|s| s.ref_start_step == 1));
         let mut plain = env(6, 6);
         plain.reset_all(&mut obs);

@@ -35,7 +35,12 @@ use serde::{Deserialize, Serialize};
 pub enum TaskError {
     /// A config value is out of its allowed range.
     #[error("invalid `{field}`: {reason}")]
-    Invalid { field: &'static str, reason: String },
+    Invalid {
+        /// Name (key path) of the offending config value.
+        field: &'static str,
+        /// Why the value was rejected.
+        reason: String,
+    },
     /// The simulator configuration is invalid.
     #[error(transparent)]
     Sim(#[from] sim::SimError),

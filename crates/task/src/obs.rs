@@ -82,12 +82,19 @@ pub fn heading_twist_rad(q_body_to_world: [f64; 4]) -> f64 {
 /// What the observation is built from.
 #[derive(Debug, Clone, Copy)]
 pub struct ObsInputs {
+    /// Linear velocity [m/s, world frame].
     pub vel_world: [f64; 3],
+    /// Attitude: unit quaternion body→world `[w, x, y, z]`.
     pub quat_body_to_world: [f64; 4],
+    /// Position [m, world frame].
     pub pos_world: [f64; 3],
+    /// Goal position [m, world frame].
     pub goal_world: [f64; 3],
+    /// Goal heading [rad].
     pub goal_yaw_rad: f64,
+    /// Body rates [rad/s, body frame].
     pub omega_body: [f64; 3],
+    /// Previous action as applied (thrust, ωx, ωy, ωz) [normalised, in [−1, 1]].
     pub prev_action: [f64; 4],
 }
 

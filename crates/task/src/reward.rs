@@ -78,14 +78,23 @@ pub const TERM_NAMES: [&str; 9] =
 /// The value of every term for one step (already scaled, before `scale`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct RewardTerms {
+    /// Distance-to-goal reward.
     pub goal: f64,
+    /// Heading penalty.
     pub heading: f64,
+    /// Stay-at-goal reward.
     pub stay: f64,
+    /// Acceleration penalty.
     pub acc: f64,
+    /// Angular-velocity penalty.
     pub omega: f64,
+    /// Thrust-smoothing penalty.
     pub thrust_smooth: f64,
+    /// Commanded-rate smoothing penalty.
     pub rate_smooth: f64,
+    /// PMM position and velocity tracking penalty.
     pub pmm: f64,
+    /// Crash penalty with its continuation (0 unless the episode ended early).
     pub crash: f64,
 }
 
@@ -200,19 +209,29 @@ pub fn pmm_proxy(
 /// Everything one step's reward depends on.
 #[derive(Debug, Clone, Copy)]
 pub struct StepInputs {
+    /// Position after the step [m, world frame].
     pub pos_world: [f64; 3],
+    /// Position before the step [m, world frame].
     pub prev_pos_world: [f64; 3],
+    /// Linear velocity after the step [m/s, world frame].
     pub vel_world: [f64; 3],
+    /// Mean acceleration over the step [m/s², world frame].
     pub acc_world: [f64; 3],
+    /// Body rates after the step [rad/s, body frame].
     pub omega_body: [f64; 3],
+    /// Heading after the step [rad].
     pub yaw_rad: f64,
+    /// Goal position [m, world frame].
     pub goal_world: [f64; 3],
+    /// Goal heading [rad].
     pub goal_yaw_rad: f64,
-    /// This step's and the previous step's normalised actions [thrust, ωx, ωy, ωz] in [−1, 1].
+    /// This step's normalised action [thrust, ωx, ωy, ωz] in [−1, 1].
     pub action: [f64; 4],
+    /// The previous step's normalised action [thrust, ωx, ωy, ωz] in [−1, 1].
     pub prev_action: [f64; 4],
-    /// PMM reference position and velocity at this step's time.
+    /// PMM reference position at this step's time [m, world frame].
     pub pmm_pos_world: [f64; 3],
+    /// PMM reference velocity at this step's time [m/s, world frame].
     pub pmm_vel_world: [f64; 3],
     /// The episode ended early this step (out of bounds or non-finite).
     pub crashed: bool,
