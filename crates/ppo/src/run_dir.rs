@@ -32,12 +32,15 @@ pub(crate) fn io_err(path: &Path, source: std::io::Error) -> PpoError {
 #[derive(Debug, Clone)]
 pub struct RunDir {
     root: PathBuf,
+    /// Extra metadata entries written into every policy file (what the environment's
+    /// observations and actions mean; supplied by the caller, who knows the environment).
+    policy_metadata: Vec<(String, String)>,
 }
 
 impl RunDir {
     /// The run directory at `root` (nothing is created or read).
     pub fn new(root: &Path) -> Self {
-        Self { root: root.to_path_buf() }
+        Self { root: root.to_path_buf(), policy_metadata: Vec::new() }
     }
 
     /// The directory's path.
@@ -112,12 +115,23 @@ impl RunDir {
         Ok(())
     }
 
-    /// Writes `policy` as `snapshots/policy_<env steps, 12 digits>.safetensors`; returns its path.
+    /// Sets the metadata entries every policy file of this run carries from now on.
+    pub fn set_policy_metadata(&mut self, entries: Vec<(String, String)>) {
+        self.policy_metadata = entries;
+    }
+
+    /// Writes `policy` as `policy.safetensors`, with the run's policy metadata.
+    pub fn save_policy(&self, policy: &nn::GaussianPolicy) -> Result<(), PpoError> {
+        Ok(policy.save_with_metadata(&self.policy_path(), &self.policy_metadata)?)
+    }
+
+    /// Writes `policy` as `snapshots/policy_<env steps, 12 digits>.safetensors` with the run's
+    /// policy metadata; returns its path.
     pub fn save_snapshot(&self, policy: &nn::GaussianPolicy, env_steps: u64) -> Result<PathBuf, PpoError> {
         let dir = self.root.join(SNAPSHOT_DIR);
         std::fs::create_dir_all(&dir).map_err(|e| io_err(&dir, e))?;
         let path = dir.join(format!("policy_{env_steps:012}.safetensors"));
-        policy.save(&path)?;
+        policy.save_with_metadata(&path, &self.policy_metadata)?;
         Ok(path)
     }
 }

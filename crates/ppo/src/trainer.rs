@@ -369,8 +369,15 @@ impl Trainer {
     /// Writes `checkpoint.safetensors` and `policy.safetensors` atomically.
     pub fn save_checkpoint(&self) -> Result<(), PpoError> {
         self.to_checkpoint().save(&self.dir.checkpoint_path())?;
-        self.algo.learner.policy().save(&self.dir.policy_path())?;
+        self.dir.save_policy(&self.algo.learner.policy())?;
         Ok(())
+    }
+
+    /// Sets metadata entries that every policy file of the run carries from now on
+    /// (`policy.safetensors` and the snapshots): what the environment's observations and actions
+    /// mean, which only the caller knows.
+    pub fn set_policy_metadata(&mut self, entries: Vec<(String, String)>) {
+        self.dir.set_policy_metadata(entries);
     }
 
     /// Writes `snapshots/policy_<env steps>.safetensors` (see `PpoConfig::snapshot_every_iters`).

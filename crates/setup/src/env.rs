@@ -23,6 +23,16 @@ pub fn build_env(cfg: &Config) -> Result<Box<dyn ppo::VecEnv>, SetupError> {
     }
 }
 
+/// The metadata every policy file of a training run carries: for the quadrotor, the
+/// [`task::BundleSpec`] of the run's task and simulator (what the network's inputs and outputs
+/// mean, so that the file describes itself); nothing for the point-mass test environment.
+pub fn policy_metadata(cfg: &Config) -> Result<Vec<(String, String)>, SetupError> {
+    match cfg.train.env.as_str() {
+        "quadrotor" => Ok(vec![task::BundleSpec::for_training(&cfg.task, &cfg.sim).map_err(SetupError::Task)?.metadata()]),
+        _ => Ok(Vec::new()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -11,7 +11,7 @@ mod env;
 mod flight;
 
 pub use config::{apply_override, Config, TrainSection, RESOLVED_FILE};
-pub use env::build_env;
+pub use env::{build_env, policy_metadata};
 pub use flight::{
     controller_factory, load_policy, policy_config, policy_file, training_config_of, ControllerChoice, ControllerKind,
     Factory, LoadedPolicy,

@@ -206,6 +206,7 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
         let was_amended = amended.is_some();
         let mut t = ppo::Trainer::resume_amended(&dir, env, amended)
             .with_context(|| format!("cannot resume {}", dir.display()))?;
+        t.set_policy_metadata(setup::policy_metadata(&cfg)?);
         let mut log = Vec::new();
         if dir != *src {
             log.push(format!("continued from a copy of {}", src.display()));
@@ -230,8 +231,24 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
             PathBuf::from(format!("runs/{}-{secs}", cfg.train.env))
         });
         let env = setup::build_env(&cfg)?;
+        if let (Some(p), Some(path)) = (&policy, &args.init_actor) {
+            // Checked before the run directory is created, so that a refusal leaves nothing behind.
+            let mut sizes = vec![env.obs_dim()];
+            sizes.extend(&cfg.nn.actor_hidden);
+            sizes.push(env.act_dim());
+            if p.actor.sizes() != sizes.as_slice() || p.actor.activation() != cfg.nn.activation {
+                bail!(
+                    "--init-actor {}: the policy's actor is {:?} {:?}, the run's network is {sizes:?} {:?}",
+                    path.display(),
+                    p.actor.sizes(),
+                    p.actor.activation(),
+                    cfg.nn.activation
+                );
+            }
+        }
         let mut t = ppo::Trainer::new(cfg.ppo.clone(), cfg.nn.clone(), env, &out, &cfg.to_toml()?)
             .with_context(|| format!("cannot start a run in {}", out.display()))?;
+        t.set_policy_metadata(setup::policy_metadata(&cfg)?);
         if let (Some(p), Some(path)) = (&policy, &args.init_actor) {
             t.init_actor(p).with_context(|| format!("--init-actor {}", path.display()))?;
             record_amendment(&out, 0, 0, &[init_line(path)])?;
