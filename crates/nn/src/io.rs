@@ -58,13 +58,38 @@ impl TensorWriter {
             .map(|(n, d, s, b)| TensorView::new(*d, s.clone(), b).map(|v| (n.clone(), v)))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| NnError::Format(format!("tensor view: {e}")))?;
-        safetensors::tensor::serialize(views, Some(self.metadata.clone()))
-            .map_err(|e| NnError::Format(format!("serialise: {e}")))
+        let bytes = safetensors::tensor::serialize(views, Some(self.metadata.clone()))
+            .map_err(|e| NnError::Format(format!("serialise: {e}")))?;
+        canonical_header(bytes)
     }
     /// Writes the file atomically.
     pub fn write(&self, path: &Path) -> Result<(), NnError> {
         write_atomic(path, &self.to_bytes()?)
     }
+}
+
+/// The same file with its JSON header's keys in sorted order. `safetensors` writes the
+/// `__metadata__` entries in a `HashMap`'s order, which changes from process to process, so a file
+/// with more than one entry would not be the same bytes for the same content; sorted, it is.
+/// The tensor data and their offsets are unchanged; the header is padded with spaces to a
+/// multiple of 8 bytes, as `safetensors` does.
+fn canonical_header(bytes: Vec<u8>) -> Result<Vec<u8>, NnError> {
+    let bad = |e: String| NnError::Format(format!("serialised header: {e}"));
+    let n = u64::from_le_bytes(bytes.get(..8).ok_or_else(|| bad("too short".into()))?.try_into().expect("8 bytes"));
+    let n = usize::try_from(n).map_err(|e| bad(e.to_string()))?;
+    let header = bytes.get(8..8 + n).ok_or_else(|| bad("shorter than its length".into()))?;
+    // serde_json's map is ordered by key (the workspace does not enable `preserve_order`).
+    let value: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_slice(header).map_err(|e| bad(e.to_string()))?;
+    let mut text = serde_json::to_vec(&value).map_err(|e| bad(e.to_string()))?;
+    while text.len() % 8 != 0 {
+        text.push(b' ');
+    }
+    let mut out = Vec::with_capacity(8 + text.len() + bytes.len() - 8 - n);
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&bytes[8 + n..]);
+    Ok(out)
 }
 
 /// Writes `bytes` to `path` via `path.tmp` + rename, so a reader never sees a partial file.
@@ -143,5 +168,38 @@ impl TensorReader {
     /// The bytes of the u8 tensor `name`.
     pub fn u8(&self, name: &str) -> Result<Vec<u8>, NnError> {
         Ok(self.raw(name, Dtype::U8)?.1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_same_content_gives_the_same_bytes_and_reads_back() {
+        let write = |order: &[usize]| {
+            let mut w = TensorWriter::new();
+            w.f32("x", &[2], &[1.0, 2.0]);
+            w.u64("n", &[7]);
+            for &i in order {
+                w.metadata.insert(format!("key_{i}"), format!("value {i}"));
+            }
+            w.to_bytes().unwrap()
+        };
+        let a = write(&(0..20).collect::<Vec<_>>());
+        let b = write(&(0..20).rev().collect::<Vec<_>>());
+        assert_eq!(a, b);
+        let n = u64::from_le_bytes(a[..8].try_into().unwrap()) as usize;
+        assert_eq!(n % 8, 0);
+        let header = std::str::from_utf8(&a[8..8 + n]).unwrap();
+        assert!(header.find("key_0").unwrap() < header.find("key_1\"").unwrap(), "{header}");
+        let dir = std::env::temp_dir().join(format!("nn_io_canonical_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("t.safetensors");
+        write_atomic(&f, &a).unwrap();
+        let r = TensorReader::open(&f).unwrap();
+        assert_eq!(r.f32("x").unwrap(), (vec![2], vec![1.0, 2.0]));
+        assert_eq!(r.meta("key_13").unwrap(), "value 13");
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

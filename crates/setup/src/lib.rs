@@ -92,8 +92,8 @@ pub enum SetupError {
     #[error("evaluation")]
     Eval(#[source] eval::EvalError),
     /// A policy file could not be used.
-    #[error("policy")]
-    Bundle(#[source] task::BundleError),
+    #[error(transparent)]
+    Bundle(task::BundleError),
     /// No policy at the path given.
     #[error("--policy {0}: no such file or directory")]
     NoPolicy(PathBuf),

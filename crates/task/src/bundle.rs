@@ -24,8 +24,17 @@ pub const BUNDLE_VERSION: u32 = 1;
 #[derive(Debug, thiserror::Error)]
 pub enum BundleError {
     /// The network part could not be read or written.
-    #[error("{path}: the network")]
+    #[error("cannot load the policy {path}")]
     Network {
+        /// The policy file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: nn::NnError,
+    },
+    /// The policy file could not be written.
+    #[error("cannot write the policy {path}")]
+    Write {
         /// The policy file.
         path: PathBuf,
         /// Why.
@@ -248,7 +257,7 @@ impl PolicyBundle {
     pub fn save(&self, path: &Path) -> Result<(), BundleError> {
         self.policy
             .save_with_metadata(path, &[self.spec.metadata()])
-            .map_err(|source| BundleError::Network { path: path.to_path_buf(), source })
+            .map_err(|source| BundleError::Write { path: path.to_path_buf(), source })
     }
 }
 

@@ -238,11 +238,12 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
             sizes.push(env.act_dim());
             if p.actor.sizes() != sizes.as_slice() || p.actor.activation() != cfg.nn.activation {
                 bail!(
-                    "--init-actor {}: the policy's actor is {:?} {:?}, the run's network is {sizes:?} {:?}",
+                    "--init-actor {}: actor layer sizes [obs, hidden..., act] and activation: the run has \
+                     {sizes:?} {:?}, the policy file {:?} {:?}",
                     path.display(),
+                    cfg.nn.activation,
                     p.actor.sizes(),
-                    p.actor.activation(),
-                    cfg.nn.activation
+                    p.actor.activation()
                 );
             }
         }
