@@ -202,7 +202,7 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high
     }
     // An ONNX file is refused by `act` with a message naming the missing feature.
     let csv = dir.join("obs.csv");
-    write_obs_csv(&csv, &vec![0.0; 23]);
+    write_obs_csv(&csv, &[0.0; 23]);
     let out = aerodash().arg("act").arg("--policy").arg(&model).arg("--obs").arg(&csv).output().unwrap();
     assert!(!out.status.success() && stderr(&out).contains("--features tract"), "{}", stderr(&out));
     keep_for_onnxruntime(&dir, name);

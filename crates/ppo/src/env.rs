@@ -32,8 +32,11 @@ impl StepBuffers {
 
 /// A batch of environments stepped together.
 pub trait VecEnv: Send {
+    /// Number of environments stepped together.
     fn num_envs(&self) -> usize;
+    /// Number of observation values per environment.
     fn obs_dim(&self) -> usize;
+    /// Number of action values per environment.
     fn act_dim(&self) -> usize;
     /// Resets every env; writes the first observations.
     fn reset_all(&mut self, obs: &mut [f32]);
@@ -46,5 +49,6 @@ pub trait VecEnv: Send {
     /// Everything needed to continue bit for bit (RNG states, curriculum, per-env states) — serialised
     /// by the env itself; stored inside the checkpoint.
     fn save_state(&self) -> Vec<u8>;
+    /// Restores what [`VecEnv::save_state`] wrote; the error says what does not fit.
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String>;
 }

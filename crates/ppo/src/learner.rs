@@ -36,18 +36,26 @@ pub struct Minibatch<'a> {
 /// Loss coefficients.
 #[derive(Debug, Clone, Copy)]
 pub struct LossCoefs {
+    /// PPO ratio clip ε (`ppo.clip_range`).
     pub clip_range: f32,
+    /// Weight of the value loss (`ppo.value_coef`).
     pub value_coef: f32,
+    /// Weight of the entropy bonus (`ppo.entropy_coef`).
     pub entropy_coef: f32,
 }
 
 /// Minibatch means of the loss terms.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LossStats {
+    /// Clipped surrogate policy loss (to be minimised).
     pub policy_loss: f64,
+    /// Squared error of the value prediction, (V − R)².
     pub value_loss: f64,
+    /// Entropy of the Gaussian policy [nats].
     pub entropy: f64,
+    /// Approximate KL divergence from the rollout's policy, mean of `(r − 1) − ln r`.
     pub approx_kl: f64,
+    /// Share of samples whose ratio was clipped [0, 1].
     pub clip_fraction: f64,
 }
 
@@ -78,17 +86,25 @@ struct FwdSlot {
 
 /// Actor, critic, log-std, their Adam states and the observation normaliser.
 pub struct Learner {
+    /// Policy mean network (observation → action mean).
     pub actor: Mlp,
+    /// Value network (observation → return estimate).
     pub critic: Mlp,
     /// State-independent log standard deviation (ln action units).
     pub log_std: Vec<f32>,
+    /// Adam state of the actor's parameters.
     pub adam_actor: Adam,
+    /// Adam state of the critic's parameters.
     pub adam_critic: Adam,
+    /// Adam state of the log standard deviations.
     pub adam_log_std: Adam,
+    /// Running observation normaliser (shared by actor and critic).
     pub obs_norm: RunningNorm,
-    /// Gradients of the last [`Learner::compute_gradients`].
+    /// Gradients of the last [`Learner::compute_gradients`]: actor parameters.
     pub grad_actor: Vec<f32>,
+    /// Gradients of the critic's parameters.
     pub grad_critic: Vec<f32>,
+    /// Gradients of the log standard deviations.
     pub grad_log_std: Vec<f32>,
     slots: Vec<Slot>,
     fwd: Vec<FwdSlot>,
@@ -147,9 +163,11 @@ impl Learner {
         })
     }
 
+    /// Number of observation values.
     pub fn obs_dim(&self) -> usize {
         self.actor.in_dim()
     }
+    /// Number of action values.
     pub fn act_dim(&self) -> usize {
         self.actor.out_dim()
     }

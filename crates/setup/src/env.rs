@@ -28,7 +28,9 @@ pub fn build_env(cfg: &Config) -> Result<Box<dyn ppo::VecEnv>, SetupError> {
 /// mean, so that the file describes itself); nothing for the point-mass test environment.
 pub fn policy_metadata(cfg: &Config) -> Result<Vec<(String, String)>, SetupError> {
     match cfg.train.env.as_str() {
-        "quadrotor" => Ok(vec![task::BundleSpec::for_training(&cfg.task, &cfg.sim).map_err(SetupError::Task)?.metadata()]),
+        "quadrotor" => {
+            Ok(vec![task::BundleSpec::for_training(&cfg.task, &cfg.sim).map_err(SetupError::Task)?.metadata()])
+        }
         _ => Ok(Vec::new()),
     }
 }

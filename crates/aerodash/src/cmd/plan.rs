@@ -103,6 +103,9 @@ fn field_num(x: Option<f64>, default: f64) -> f64 {
 }
 
 /// Plans one batch problem; errors are messages naming the field.
+/// A problem's waypoints, start and end velocity [m/s] and limits, checked.
+type Prepared = (Vec<[f64; 3]>, [f64; 3], [f64; 3], Limits);
+
 fn plan_problem(raw: &serde_json::Value, cfg: &PmmConfig) -> ResultOut {
     let id = raw.get("id").cloned().unwrap_or(serde_json::Value::Null);
     let fail = |id: serde_json::Value, e: String| ResultOut {
@@ -119,7 +122,7 @@ fn plan_problem(raw: &serde_json::Value, cfg: &PmmConfig) -> ResultOut {
         Ok(p) => p,
         Err(e) => return fail(id, format!("malformed problem: {e}")),
     };
-    let prep = || -> std::result::Result<(Vec<[f64; 3]>, [f64; 3], [f64; 3], Limits), String> {
+    let prep = || -> std::result::Result<Prepared, String> {
         let wps = p.waypoints.as_ref().ok_or("missing `waypoints`")?;
         let mut w = Vec::with_capacity(wps.len());
         for (i, x) in wps.iter().enumerate() {

@@ -63,6 +63,7 @@ impl Default for PointMassConfig {
 }
 
 impl PointMassConfig {
+    /// Checks every field; the error names the offending one.
     pub fn validate(&self) -> Result<(), PpoError> {
         let pos = |f: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -125,9 +126,12 @@ pub struct PointMassEnv {
 }
 
 impl PointMassEnv {
+    /// Observation width: position relative to the goal and velocity [m, m/s].
     pub const OBS_DIM: usize = 6;
+    /// Action width: acceleration per axis, in units of `max_accel_m_s2`.
     pub const ACT_DIM: usize = 3;
 
+    /// `num_envs` environments with their own random streams derived from `seed`.
     pub fn new(cfg: PointMassConfig, num_envs: usize, seed: u64) -> Result<Self, PpoError> {
         cfg.validate()?;
         if num_envs == 0 {
