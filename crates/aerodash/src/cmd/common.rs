@@ -1,4 +1,4 @@
-//! What `fly`, `eval` and `report` share: the controller flags and their translation into
+//! What `fly` and `eval` share: the controller flags and their translation into
 //! `setup`'s controller choice.
 
 use crate::Global;
