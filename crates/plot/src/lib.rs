@@ -138,6 +138,52 @@ fn with_area(
     }
 }
 
+/// A readable axis tick label: large values with an SI suffix (`20M`, `1.5M`, `2.5k`; beyond
+/// 10¹⁵ and below 10⁻³ scientific, `1.5e-4`), others with as few decimals as show them (`0.25`,
+/// `3`, `-0.5`), never a trailing `.0`.
+pub fn tick_label(v: f64) -> String {
+    if !v.is_finite() {
+        return v.to_string();
+    }
+    // Ticks computed as sums of steps can miss zero by rounding.
+    if v.abs() < 1e-12 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if a >= 1e15 || a < 1e-3 {
+        let s = format!("{v:.2e}");
+        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
+        return format!("{}e{exp}", trim_decimals(mantissa));
+    }
+    for (scale, suffix) in [(1e12, "T"), (1e9, "G"), (1e6, "M"), (1e3, "k")] {
+        if a >= scale {
+            return format!("{}{suffix}", trim_decimals(&format!("{:.2}", v / scale)));
+        }
+    }
+    // Enough decimals for three significant digits of values below 1, two for larger ones.
+    let decimals = if a >= 1.0 { 2 } else { (2.0 - a.log10().floor()) as usize };
+    let s = trim_decimals(&format!("{v:.decimals$}"));
+    if s == "-0" {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+/// `s` without trailing zeros after the decimal point (and without the point if nothing is left).
+fn trim_decimals(s: &str) -> String {
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s.to_string()
+    }
+}
+
+/// [`tick_label`] in the shape plotters' label formatters take.
+fn fmt_tick(v: &f64) -> String {
+    tick_label(*v)
+}
+
 /// Finite range of values with a little padding; `None` when there are no finite values.
 fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -171,6 +217,8 @@ fn draw_line_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &LineCh
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
+        .x_label_formatter(&fmt_tick)
+        .y_label_formatter(&fmt_tick)
         .x_desc(c.x_label.as_str())
         .y_desc(c.y_label.as_str())
         .label_style((FONT_NAME, 12))
@@ -265,7 +313,15 @@ fn draw_projection<DB: DrawingBackend>(
         .y_label_area_size(48)
         .build_cartesian_2d((ca - half)..(ca + half), (cb - half)..(cb + half))
         .map_err(|e| e.to_string())?;
-    chart.configure_mesh().x_desc(la).y_desc(lb).label_style((FONT_NAME, 12)).draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&fmt_tick)
+        .y_label_formatter(&fmt_tick)
+        .x_desc(la)
+        .y_desc(lb)
+        .label_style((FONT_NAME, 12))
+        .draw()
+        .map_err(|e| e.to_string())?;
     // Many paths (e.g. 100 rollouts) are drawn thin; unnamed paths get no legend entry.
     let width = if p.paths.len() > 12 { 1 } else { 2 };
     for (i, q) in p.paths.iter().enumerate() {
@@ -316,7 +372,14 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &PathPlot) -> R
         pb.scale = 0.85;
         pb.into_matrix()
     });
-    chart.configure_axes().label_style((FONT_NAME, 11)).draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_axes()
+        .x_formatter(&fmt_tick)
+        .y_formatter(&fmt_tick)
+        .z_formatter(&fmt_tick)
+        .label_style((FONT_NAME, 11))
+        .draw()
+        .map_err(|e| e.to_string())?;
     let width = if p.paths.len() > 12 { 1 } else { 2 };
     for (i, q) in p.paths.iter().enumerate() {
         let col = color(i);
@@ -381,6 +444,8 @@ pub fn histogram(path: &Path, h: &Histogram) -> Result<(), PlotError> {
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
+            .x_label_formatter(&fmt_tick)
+            .y_label_formatter(&fmt_tick)
             .x_desc(h.x_label.as_str())
             .y_desc("count")
             .label_style((FONT_NAME, 12))
@@ -416,6 +481,31 @@ mod tests {
 
     fn tmp(name: &str) -> std::path::PathBuf {
         std::env::temp_dir().join(format!("aerodash-plot-{}-{name}", std::process::id()))
+    }
+
+    #[test]
+    fn tick_labels_are_short_and_without_trailing_zeros() {
+        for (v, want) in [
+            (20_000_000.0, "20M"),
+            (1_500_000.0, "1.5M"),
+            (200_000.0, "200k"),
+            (2500.0, "2.5k"),
+            (-3000.0, "-3k"),
+            (2.0e9, "2G"),
+            (0.25, "0.25"),
+            (3.0, "3"),
+            (-0.5, "-0.5"),
+            (0.0, "0"),
+            (1e-17, "0"),
+            (0.30000000000000004, "0.3"),
+            (12.5, "12.5"),
+            (999.0, "999"),
+            (0.0025, "0.0025"),
+            (0.00015, "1.5e-4"),
+            (3.0e16, "3e16"),
+        ] {
+            assert_eq!(tick_label(v), want, "{v}");
+        }
     }
 
     #[test]
