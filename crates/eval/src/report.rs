@@ -1,5 +1,5 @@
-//! Library-side helpers of `aerodash report`: reading a training run's `metrics.csv` (the
-//! curriculum ablation's curves) and the small statistics the report tabulates.
+//! The inputs and statistics of `aerodash report` besides its flights: a training run's
+//! `metrics.csv` (the curriculum ablation's curves) and the small statistics the report tabulates.
 
 use crate::flight::FlightResult;
 use crate::EvalError;
