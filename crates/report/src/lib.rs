@@ -315,7 +315,7 @@ pub fn write_report_with_progress(
         return Err(ReportError::Invalid(format!("--scenarios {shapes_source}: no scenarios")));
     }
 
-    let policy_context = format!("--policy {}", opts.policy.display());
+    let policy_context = format!("--policy {}: cannot load the policy", opts.policy.display());
     let policy = policy_factory(&opts.policy, cfg).map_err(ReportError::setup(policy_context))?;
     let nmpc = nmpc_factory(cfg, None).map_err(ReportError::setup("the NMPC"))?;
     let ctl = Controllers { policy: (policy.0, &policy.1), nmpc: (nmpc.0, &nmpc.1) };
