@@ -150,7 +150,7 @@ pub fn tick_label(v: f64) -> String {
         return "0".into();
     }
     let a = v.abs();
-    if a >= 1e15 || a < 1e-3 {
+    if !(1e-3..1e15).contains(&a) {
         let s = format!("{v:.2e}");
         let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
         return format!("{}e{exp}", trim_decimals(mantissa));

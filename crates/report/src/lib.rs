@@ -48,7 +48,7 @@ pub enum ReportError {
         context: String,
         /// Why it failed.
         #[source]
-        source: SetupError,
+        source: Box<SetupError>,
     },
     /// A flight, a plan or an input file of the evaluation failed.
     #[error("{context}")]
@@ -57,7 +57,7 @@ pub enum ReportError {
         context: String,
         /// Why it failed.
         #[source]
-        source: eval::EvalError,
+        source: Box<eval::EvalError>,
     },
     /// The simulator rejected the configured vehicle.
     #[error("[sim] vehicle")]
@@ -90,12 +90,12 @@ pub enum ReportError {
 impl ReportError {
     fn setup(context: impl Into<String>) -> impl FnOnce(SetupError) -> Self {
         let context = context.into();
-        move |source| ReportError::Setup { context, source }
+        move |source| ReportError::Setup { context, source: Box::new(source) }
     }
 
     fn eval(context: impl Into<String>) -> impl FnOnce(eval::EvalError) -> Self {
         let context = context.into();
-        move |source| ReportError::Eval { context, source }
+        move |source| ReportError::Eval { context, source: Box::new(source) }
     }
 }
 
