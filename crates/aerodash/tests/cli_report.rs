@@ -111,7 +111,7 @@ fn quick_report_writes_readme_figures_and_is_thread_count_independent() {
     for section in ["## Fig. 4", "## Fig. 5–6", "## Fig. 2–3", "## Generalisation", "## Robustness"] {
         assert!(md.contains(section), "README lacks {section}");
     }
-    // Every robustness case of the issue has a row.
+    // Every robustness case of the standard set has a row.
     for case in [
         "motor time constant −50 %",
         "motor time constant +50 %",

@@ -27,17 +27,25 @@ pub enum PlotError {
     Empty(String),
     /// plotters failed (backend or I/O error).
     #[error("drawing `{path}` failed: {msg}")]
-    Draw { path: String, msg: String },
+    Draw {
+        /// The image file.
+        path: String,
+        /// plotters' message.
+        msg: String,
+    },
 }
 
 /// One named line of (x, y) points.
 #[derive(Debug, Clone, Default)]
 pub struct Series {
+    /// Legend entry.
     pub name: String,
+    /// (x, y) points in the chart's units; non-finite points are skipped.
     pub points: Vec<(f64, f64)>,
 }
 
 impl Series {
+    /// A series named `name` through `points`.
     pub fn new(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
         Self { name: name.into(), points }
     }
@@ -46,34 +54,46 @@ impl Series {
 /// A line chart: one panel with any number of series.
 #[derive(Debug, Clone, Default)]
 pub struct LineChart {
+    /// Caption above the panel.
     pub title: String,
+    /// x-axis description, with its unit.
     pub x_label: String,
+    /// y-axis description, with its unit.
     pub y_label: String,
+    /// The lines, drawn in order.
     pub series: Vec<Series>,
 }
 
 /// A named 3-D polyline (world frame, metres).
 #[derive(Debug, Clone, Default)]
 pub struct Path3 {
+    /// Legend entry.
     pub name: String,
+    /// Points [m, world frame].
     pub points: Vec<[f64; 3]>,
 }
 
 /// Paths to be drawn in top (x–y), side (x–z) and perspective views, plus marker points (waypoints).
 #[derive(Debug, Clone, Default)]
 pub struct PathPlot {
+    /// Caption above the views.
     pub title: String,
+    /// The paths, drawn in order.
     pub paths: Vec<Path3>,
+    /// Points marked in every view (waypoints) [m, world frame].
     pub markers: Vec<[f64; 3]>,
 }
 
 /// Histograms of several samples over common bins.
 #[derive(Debug, Clone, Default)]
 pub struct Histogram {
+    /// Caption above the panel.
     pub title: String,
+    /// x-axis description, with its unit.
     pub x_label: String,
     /// (name, values) per sample.
     pub samples: Vec<(String, Vec<f64>)>,
+    /// Number of bins over the common range.
     pub bins: usize,
 }
 
@@ -110,6 +130,9 @@ fn draw_err(path: &Path, e: impl std::fmt::Display) -> PlotError {
 }
 
 /// Runs `draw` on a PNG or SVG drawing area chosen by the extension of `path`.
+// The two closure types name plotters' backends, whose lifetimes an alias would have to fix; they
+// are written out so that each call borrows its backend only for the call.
+#[allow(clippy::type_complexity)]
 fn with_area(
     path: &Path,
     size: (u32, u32),
@@ -138,6 +161,52 @@ fn with_area(
         }
         _ => Err(PlotError::Format(path.display().to_string())),
     }
+}
+
+/// A readable axis tick label: large values with an SI suffix (`20M`, `1.5M`, `2.5k`; beyond
+/// 10¹⁵ and below 10⁻³ scientific, `1.5e-4`), others with as few decimals as show them (`0.25`,
+/// `3`, `-0.5`), never a trailing `.0`.
+pub fn tick_label(v: f64) -> String {
+    if !v.is_finite() {
+        return v.to_string();
+    }
+    // Ticks computed as sums of steps can miss zero by rounding.
+    if v.abs() < 1e-12 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e15).contains(&a) {
+        let s = format!("{v:.2e}");
+        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
+        return format!("{}e{exp}", trim_decimals(mantissa));
+    }
+    for (scale, suffix) in [(1e12, "T"), (1e9, "G"), (1e6, "M"), (1e3, "k")] {
+        if a >= scale {
+            return format!("{}{suffix}", trim_decimals(&format!("{:.2}", v / scale)));
+        }
+    }
+    // Enough decimals for three significant digits of values below 1, two for larger ones.
+    let decimals = if a >= 1.0 { 2 } else { (2.0 - a.log10().floor()) as usize };
+    let s = trim_decimals(&format!("{v:.decimals$}"));
+    if s == "-0" {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+/// `s` without trailing zeros after the decimal point (and without the point if nothing is left).
+fn trim_decimals(s: &str) -> String {
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s.to_string()
+    }
+}
+
+/// [`tick_label`] in the shape plotters' label formatters take.
+fn fmt_tick(v: &f64) -> String {
+    tick_label(*v)
 }
 
 /// Finite range of values with a little padding; `None` when there are no finite values.
@@ -173,6 +242,8 @@ fn draw_line_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &LineCh
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
+        .x_label_formatter(&fmt_tick)
+        .y_label_formatter(&fmt_tick)
         .x_desc(c.x_label.as_str())
         .y_desc(c.y_label.as_str())
         .label_style((FONT_NAME, 12))
@@ -267,7 +338,15 @@ fn draw_projection<DB: DrawingBackend>(
         .y_label_area_size(48)
         .build_cartesian_2d((ca - half)..(ca + half), (cb - half)..(cb + half))
         .map_err(|e| e.to_string())?;
-    chart.configure_mesh().x_desc(la).y_desc(lb).label_style((FONT_NAME, 12)).draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&fmt_tick)
+        .y_label_formatter(&fmt_tick)
+        .x_desc(la)
+        .y_desc(lb)
+        .label_style((FONT_NAME, 12))
+        .draw()
+        .map_err(|e| e.to_string())?;
     // Many paths (e.g. 100 rollouts) are drawn thin; unnamed paths get no legend entry.
     let width = if p.paths.len() > 12 { 1 } else { 2 };
     for (i, q) in p.paths.iter().enumerate() {
@@ -318,7 +397,14 @@ fn draw_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &PathPlot) -> R
         pb.scale = 0.85;
         pb.into_matrix()
     });
-    chart.configure_axes().label_style((FONT_NAME, 11)).draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_axes()
+        .x_formatter(&fmt_tick)
+        .y_formatter(&fmt_tick)
+        .z_formatter(&fmt_tick)
+        .label_style((FONT_NAME, 11))
+        .draw()
+        .map_err(|e| e.to_string())?;
     let width = if p.paths.len() > 12 { 1 } else { 2 };
     for (i, q) in p.paths.iter().enumerate() {
         let col = color(i);
@@ -383,6 +469,8 @@ pub fn histogram(path: &Path, h: &Histogram) -> Result<(), PlotError> {
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
+            .x_label_formatter(&fmt_tick)
+            .y_label_formatter(&fmt_tick)
             .x_desc(h.x_label.as_str())
             .y_desc("count")
             .label_style((FONT_NAME, 12))
@@ -412,12 +500,56 @@ pub fn histogram(path: &Path, h: &Histogram) -> Result<(), PlotError> {
     with_area(path, (900, 540), &|a| body(a, h, &counts, r), &|a| body(a, h, &counts, r))
 }
 
+/// Path views (top, side, 3-D) in the upper part of the image and a line chart (e.g. speed over
+/// time) below, in one figure (1800×1100 px).
+pub fn paths_and_chart(path: &Path, paths: &PathPlot, chart: &LineChart) -> Result<(), PlotError> {
+    if paths.paths.iter().all(|q| q.points.is_empty()) {
+        return Err(PlotError::Empty(path.display().to_string()));
+    }
+    check_nonempty(path, std::slice::from_ref(chart))?;
+    fn body<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, p: &PathPlot, c: &LineChart) -> Result<(), String> {
+        let root = root.titled(&p.title, (FONT_NAME, 20)).map_err(|e| e.to_string())?;
+        let (top, bottom) = root.split_vertically(600);
+        let panels = top.split_evenly((1, 3));
+        draw_projection(&panels[0], p, "top view", (0, 1), ("x [m]", "y [m]"))?;
+        draw_projection(&panels[1], p, "side view", (0, 2), ("x [m]", "z [m]"))?;
+        draw_3d(&panels[2], p)?;
+        draw_line_chart(&bottom, c)
+    }
+    with_area(path, (1800, 1100), &|r| body(r, paths, chart), &|r| body(r, paths, chart))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn tmp(name: &str) -> std::path::PathBuf {
         std::env::temp_dir().join(format!("aerodash-plot-{}-{name}", std::process::id()))
+    }
+
+    #[test]
+    fn tick_labels_are_short_and_without_trailing_zeros() {
+        for (v, want) in [
+            (20_000_000.0, "20M"),
+            (1_500_000.0, "1.5M"),
+            (200_000.0, "200k"),
+            (2500.0, "2.5k"),
+            (-3000.0, "-3k"),
+            (2.0e9, "2G"),
+            (0.25, "0.25"),
+            (3.0, "3"),
+            (-0.5, "-0.5"),
+            (0.0, "0"),
+            (1e-17, "0"),
+            (0.30000000000000004, "0.3"),
+            (12.5, "12.5"),
+            (999.0, "999"),
+            (0.0025, "0.0025"),
+            (0.00015, "1.5e-4"),
+            (3.0e16, "3e16"),
+        ] {
+            assert_eq!(tick_label(v), want, "{v}");
+        }
     }
 
     #[test]
@@ -473,23 +605,4 @@ mod tests {
         let c = LineChart { series: vec![Series::new("a", vec![(0.0, 1.0), (1.0, 2.0)])], ..Default::default() };
         assert!(matches!(line_chart(&tmp("e.gif"), &c), Err(PlotError::Format(_))));
     }
-}
-
-/// Path views (top, side, 3-D) in the upper part of the image and a line chart (e.g. speed over
-/// time) below, in one figure (1800×1100 px).
-pub fn paths_and_chart(path: &Path, paths: &PathPlot, chart: &LineChart) -> Result<(), PlotError> {
-    if paths.paths.iter().all(|q| q.points.is_empty()) {
-        return Err(PlotError::Empty(path.display().to_string()));
-    }
-    check_nonempty(path, std::slice::from_ref(chart))?;
-    fn body<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, p: &PathPlot, c: &LineChart) -> Result<(), String> {
-        let root = root.titled(&p.title, (FONT_NAME, 20)).map_err(|e| e.to_string())?;
-        let (top, bottom) = root.split_vertically(600);
-        let panels = top.split_evenly((1, 3));
-        draw_projection(&panels[0], p, "top view", (0, 1), ("x [m]", "y [m]"))?;
-        draw_projection(&panels[1], p, "side view", (0, 2), ("x [m]", "z [m]"))?;
-        draw_3d(&panels[2], p)?;
-        draw_line_chart(&bottom, c)
-    }
-    with_area(path, (1800, 1100), &|r| body(r, paths, chart), &|r| body(r, paths, chart))
 }
