@@ -4,7 +4,7 @@
 # Copies policy.safetensors, checkpoint.safetensors (for --resume), config.resolved.toml,
 # metrics.csv, curves.png and amendments.log (if any), then writes POLICY_DIR/eval.json with
 #   aerodash eval --controller policy --random EVAL_TASKS --range 20 --seed SEED --randomize-dynamics
-# (the acceptance measurement of issue 9; default 1000 tasks, seed 1).
+# (the measurement every shipped policy README quotes; default 1000 tasks, seed 1).
 set -euo pipefail
 run=${1:?run directory}; dest=${2:?policy directory}; n=${3:-1000}; seed=${4:-1}
 bin=${AERODASH:-target/release/aerodash}
