@@ -197,5 +197,16 @@ fn init_actor_gives_a_resumed_or_fresh_run_the_imitated_network() {
     assert!(!out.status.success());
     let err = stderr(&out);
     assert!(err.contains("layer sizes") && err.contains("16") && err.contains("[23, 8, 4]"), "{err}");
+    // A network whose actions mean other commands (another rate limit) is refused too.
+    let out = train(&[&tiny[..], &["task.action.rate_max_body_rad_s=[5.0, 5.0, 2.0]"]].concat())
+        .arg("--init-actor")
+        .arg(&policy_file)
+        .arg("--out")
+        .arg(dir.join("bad_map"))
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert!(!out.status.success() && err.contains("action map"), "{err}");
+    assert!(!dir.join("bad_map").exists(), "a refused run leaves no directory");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -139,6 +139,29 @@ fn load_policy(path: &Path) -> Result<nn::GaussianPolicy> {
         .with_context(|| format!("--init-actor {}: cannot read the policy file", path.display()))
 }
 
+/// For a quadrotor run, an `--init-actor` file must describe itself (a policy bundle) and say
+/// that its network means what the run's does: the same observation (checked by the loader),
+/// action map and control period. The point-mass test environment has no bundle to check.
+fn check_init_actor(path: &Path, cfg: &setup::Config) -> Result<()> {
+    if cfg.train.env != "quadrotor" {
+        return Ok(());
+    }
+    let bundle = task::PolicyBundle::load(path).with_context(|| format!("--init-actor {}", path.display()))?;
+    let run = task::BundleSpec::for_training(&cfg.task, &cfg.sim)?;
+    let (file, want) = (&bundle.spec, &run);
+    if file.action_map != want.action_map || file.control_period_s != want.control_period_s {
+        bail!(
+            "--init-actor {}: the policy file's action map {:?} every {} s does not match the run's {:?} every {} s",
+            path.display(),
+            file.action_map,
+            file.control_period_s,
+            want.action_map,
+            want.control_period_s
+        );
+    }
+    Ok(())
+}
+
 /// The run directory `--resume SRC [--out NEW]` continues in (a copy of SRC in NEW when given).
 fn resume_dir(src: &Path, out: Option<&Path>) -> Result<PathBuf> {
     let same = |a: &Path, b: &Path| a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
@@ -201,6 +224,9 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
             let text = cfg.to_toml()?;
             (cfg.clone(), Some((cfg.ppo.clone(), text)))
         };
+        if let Some(path) = &args.init_actor {
+            check_init_actor(path, &cfg)?;
+        }
         let dir = resume_dir(src, args.out.as_deref())?;
         let env = setup::build_env(&cfg)?;
         let was_amended = amended.is_some();
@@ -233,6 +259,7 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
         let env = setup::build_env(&cfg)?;
         if let (Some(p), Some(path)) = (&policy, &args.init_actor) {
             // Checked before the run directory is created, so that a refusal leaves nothing behind.
+            check_init_actor(path, &cfg)?;
             let mut sizes = vec![env.obs_dim()];
             sizes.extend(&cfg.nn.actor_hidden);
             sizes.push(env.act_dim());
