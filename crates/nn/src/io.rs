@@ -98,7 +98,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), NnError> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = std::path::PathBuf::from(tmp);
-    let io = |e: std::io::Error| NnError::Io(format!("{}: {e}", path.display()));
+    let io = |source: std::io::Error| NnError::Io { path: path.to_path_buf(), source };
     {
         let mut f = std::fs::File::create(&tmp).map_err(io)?;
         f.write_all(bytes).map_err(io)?;
@@ -117,7 +117,7 @@ pub struct TensorReader {
 impl TensorReader {
     /// Reads and validates the safetensors file at `path`.
     pub fn open(path: &Path) -> Result<Self, NnError> {
-        let bytes = std::fs::read(path).map_err(|e| NnError::Io(format!("{}: {e}", path.display())))?;
+        let bytes = std::fs::read(path).map_err(|source| NnError::Io { path: path.to_path_buf(), source })?;
         let r = Self { bytes, name: path.display().to_string() };
         r.st()?; // validate once
         Ok(r)

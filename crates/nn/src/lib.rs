@@ -47,8 +47,14 @@ pub enum NnError {
     #[error("format error: {0}")]
     Format(String),
     /// Reading or writing a file failed.
-    #[error("I/O error: {0}")]
-    Io(String),
+    #[error("{path}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 /// Hidden-layer nonlinearity.
