@@ -512,3 +512,27 @@ fn compressed_observations_give_the_same_commands_through_every_runtime() {
     assert!(max_abs_diff(&uncompressed, &want) > 1e-2);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The README's deployment commands, run as written from the repository root: both exports of the
+/// shipped policy and `act` on the example observations through the deployment file, which agrees
+/// with the policy directory's own forward pass.
+#[test]
+fn readme_deployment_commands_run_as_written() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = temp_dir("readme_deploy");
+    let run = |args: &[&str]| run_ok(aerodash().current_dir(&root).args(args));
+    let (onnx, deploy, acts) = (dir.join("policy.onnx"), dir.join("policy.safetensors"), dir.join("act.csv"));
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    run(&["export", "--policy", "policies/s2s", "--format", "onnx", "--out", &s(&onnx)]);
+    run(&["export", "--policy", "policies/s2s", "--format", "safetensors", "--out", &s(&deploy)]);
+    run(&["act", "--policy", &s(&deploy), "--obs", "data/examples/obs.csv", "--out", &s(&acts)]);
+    let by_crate = read_actions(&std::fs::read_to_string(&acts).unwrap());
+    assert_eq!(by_crate.len(), 3 * 4);
+    let own = dir.join("own.csv");
+    run(&["act", "--policy", "policies/s2s", "--obs", "data/examples/obs.csv", "--out", &s(&own)]);
+    let by_dir = read_actions(&std::fs::read_to_string(&own).unwrap());
+    assert!(max_abs_diff(&by_crate, &by_dir) < 1e-4, "{by_crate:?} vs {by_dir:?}");
+    // Near hover at 1 m from the goal: a thrust near g, finite rates.
+    assert!((by_crate[0] - 9.8).abs() < 5.0 && by_crate.iter().all(|v| v.is_finite()), "{by_crate:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
