@@ -31,6 +31,7 @@ pub mod lanes;
 pub mod params;
 pub mod quadrotor;
 pub mod randomization;
+pub mod replay;
 pub mod state;
 
 pub use batch::Batch;

@@ -1,18 +1,9 @@
-//! `aerodash sim`: replay open-loop commands from a CSV in the simulator.
-//!
-//! The command CSV has a header naming its kind:
-//! - motor speeds: `t,omega_cmd_1,omega_cmd_2,omega_cmd_3,omega_cmd_4` [s, rad/s], clamped to the
-//!   vehicle's limits;
-//! - CTBR: `t,thrust,wx,wy,wz` [s, m/s² mass-normalised collective thrust, body rates rad/s],
-//!   through the body-rate controller (`[sim.rate_controller]`).
-//!
-//! Row k's command holds for `t ∈ [t_k, t_{k+1})` (the first row also before its t, the last row
-//! until the end). Times must not decrease; values must be finite numbers. Empty lines and lines
-//! starting with `#` are skipped.
+//! `aerodash sim`: replay open-loop commands from a CSV in the simulator (the file format and the
+//! replay are `sim::replay`'s); this command reads the flags, the file and writes the states.
 
 use crate::Global;
 use anyhow::{bail, Context, Result};
-use sim::{Ctbr, Quadrotor, State};
+use sim::{Quadrotor, State};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -64,95 +55,6 @@ pub struct SimArgs {
     pub every: usize,
 }
 
-/// The commands of a CSV file.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Commands {
-    /// Motor speed commands (t [s], Ω_c [rad/s]).
-    Motor(Vec<(f64, [f64; 4])>),
-    /// CTBR commands (t [s], command).
-    Ctbr(Vec<(f64, Ctbr)>),
-}
-
-impl Commands {
-    fn times(&self) -> Vec<f64> {
-        match self {
-            Commands::Motor(v) => v.iter().map(|r| r.0).collect(),
-            Commands::Ctbr(v) => v.iter().map(|r| r.0).collect(),
-        }
-    }
-}
-
-const MOTOR_HEADER: [&str; 5] = ["t", "omega_cmd_1", "omega_cmd_2", "omega_cmd_3", "omega_cmd_4"];
-const CTBR_HEADER: [&str; 5] = ["t", "thrust", "wx", "wy", "wz"];
-
-/// Parses a command CSV; errors name the line and the column.
-pub fn parse_commands(text: &str, origin: &str) -> Result<Commands> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| {
-        let t = l.trim();
-        !t.is_empty() && !t.starts_with('#')
-    });
-    let Some((hl, header)) = lines.next() else {
-        bail!(
-            "{origin}: empty command file (expected a header `{}` or `{}`)",
-            MOTOR_HEADER.join(","),
-            CTBR_HEADER.join(",")
-        );
-    };
-    let cols: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
-    let names = if cols == MOTOR_HEADER {
-        MOTOR_HEADER
-    } else if cols == CTBR_HEADER {
-        CTBR_HEADER
-    } else {
-        bail!(
-            "{origin} line {}: unrecognised header `{}`: expected `{}` (motor speeds) or `{}` (CTBR)",
-            hl + 1,
-            header.trim(),
-            MOTOR_HEADER.join(","),
-            CTBR_HEADER.join(",")
-        );
-    };
-    let mut rows: Vec<(f64, [f64; 4])> = Vec::new();
-    for (i, line) in lines {
-        let n = i + 1;
-        let fields: Vec<&str> = line.split(',').map(|c| c.trim()).collect();
-        if fields.len() != 5 {
-            bail!("{origin} line {n}: expected 5 columns ({}), found {}", names.join(","), fields.len());
-        }
-        let mut v = [0.0; 5];
-        for (k, f) in fields.iter().enumerate() {
-            let x: f64 = f
-                .parse()
-                .map_err(|_| anyhow::anyhow!("{origin} line {n}, column `{}`: `{f}` is not a number", names[k]))?;
-            if !x.is_finite() {
-                bail!("{origin} line {n}, column `{}`: value `{f}` is not finite", names[k]);
-            }
-            v[k] = x;
-        }
-        if let Some(prev) = rows.last() {
-            if v[0] < prev.0 {
-                bail!("{origin} line {n}, column `t`: time {} is before the previous row's {}", v[0], prev.0);
-            }
-        }
-        if names == MOTOR_HEADER && v[1..].iter().any(|x| *x < 0.0) {
-            bail!("{origin} line {n}: motor speed commands must be >= 0 rad/s");
-        }
-        rows.push((v[0], [v[1], v[2], v[3], v[4]]));
-    }
-    if rows.is_empty() {
-        bail!("{origin}: no command rows after the header");
-    }
-    Ok(if names == MOTOR_HEADER {
-        Commands::Motor(rows)
-    } else {
-        Commands::Ctbr(
-            rows.into_iter()
-                .map(|(t, r)| (t, Ctbr { thrust_mps2: r[0], rates_body_rad_s: [r[1], r[2], r[3]] }))
-                .collect(),
-        )
-    })
-}
-
 fn parse_vec<const N: usize>(flag: &str, s: &str) -> Result<[f64; N]> {
     let parts: Vec<&str> = s.split(',').map(|x| x.trim()).collect();
     if parts.len() != N {
@@ -192,21 +94,6 @@ fn initial_state(args: &SimArgs, p: &sim::VehicleParams) -> Result<State> {
     Ok(s)
 }
 
-fn write_row(w: &mut impl Write, t: f64, s: &State) -> std::io::Result<()> {
-    write!(w, "{t}")?;
-    for x in s
-        .pos_world
-        .iter()
-        .chain(&s.quat_body_to_world)
-        .chain(&s.vel_world)
-        .chain(&s.omega_body)
-        .chain(&s.motor_speed_rad_s)
-    {
-        write!(w, ",{x}")?;
-    }
-    writeln!(w)
-}
-
 /// Runs the replay; returns the number of steps simulated.
 pub fn replay(args: &SimArgs, global: &Global) -> Result<usize> {
     let cfg = global.config()?;
@@ -226,7 +113,7 @@ pub fn replay(args: &SimArgs, global: &Global) -> Result<usize> {
     let params = sc.resolve_vehicle().context("vehicle")?;
     let text = std::fs::read_to_string(&args.commands)
         .with_context(|| format!("cannot read command file {}", args.commands.display()))?;
-    let cmds = parse_commands(&text, &args.commands.display().to_string())?;
+    let cmds = sim::replay::parse_commands(&text, &args.commands.display().to_string())?;
     let times = cmds.times();
     let duration = args.duration.unwrap_or(*times.last().expect("non-empty"));
     if !(duration.is_finite() && duration >= 0.0) {
@@ -237,22 +124,9 @@ pub fn replay(args: &SimArgs, global: &Global) -> Result<usize> {
     let state = initial_state(args, &params)?;
     let mut q = Quadrotor::new(params, sc.rate_controller, state);
     write_states(&args.out, |w| {
-        write_row(w, 0.0, &q.state)?;
-        let mut row = 0;
-        for k in 0..n_steps {
-            let t = k as f64 * dt;
-            while row + 1 < times.len() && times[row + 1] <= t + 1e-9 * dt {
-                row += 1;
-            }
-            let r = match &cmds {
-                Commands::Motor(v) => q.step_motor_cmd(v[row].1, dt),
-                Commands::Ctbr(v) => q.step_ctbr(&v[row].1, dt),
-            };
-            r.map_err(|e| anyhow::anyhow!("simulation stopped at t = {t} s (step {k}): {e}"))?;
-            if (k + 1) % args.every == 0 || k + 1 == n_steps {
-                write_row(w, (k + 1) as f64 * dt, &q.state)?;
-            }
-        }
+        sim::replay::replay(&mut q, &cmds, n_steps, dt, args.every, |t, s| {
+            writeln!(w, "{}", sim::replay::state_row(t, s))
+        })?;
         Ok(())
     })?;
     // The resolved config beside the states, with --vehicle and --dt as flown.
@@ -279,7 +153,7 @@ fn write_states(path: &Path, body: impl FnOnce(&mut std::io::BufWriter<std::fs::
     }
     let f = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
     let mut w = std::io::BufWriter::new(f);
-    writeln!(w, "t,px,py,pz,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz,o1,o2,o3,o4")?;
+    writeln!(w, "{}", sim::replay::STATE_COLUMNS)?;
     body(&mut w)?;
     w.flush().with_context(|| format!("cannot write {}", path.display()))
 }
@@ -291,25 +165,6 @@ pub fn run(args: SimArgs, global: &Global) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn parses_both_kinds_and_rejects_bad_rows() {
-        let m =
-            parse_commands("t,omega_cmd_1,omega_cmd_2,omega_cmd_3,omega_cmd_4\n0,1,2,3,4\n0.5,5,6,7,8\n", "m").unwrap();
-        assert!(matches!(m, Commands::Motor(ref v) if v.len() == 2 && v[1].1 == [5.0, 6.0, 7.0, 8.0]));
-        let c = parse_commands("# comment\nt, thrust, wx, wy, wz\n0, 9.8, 0, 0.5, 0\n", "c").unwrap();
-        assert!(matches!(c, Commands::Ctbr(ref v) if v[0].1.rates_body_rad_s[1] == 0.5));
-        let e = parse_commands("t,a,b,c,d\n0,1,2,3,4\n", "f").unwrap_err().to_string();
-        assert!(e.contains("line 1") && e.contains("header"), "{e}");
-        let e = parse_commands("t,thrust,wx,wy,wz\n0,9.8,x,0,0\n", "f").unwrap_err().to_string();
-        assert!(e.contains("line 2") && e.contains("`wx`"), "{e}");
-        let e = parse_commands("t,thrust,wx,wy,wz\n0,NaN,0,0,0\n", "f").unwrap_err().to_string();
-        assert!(e.contains("`thrust`") && e.contains("not finite"), "{e}");
-        let e = parse_commands("t,thrust,wx,wy,wz\n1,9,0,0,0\n0.5,9,0,0,0\n", "f").unwrap_err().to_string();
-        assert!(e.contains("line 3") && e.contains("`t`"), "{e}");
-        let e = parse_commands("t,thrust,wx,wy,wz\n1,9,0,0\n", "f").unwrap_err().to_string();
-        assert!(e.contains("5 columns"), "{e}");
-    }
 
     #[test]
     fn vector_flags() {
