@@ -39,6 +39,7 @@
 
 pub mod axis;
 pub mod multi;
+pub mod problems;
 pub mod segment;
 
 pub use multi::{plan, Trajectory};

@@ -9,7 +9,6 @@
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use pmm::{Limits, PmmConfig, Trajectory};
-use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -39,43 +38,6 @@ pub struct PlanArgs {
     pub plot: Option<PathBuf>,
 }
 
-/// One batch problem. Unknown keys are ignored.
-#[derive(Debug, Deserialize)]
-struct Problem {
-    waypoints: Option<Vec<Vec<f64>>>,
-    start_velocity: Option<Vec<f64>>,
-    end_velocity: Option<Vec<f64>>,
-    max_acc_norm: Option<f64>,
-    max_vel: Option<f64>,
-    g: Option<f64>,
-    sample_times: Option<Vec<f64>>,
-}
-
-#[derive(Debug, Deserialize)]
-struct ProblemFile {
-    problems: Vec<serde_json::Value>,
-}
-
-#[derive(Debug, Serialize)]
-struct SampleOut {
-    t: f64,
-    p: [f64; 3],
-    v: [f64; 3],
-    a: [f64; 3],
-}
-
-#[derive(Debug, Serialize)]
-struct ResultOut {
-    id: serde_json::Value,
-    ok: bool,
-    total_time: Option<f64>,
-    segment_times: Option<Vec<f64>>,
-    waypoint_velocities: Option<Vec<[f64; 3]>>,
-    samples: Option<Vec<SampleOut>>,
-    plan_time_us: Option<f64>,
-    error: Option<String>,
-}
-
 pub fn run(args: PlanArgs, global: &Global) -> Result<()> {
     let cfg = global.config()?;
     cfg.pmm.validate().context("invalid [pmm] configuration")?;
@@ -91,103 +53,10 @@ pub fn run(args: PlanArgs, global: &Global) -> Result<()> {
     single(wps, &args, &cfg.pmm)
 }
 
-fn vec3(v: &[f64], field: &str) -> std::result::Result<[f64; 3], String> {
-    if v.len() != 3 {
-        return Err(format!("invalid `{field}`: needs 3 components, got {}", v.len()));
-    }
-    Ok([v[0], v[1], v[2]])
-}
-
-fn field_num(x: Option<f64>, default: f64) -> f64 {
-    x.unwrap_or(default)
-}
-
-/// Plans one batch problem; errors are messages naming the field.
-/// A problem's waypoints, start and end velocity [m/s] and limits, checked.
-type Prepared = (Vec<[f64; 3]>, [f64; 3], [f64; 3], Limits);
-
-fn plan_problem(raw: &serde_json::Value, cfg: &PmmConfig) -> ResultOut {
-    let id = raw.get("id").cloned().unwrap_or(serde_json::Value::Null);
-    let fail = |id: serde_json::Value, e: String| ResultOut {
-        id,
-        ok: false,
-        total_time: None,
-        segment_times: None,
-        waypoint_velocities: None,
-        samples: None,
-        plan_time_us: None,
-        error: Some(e),
-    };
-    let p: Problem = match serde_json::from_value(raw.clone()) {
-        Ok(p) => p,
-        Err(e) => return fail(id, format!("malformed problem: {e}")),
-    };
-    let prep = || -> std::result::Result<Prepared, String> {
-        let wps = p.waypoints.as_ref().ok_or("missing `waypoints`")?;
-        let mut w = Vec::with_capacity(wps.len());
-        for (i, x) in wps.iter().enumerate() {
-            w.push(vec3(x, &format!("waypoints[{i}]"))?);
-        }
-        let v0 = match &p.start_velocity {
-            Some(v) => vec3(v, "start_velocity")?,
-            None => [0.0; 3],
-        };
-        let v1 = match &p.end_velocity {
-            Some(v) => vec3(v, "end_velocity")?,
-            None => [0.0; 3],
-        };
-        let lim = Limits {
-            max_acc_norm_mps2: field_num(p.max_acc_norm, cfg.max_acc_norm_mps2),
-            max_vel_mps: field_num(p.max_vel, cfg.max_vel_mps),
-            g_mps2: field_num(p.g, 9.8066),
-        };
-        if let Some(ts) = &p.sample_times {
-            if let Some(i) = ts.iter().position(|t| !t.is_finite()) {
-                return Err(format!("invalid `sample_times[{i}]`: must be finite"));
-            }
-        }
-        Ok((w, v0, v1, lim))
-    };
-    let (w, v0, v1, lim) = match prep() {
-        Ok(x) => x,
-        Err(e) => return fail(id, e),
-    };
-    let t0 = std::time::Instant::now();
-    let tr = match pmm::plan(&w, v0, v1, &lim, cfg) {
-        Ok(t) => t,
-        Err(e) => return fail(id, e.to_string()),
-    };
-    let us = t0.elapsed().as_secs_f64() * 1e6;
-    let total = tr.total_time_s();
-    let times: Vec<f64> = match &p.sample_times {
-        Some(ts) => ts.clone(),
-        None => (0..9).map(|i| total * i as f64 / 8.0).collect(),
-    };
-    let samples = times
-        .iter()
-        .map(|&t| {
-            let s = tr.sample(t);
-            SampleOut { t, p: s.p, v: s.v, a: s.a }
-        })
-        .collect();
-    ResultOut {
-        id,
-        ok: true,
-        total_time: Some(total),
-        segment_times: Some(tr.segment_times_s().to_vec()),
-        waypoint_velocities: Some(tr.waypoint_velocities().to_vec()),
-        samples: Some(samples),
-        plan_time_us: Some(us),
-        error: None,
-    }
-}
-
 fn batch(input: &Path, out: &Path, cfg: &PmmConfig) -> Result<()> {
     let text =
         std::fs::read_to_string(input).with_context(|| format!("cannot read problem file {}", input.display()))?;
-    let file: ProblemFile = serde_json::from_str(&text)
-        .with_context(|| format!("malformed problem file {} (expected {{\"problems\": [...]}})", input.display()))?;
-    let results: Vec<ResultOut> = file.problems.iter().map(|p| plan_problem(p, cfg)).collect();
+    let results = pmm::problems::plan_batch(&text, cfg).with_context(|| format!("problem file {}", input.display()))?;
     let n_bad = results.iter().filter(|r| !r.ok).count();
     let json = serde_json::json!({ "results": results });
     std::fs::write(out, serde_json::to_string_pretty(&json)?)
