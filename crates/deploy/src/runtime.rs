@@ -60,7 +60,6 @@ pub fn read_obs_csv(path: &Path) -> Result<(Vec<f32>, usize)> {
 pub fn parse_obs_csv(text: &str) -> Result<(Vec<f32>, usize)> {
     let mut values = Vec::new();
     let mut rows = 0;
-    let mut width: Option<usize> = None;
     for (i, line) in text.lines().enumerate() {
         let line_no = i + 1;
         let line = line.trim();
@@ -68,7 +67,7 @@ pub fn parse_obs_csv(text: &str) -> Result<(Vec<f32>, usize)> {
             continue;
         }
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let want = *width.get_or_insert(task::OBS_DIM);
+        let want = task::OBS_DIM;
         if fields.len() != want {
             return Err(invalid(format!(
                 "line {line_no}: {} columns, expected {want} (one observation per row)",

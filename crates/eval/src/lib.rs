@@ -12,7 +12,7 @@
 //!   count, with optional per-task domain randomisation, and the summary.
 //! - [`perturb`]: robustness — the flown vehicle differs from the nominal one (motor time constant,
 //!   command delay through the [`CommandDelay`] wrapper, rate-controller gains, mass).
-//! - [`report`]: helpers of `aerodash report` (reading a training run's `metrics.csv`).
+//! - [`report`]: reading a training run's `metrics.csv` (the training curves `aerodash report` draws).
 //!
 //! Definitions (arrival, duration, success, `pmm_time`) are in docs/EVALUATION.md, their constants
 //! in [`EvalConfig`] (the `[eval]` table).
@@ -30,7 +30,8 @@ pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
 pub use tasks::{
-    from_waypoints, paper_shapes, parse_scenarios, parse_tasks, random_tasks, FlightTask, PAPER_SHAPES_JSON,
+    from_waypoints, load_scenarios, paper_shapes, parse_scenarios, parse_tasks, random_tasks, FlightTask,
+    PAPER_SHAPES_JSON,
 };
 
 use rand::SeedableRng;
@@ -43,6 +44,15 @@ pub enum EvalError {
     /// The tasks or scenario file cannot be parsed or is inconsistent.
     #[error("tasks file: {0}")]
     TasksFile(String),
+    /// A scenarios file cannot be read.
+    #[error("cannot read the scenarios file {path}")]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
     /// One task has a bad value.
     #[error("task `{id}`: `{field}` {reason}")]
     Task {

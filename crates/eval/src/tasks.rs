@@ -145,6 +145,19 @@ pub fn paper_shapes() -> Vec<FlightTask> {
     parse_scenarios(PAPER_SHAPES_JSON).expect("the built-in scenarios parse (tested)")
 }
 
+/// The scenarios of `file`, or the built-in paper shapes ([`paper_shapes`]) without it, with the
+/// name of where they came from (for messages and reports).
+pub fn load_scenarios(file: Option<&std::path::Path>) -> Result<(Vec<FlightTask>, String), EvalError> {
+    match file {
+        None => Ok((paper_shapes(), "data/scenarios/paper_shapes.json".to_string())),
+        Some(f) => {
+            let text =
+                std::fs::read_to_string(f).map_err(|source| EvalError::Read { path: f.to_path_buf(), source })?;
+            Ok((parse_scenarios(&text)?, f.display().to_string()))
+        }
+    }
+}
+
 /// Reads a scenarios file (`{"scenarios": [{"id", "waypoints": [start, ..., goal]}]}`) as tasks
 /// from rest to hover at the last point.
 pub fn parse_scenarios(text: &str) -> Result<Vec<FlightTask>, EvalError> {

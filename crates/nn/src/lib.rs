@@ -12,7 +12,8 @@
 //! - [`GaussianPolicy`]: the saved policy (actor + state-independent log-std + observation
 //!   normaliser [`RunningNorm`]) with safetensors save/load and deterministic actions;
 //!   [`gaussian_log_prob`] / [`gaussian_entropy`] for the diagonal Gaussian head.
-//! - [`io`]: safetensors read/write helpers and atomic file writes (used for checkpoints too).
+//! - [`io`]: safetensors reading and writing (header in sorted key order, so the same content is
+//!   the same bytes) and atomic file writes (used for checkpoints too).
 //!
 //! The crate knows nothing about PPO's loss or about quadrotors. Thread parallelism is left to the
 //! caller (the `ppo` crate splits batches into fixed row chunks), so every function here is

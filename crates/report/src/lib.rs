@@ -247,24 +247,6 @@ pub fn command_line(args: impl IntoIterator<Item = String>) -> String {
     std::iter::once("aerodash".to_string()).chain(args.into_iter().map(|a| quote(&a))).collect::<Vec<_>>().join(" ")
 }
 
-/// The scenarios of `file`, or the built-in paper shapes without it, with a name of where they
-/// came from.
-fn scenarios(file: Option<&Path>) -> Result<(Vec<eval::FlightTask>, String), ReportError> {
-    match file {
-        None => Ok((eval::paper_shapes(), "data/scenarios/paper_shapes.json".to_string())),
-        Some(f) => {
-            let text = std::fs::read_to_string(f).map_err(|source| ReportError::Io {
-                context: "--scenarios: cannot read the scenarios file",
-                path: f.to_path_buf(),
-                source,
-            })?;
-            let all =
-                eval::parse_scenarios(&text).map_err(ReportError::eval(format!("--scenarios {}", f.display())))?;
-            Ok((all, f.display().to_string()))
-        }
-    }
-}
-
 /// Simulator steps per control step and a factory of the policy at `path` flying under `cfg`.
 fn policy_factory(path: &Path, cfg: &Config) -> Result<(usize, setup::Factory), SetupError> {
     if !path.exists() {
@@ -312,7 +294,8 @@ pub fn write_report_with_progress(
     };
     let ablation = opts.ablation.as_deref().map(|d| runs::read_run(d, "--ablation")).transpose()?;
 
-    let (shapes, shapes_source) = scenarios(opts.scenarios.as_deref())?;
+    let (shapes, shapes_source) =
+        eval::load_scenarios(opts.scenarios.as_deref()).map_err(ReportError::eval("--scenarios".to_string()))?;
     if shapes.is_empty() {
         return Err(ReportError::Invalid(format!("--scenarios {shapes_source}: no scenarios")));
     }

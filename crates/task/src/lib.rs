@@ -10,6 +10,10 @@
 //! from a curriculum over the start distance ([`curriculum`]). Episodes last 5 s (truncated) and
 //! terminate when the vehicle leaves a box around the goal or its state stops being finite.
 //!
+//! [`PolicyBundle`] ([`bundle`]) is a trained network with what its inputs and outputs mean (the
+//! observation layout and frame, the action map, the control period, the vehicle): the policy
+//! file every other crate loads through one function.
+//!
 //! Choices where the paper is silent or ambiguous are listed, with reasons, in `docs/TASK.md`.
 
 #![forbid(unsafe_code)]

@@ -99,13 +99,5 @@ pub fn load_policy(global: &Global, path: &Path) -> Result<LoadedPolicy> {
 /// The scenarios of `--scenarios FILE`, or the built-in paper shapes without it, with a name of
 /// where they came from for messages.
 pub fn scenarios(file: Option<&Path>) -> Result<(Vec<eval::FlightTask>, String)> {
-    match file {
-        None => Ok((eval::paper_shapes(), "data/scenarios/paper_shapes.json".to_string())),
-        Some(f) => {
-            let text = std::fs::read_to_string(f)
-                .with_context(|| format!("--scenarios: cannot read the scenarios file {}", f.display()))?;
-            let all = eval::parse_scenarios(&text).with_context(|| format!("--scenarios {}", f.display()))?;
-            Ok((all, f.display().to_string()))
-        }
-    }
+    eval::load_scenarios(file).context("--scenarios")
 }
