@@ -130,8 +130,7 @@ impl Deployment {
                 "aerodash.obs_frame",
                 format!(
                     "{}: vel, rotation and position blocks in the {} frame as in aerodash.obs_layout",
-                    spec.observation.frame.name(),
-                    spec.observation.frame.name()
+                    spec.observation.frame, spec.observation.frame
                 ),
             ),
             ("aerodash.action_layout", serde_json::Value::Array(action_layout).to_string()),

@@ -28,7 +28,8 @@ pub struct LogRow {
 pub struct FlightResult {
     /// The task's id.
     pub id: String,
-    /// Arrived, never out of bounds, no simulator error, and settled at the goal over the last `eval.settle_window_s`.
+    /// Arrived, never out of bounds, no simulator error, settled at the goal over the last
+    /// `eval.settle_window_s`, and ended within `eval.heading_tolerance_rad` of the goal heading.
     pub success: bool,
     /// First time within `eval.arrival_radius_m` of the final goal [s].
     pub arrival_time_s: Option<f64>,
@@ -40,8 +41,8 @@ pub struct FlightResult {
     pub max_speed_mps: f64,
     /// Distance from the goal at the end of the flight [m].
     pub final_position_error_m: f64,
-    /// |heading − goal heading| at the end of the flight, wrapped to [0, π] [rad] (heading: the yaw
-    /// of the body x axis, as in the task's observation). Not part of success.
+    /// |heading − goal heading| at the end of the flight, wrapped to [0, π] [rad] (heading: the
+    /// twist about world z, as in the task's observation, `sim::state::heading_rad`).
     pub final_heading_error_rad: f64,
     /// Left the box around the task's points (grown by `eval.bounds_margin_m`), or the simulation failed.
     pub out_of_bounds: bool,
@@ -193,7 +194,7 @@ pub fn fly(
             settled_run = 0;
         }
         result.final_position_error_m = d;
-        result.final_heading_error_rad = task::reward::wrap_pi(s.yaw_rad() - task.goal.heading).abs();
+        result.final_heading_error_rad = task::reward::wrap_pi(s.heading_rad() - task.goal.heading).abs();
     }
     if n_ref > 0 {
         result.rmse_to_reference_m = Some((sq_err / n_ref as f64).sqrt());
@@ -203,12 +204,13 @@ pub fn fly(
     for a in &mut result.approach {
         a.time_ratio = ratio(a.time_s);
     }
-    // Success: arrived, never out of bounds, and the whole last `settle_window_s` within the
-    // settle radius and under the settle speed.
+    // Success: arrived, never out of bounds, the whole last `settle_window_s` within the settle
+    // radius and under the settle speed, and the final heading within the tolerance.
     result.success = result.error.is_none()
         && result.arrival_time_s.is_some()
         && !result.out_of_bounds
-        && settled_run >= settle_steps.max(1);
+        && settled_run >= settle_steps.max(1)
+        && result.final_heading_error_rad <= e.heading_tolerance_rad;
     (result, log)
 }
 

@@ -30,8 +30,8 @@ pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
 pub use tasks::{
-    from_waypoints, load_scenarios, paper_shapes, parse_scenarios, parse_tasks, random_tasks, FlightTask,
-    PAPER_SHAPES_JSON,
+    check_stoppable, from_waypoints, load_scenarios, paper_shapes, parse_scenarios, parse_tasks, random_tasks,
+    FlightTask, RandomTaskConfig, PAPER_SHAPES_JSON,
 };
 
 use rand::SeedableRng;
@@ -107,6 +107,10 @@ pub struct EvalConfig {
     pub waypoint_switch_radius_m: f64,
     /// Control period of the NMPC [s] (a whole number of simulator steps).
     pub control_period_s: f64,
+    /// Success needs the final heading within this of the goal heading [rad].
+    pub heading_tolerance_rad: f64,
+    /// The distribution of `eval --random`.
+    pub random: RandomTaskConfig,
     /// Approach radii [m]: each flight also records the first time within each of these distances of
     /// the final goal, and the summary the median of that time over the PMM time (where the time
     /// ratio accumulates: far from the goal or in the last metres). Reported, not judged; may be
@@ -127,6 +131,8 @@ impl Default for EvalConfig {
             waypoint_switch_radius_m: 1.0,
             control_period_s: 0.01,
             approach_radii_m: vec![5.0, 2.0, 1.0],
+            heading_tolerance_rad: 0.1,
+            random: RandomTaskConfig::default(),
         }
     }
 }
@@ -143,6 +149,7 @@ impl EvalConfig {
             ("eval.bounds_margin_m", self.bounds_margin_m),
             ("eval.waypoint_switch_radius_m", self.waypoint_switch_radius_m),
             ("eval.control_period_s", self.control_period_s),
+            ("eval.heading_tolerance_rad", self.heading_tolerance_rad),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(EvalError::Invalid { field, reason: format!("must be finite and > 0, got {v}") });
@@ -157,7 +164,7 @@ impl EvalConfig {
         if !(self.time_margin_s.is_finite() && self.time_margin_s >= 0.0) {
             return Err(EvalError::Invalid { field: "eval.time_margin_s", reason: "must be ≥ 0".into() });
         }
-        Ok(())
+        self.random.validate()
     }
 
     /// Simulator steps per NMPC control step.
@@ -188,11 +195,33 @@ pub struct Summary {
     pub arrived_rate: f64,
     /// Share of flights that went out of bounds [0, 1].
     pub out_of_bounds_rate: f64,
-    /// Median of `final_heading_error_rad` over the flights without a simulator error (null if none).
-    pub median_final_heading_error_rad: Option<f64>,
+    /// Percentiles of `final_position_error_m` over the flights without a simulator error.
+    pub final_position_error_m: Percentiles,
+    /// Percentiles of `final_heading_error_rad` over the flights without a simulator error.
+    pub final_heading_error_rad: Percentiles,
     /// Per approach radius (`eval.approach_radii_m`, in the flights' order): the share of flights
     /// that came within it and the median of their time to it over the PMM time.
     pub approach: Vec<ApproachSummary>,
+}
+
+/// Median, 90th and 99th percentile of a quantity (null when there are no values).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: Option<f64>,
+    /// 90th percentile.
+    pub p90: Option<f64>,
+    /// 99th percentile.
+    pub p99: Option<f64>,
+}
+
+impl Percentiles {
+    /// Of the finite values of `values`.
+    pub fn of(values: impl Iterator<Item = f64>) -> Self {
+        let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        Self { p50: quantile(&v, 0.5), p90: quantile(&v, 0.9), p99: quantile(&v, 0.99) }
+    }
 }
 
 /// Summary of one approach radius.
@@ -229,11 +258,8 @@ pub fn summarize(results: &[FlightResult]) -> Summary {
         p90_time_ratio: quantile(&ratios, 0.9),
         arrived_rate: frac(ratios.len()),
         out_of_bounds_rate: frac(results.iter().filter(|r| r.out_of_bounds).count()),
-        median_final_heading_error_rad: {
-            let mut h: Vec<f64> = results.iter().map(|r| r.final_heading_error_rad).filter(|h| h.is_finite()).collect();
-            h.sort_by(|a, b| a.total_cmp(b));
-            quantile(&h, 0.5)
-        },
+        final_position_error_m: Percentiles::of(results.iter().map(|r| r.final_position_error_m)),
+        final_heading_error_rad: Percentiles::of(results.iter().map(|r| r.final_heading_error_rad)),
         approach: approach_summary(results),
     }
 }
@@ -263,8 +289,9 @@ fn approach_summary(results: &[FlightResult]) -> Vec<ApproachSummary> {
         .collect()
 }
 
-/// Per-task seed for the randomised vehicle (splitmix64 of seed and index).
-fn task_seed(seed: u64, i: usize) -> u64 {
+/// Per-task seed (splitmix64 of seed and index): of the randomised vehicle, and of the random
+/// task itself.
+pub(crate) fn task_seed(seed: u64, i: usize) -> u64 {
     let mut z = seed.wrapping_add((i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -321,6 +348,8 @@ pub fn evaluate_recorded(
             } else {
                 nominal
             };
+            let speed = task.start.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+            check_stoppable("start.velocity", &task.id, speed, &setup.limits, setup.eval_cfg.bounds_margin_m)?;
             let pmm_time_s = match pmm_time(task, &setup.limits, setup.pmm_cfg) {
                 Ok(t) => t,
                 Err(e) => return Ok((failed(task, format!("PMM reference: {e}")), Vec::new())),

@@ -435,14 +435,21 @@ mod tests {
         let b = evaluate_perturbed(&tasks, &make, &setup, &Perturbation::Nominal, HOLD).unwrap();
         assert_eq!(a, b);
         let setup = EvalSetup { randomize_dynamics: false, ..setup };
-        let n = evaluate_perturbed(&tasks, &make, &setup, &Perturbation::Nominal, HOLD).unwrap();
+        let mut facing = tasks.clone();
+        for t in &mut facing {
+            t.start.heading = t.goal.heading;
+        }
+        let n = evaluate_perturbed(&facing, &make, &setup, &Perturbation::Nominal, HOLD).unwrap();
         assert!(n.iter().all(|r| r.success), "{n:?}");
-        // Zero rates hold the start heading (random in ±π), so that is the final heading error.
+        // Zero rates hold the start heading (random in ±π), so that is the final heading error, and
+        // a flight that ends facing away from the goal heading is no success.
+        let n = evaluate_perturbed(&tasks, &make, &setup, &Perturbation::Nominal, HOLD).unwrap();
         for (t, r) in tasks.iter().zip(&n) {
             let want = task::reward::wrap_pi(t.start.heading - t.goal.heading).abs();
-            assert!(want > 0.05 && (r.final_heading_error_rad - want).abs() < 1e-3, "{t:?} {r:?}");
+            assert!(want > 0.1 && (r.final_heading_error_rad - want).abs() < 1e-3, "{t:?} {r:?}");
+            assert!(!r.success);
         }
-        let h = evaluate_perturbed(&tasks, &make, &setup, &Perturbation::Mass { scale: 1.3 }, HOLD).unwrap();
+        let h = evaluate_perturbed(&facing, &make, &setup, &Perturbation::Mass { scale: 1.3 }, HOLD).unwrap();
         assert!(h.iter().all(|r| !r.success && r.final_position_error_m > 1.0), "{h:?}");
     }
 }

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// How a flight starts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StartSpec {
     /// Start position [m, world].
     pub position: [f64; 3],
@@ -19,6 +20,7 @@ pub struct StartSpec {
 
 /// Where a flight ends: hover at `position` with `heading`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GoalSpec {
     /// Goal position [m, world].
     pub position: [f64; 3],
@@ -29,6 +31,7 @@ pub struct GoalSpec {
 
 /// One flight: start, intermediate waypoints (in order, before the goal), goal.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FlightTask {
     /// Unique name of the task within its file.
     pub id: String,
@@ -41,8 +44,15 @@ pub struct FlightTask {
     pub goal: GoalSpec,
 }
 
+/// Frame of the positions, velocities and headings of a tasks file (its optional top-level
+/// `"frame"`): the world frame, the only one.
+pub const TASKS_FRAME: &str = "world";
+
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct TasksFile {
+    #[serde(default)]
+    frame: Option<String>,
     tasks: Vec<serde_json::Value>,
 }
 
@@ -83,10 +93,15 @@ impl FlightTask {
     }
 }
 
-/// Parses a tasks file (`{"tasks": [...]}`); unknown keys are ignored; an error names the task
-/// (by index and id) and the field.
+/// Parses a tasks file (`{"frame"?: "world", "tasks": [...]}`); an unknown key, or a frame
+/// other than [`TASKS_FRAME`], is refused; an error names the task (by index and id) and the field.
 pub fn parse_tasks(text: &str) -> Result<Vec<FlightTask>, EvalError> {
     let file: TasksFile = serde_json::from_str(text).map_err(|e| EvalError::TasksFile(format!("{e}")))?;
+    if let Some(f) = file.frame.as_deref().filter(|f| *f != TASKS_FRAME) {
+        return Err(EvalError::TasksFile(format!(
+            "`frame` is `{f}`; tasks are given in the `{TASKS_FRAME}` frame (positions in m, velocities in m/s, headings in rad about world z)"
+        )));
+    }
     if file.tasks.is_empty() {
         return Err(EvalError::TasksFile("`tasks` is empty".into()));
     }
@@ -105,23 +120,144 @@ pub fn parse_tasks(text: &str) -> Result<Vec<FlightTask>, EvalError> {
     Ok(out)
 }
 
-/// `n` random state-to-state tasks: start uniform in ±`range_m` per axis around the origin, heading
-/// uniform in ±π, at rest; goal hover at the origin with heading 0 — the training distribution's
-/// last stage. Reproducible from `seed`.
-pub fn random_tasks(n: usize, range_m: f64, seed: u64) -> Vec<FlightTask> {
-    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
-    (0..n)
-        .map(|i| {
-            let p = [0, 1, 2].map(|_| if range_m > 0.0 { rng.random_range(-range_m..=range_m) } else { 0.0 });
-            let h = rng.random_range(-std::f64::consts::PI..=std::f64::consts::PI);
-            FlightTask {
-                id: format!("r{i:04}"),
-                start: StartSpec { position: p, velocity: [0.0; 3], heading: h },
-                waypoints: vec![],
-                goal: GoalSpec { position: [0.0; 3], heading: 0.0 },
+/// The distribution of random state-to-state tasks (the `[eval.random]` table; `eval --random`):
+/// by default the full task, from any start state to any goal pose.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomTaskConfig {
+    /// Goal position: each axis uniform in ±this around the origin [m] (world frame).
+    pub goal_box_half_extent_m: f64,
+    /// Start position: the goal plus, per axis, uniform in ±this [m] (`--range`).
+    pub start_range_m: f64,
+    /// Start heading [rad]: this value for every task (`--start-heading`); absent: uniform in ±π.
+    pub start_heading_rad: Option<f64>,
+    /// Goal heading [rad]: this value for every task (`--goal-heading`); absent: uniform in ±π.
+    pub goal_heading_rad: Option<f64>,
+    /// Share of tasks that start moving [0, 1] (`--moving-share`).
+    pub moving_share: f64,
+    /// A moving start's speed is uniform in [0, this] [m/s] in a direction uniform on the sphere
+    /// (`task::draw_start_velocity`; `--start-speed`; 0: every start at rest).
+    pub speed_max_mps: f64,
+}
+
+impl Default for RandomTaskConfig {
+    fn default() -> Self {
+        Self {
+            goal_box_half_extent_m: 10.0,
+            start_range_m: 20.0,
+            start_heading_rad: None,
+            goal_heading_rad: None,
+            moving_share: 0.5,
+            speed_max_mps: 3.0,
+        }
+    }
+}
+
+impl RandomTaskConfig {
+    /// The paper's distribution: goal hover at the origin with heading 0, starts at rest.
+    pub fn paper(start_range_m: f64) -> Self {
+        Self {
+            goal_box_half_extent_m: 0.0,
+            start_range_m,
+            start_heading_rad: None,
+            goal_heading_rad: Some(0.0),
+            moving_share: 0.0,
+            speed_max_mps: 0.0,
+        }
+    }
+
+    /// Checks every value, naming the field.
+    pub fn validate(&self) -> Result<(), EvalError> {
+        let bad = |field: &'static str, reason: String| Err(EvalError::Invalid { field, reason });
+        for (f, v) in [
+            ("eval.random.goal_box_half_extent_m", self.goal_box_half_extent_m),
+            ("eval.random.start_range_m", self.start_range_m),
+            ("eval.random.speed_max_mps", self.speed_max_mps),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(f, format!("must be finite and ≥ 0, got {v}"));
             }
-        })
-        .collect()
+        }
+        for (f, v) in [
+            ("eval.random.start_heading_rad", self.start_heading_rad),
+            ("eval.random.goal_heading_rad", self.goal_heading_rad),
+        ] {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return bad(f, format!("must be a finite angle in radians, got {v}"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.moving_share) {
+            return bad("eval.random.moving_share", format!("must be in [0, 1], got {}", self.moving_share));
+        }
+        Ok(())
+    }
+
+    /// `n` tasks, reproducible from `seed`; task `i` depends only on (`seed`, `i`), and each task
+    /// draws its values in one order (goal position, start offset, start heading, goal heading,
+    /// start velocity) whether or not a value is fixed, so restricting one dimension keeps the
+    /// others.
+    pub fn draw(&self, n: usize, seed: u64) -> Result<Vec<FlightTask>, EvalError> {
+        self.validate()?;
+        let pi = std::f64::consts::PI;
+        let sym = |rng: &mut rand_pcg::Pcg64Mcg, r: f64| if r > 0.0 { rng.random_range(-r..=r) } else { 0.0 };
+        Ok((0..n)
+            .map(|i| {
+                let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(crate::task_seed(seed ^ 0x7A5C_0DE5, i));
+                let goal = [0, 1, 2].map(|_| sym(&mut rng, self.goal_box_half_extent_m));
+                let offset = [0, 1, 2].map(|_| sym(&mut rng, self.start_range_m));
+                let start_heading = rng.random_range(-pi..=pi);
+                let goal_heading = rng.random_range(-pi..=pi);
+                let velocity = task::draw_start_velocity(&mut rng, self.moving_share, self.speed_max_mps);
+                FlightTask {
+                    id: format!("r{i:04}"),
+                    start: StartSpec {
+                        position: [0, 1, 2].map(|k| goal[k] + offset[k]),
+                        velocity,
+                        heading: self.start_heading_rad.unwrap_or(start_heading),
+                    },
+                    waypoints: vec![],
+                    goal: GoalSpec { position: goal, heading: self.goal_heading_rad.unwrap_or(goal_heading) },
+                }
+            })
+            .collect())
+    }
+}
+
+/// `n` random tasks of the paper's distribution ([`RandomTaskConfig::paper`]): start uniform in
+/// ±`range_m` per axis around the origin, heading uniform in ±π, at rest; goal hover at the origin
+/// with heading 0. Reproducible from `seed`.
+pub fn random_tasks(n: usize, range_m: f64, seed: u64) -> Vec<FlightTask> {
+    RandomTaskConfig::paper(range_m.max(0.0)).draw(n, seed).expect("the paper's distribution is valid")
+}
+
+/// The shortest distance [m] in which the vehicle stops from `speed_mps` [m/s] braking at
+/// `max_acc_norm − g` (the least deceleration its thrust gives in any direction).
+pub fn stopping_distance_m(speed_mps: f64, limits: &pmm::Limits) -> f64 {
+    speed_mps * speed_mps / (2.0 * (limits.max_acc_norm_mps2 - limits.g_mps2))
+}
+
+/// Refuses a start speed the vehicle cannot stop from inside the flight's bounds
+/// (`eval.bounds_margin_m` around its points), naming the field.
+pub fn check_stoppable(
+    field: &str,
+    id: &str,
+    speed_mps: f64,
+    limits: &pmm::Limits,
+    bounds_margin_m: f64,
+) -> Result<(), EvalError> {
+    let d = stopping_distance_m(speed_mps, limits);
+    if d > bounds_margin_m {
+        return Err(EvalError::Task {
+            id: id.to_string(),
+            field: field.to_string(),
+            reason: format!(
+                "speed {speed_mps:.2} m/s needs {d:.1} m to stop (at max_acc_norm − g = {:.2} m/s²), more than the \
+                 {bounds_margin_m} m of eval.bounds_margin_m the flight may leave its points by",
+                limits.max_acc_norm_mps2 - limits.g_mps2
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// The scenarios file format of `data/scenarios/paper_shapes.json`.
@@ -189,11 +325,29 @@ mod tests {
     use super::*;
 
     #[test]
-    fn parses_defaults_and_ignores_unknown_keys() {
+    fn parses_defaults_and_refuses_unknown_keys_and_frames() {
         let t = parse_tasks(
-            r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}, "extra": 5}]}"#,
+            r#"{"frame": "world", "tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}}]}"#,
         )
         .unwrap();
+        for (text, needle) in [
+            (
+                r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3], "velocty": [1,0,0]}, "goal": {"position": [0,0,0]}}]}"#,
+                "velocty",
+            ),
+            (
+                r#"{"tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}, "extra": 5}]}"#,
+                "extra",
+            ),
+            (
+                r#"{"frame": "goal", "tasks": [{"id": "a", "start": {"position": [1,2,3]}, "goal": {"position": [0,0,0]}}]}"#,
+                "`goal`",
+            ),
+        ] {
+            let e = parse_tasks(text).unwrap_err().to_string();
+            assert!(e.contains(needle), "{text}: {e}");
+        }
+        assert!(parse_tasks(r#"{"frame": "body", "tasks": []}"#).unwrap_err().to_string().contains("`world`"));
         assert_eq!(t[0].start.velocity, [0.0; 3]);
         assert_eq!(t[0].points(), vec![[1.0, 2.0, 3.0], [0.0; 3]]);
     }
@@ -220,6 +374,50 @@ mod tests {
             let e = parse_tasks(text).unwrap_err().to_string();
             assert!(e.contains(needle), "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn the_full_distribution_covers_goal_poses_and_moving_starts() {
+        let c = RandomTaskConfig::default();
+        let t = c.draw(2000, 3).unwrap();
+        assert_eq!(t, c.draw(2000, 3).unwrap());
+        let pi = std::f64::consts::PI;
+        let frac = |f: &dyn Fn(&FlightTask) -> bool| t.iter().filter(|x| f(x)).count() as f64 / t.len() as f64;
+        assert!((frac(&|x| x.start.velocity != [0.0; 3]) - 0.5).abs() < 0.05);
+        assert!(t.iter().all(|x| x.start.velocity.iter().map(|v| v * v).sum::<f64>().sqrt() <= 3.0 + 1e-12));
+        assert!(frac(&|x| x.goal.heading.abs() > 0.5 * pi) > 0.4 && frac(&|x| x.goal.heading.abs() < 0.5 * pi) > 0.4);
+        assert!(frac(&|x| x.start.heading.abs() > 0.5 * pi) > 0.4);
+        assert!(frac(&|x| x.goal.position[1] > 5.0) > 0.15 && t.iter().all(|x| x.goal.position[2].abs() <= 10.0));
+        assert!(t.iter().all(|x| (0..3).all(|k| (x.start.position[k] - x.goal.position[k]).abs() <= 20.0 + 1e-9)));
+        // Moving starts point every way: mean velocity near zero, vertical ones too.
+        let vz: f64 = t.iter().map(|x| x.start.velocity[2]).sum::<f64>() / t.len() as f64;
+        assert!(vz.abs() < 0.1 && frac(&|x| x.start.velocity[2] > 1.0) > 0.04);
+        // Restricting a dimension keeps the others task by task.
+        let fixed =
+            RandomTaskConfig { goal_heading_rad: Some(0.0), speed_max_mps: 0.0, ..c.clone() }.draw(50, 3).unwrap();
+        for (a, b) in t.iter().zip(&fixed) {
+            assert_eq!(
+                (a.start.position, a.start.heading, a.goal.position),
+                (b.start.position, b.start.heading, b.goal.position)
+            );
+            assert_eq!((b.goal.heading, b.start.velocity), (0.0, [0.0; 3]));
+        }
+        for (bad, field) in [
+            (RandomTaskConfig { goal_heading_rad: Some(f64::NAN), ..c.clone() }, "goal_heading_rad"),
+            (RandomTaskConfig { speed_max_mps: f64::INFINITY, ..c.clone() }, "speed_max_mps"),
+            (RandomTaskConfig { moving_share: 1.5, ..c.clone() }, "moving_share"),
+        ] {
+            let e = bad.draw(1, 0).unwrap_err().to_string();
+            assert!(e.contains(field), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_start_too_fast_to_stop_in_bounds_is_refused() {
+        let lim = pmm::Limits::default();
+        assert!(check_stoppable("start.velocity", "a", 3.0, &lim, 10.0).is_ok());
+        let e = check_stoppable("start.velocity", "a", 30.0, &lim, 10.0).unwrap_err().to_string();
+        assert!(e.contains("start.velocity") && e.contains("bounds_margin_m"), "{e}");
     }
 
     #[test]

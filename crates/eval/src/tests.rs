@@ -145,7 +145,7 @@ fn summary_and_quantiles() {
     assert_eq!(s.median_time_ratio, Some(1.2));
     assert_eq!(s.arrived_rate, 0.75);
     // The heading median skips the NaN of the failed flight.
-    assert_eq!(s.median_final_heading_error_rad, Some(0.1));
+    assert_eq!(s.final_heading_error_rad.p50, Some(0.1));
     // Approach: every flight came within 5 m (ratios 0.5, 0.9, 0.5, 0.5), three within 1 m.
     assert_eq!(s.approach.len(), 2);
     assert_eq!(

@@ -451,7 +451,7 @@ mod tests {
     fn allocation_inverts_mixing_when_feasible() {
         let p = VehicleParams::a300();
         let (fmin, fmax) = p.motor_thrust_range_n();
-        let tau = [0.3, -0.2, 0.05];
+        let tau = [0.3, -0.2, 0.02];
         let f = allocate(12.0, &tau, p.arm_length_m, p.torque_coeff_m, fmin, fmax);
         let back = torque_from_thrusts(&f, p.arm_length_m, p.torque_coeff_m);
         for i in 0..3 {
@@ -501,7 +501,7 @@ mod tests {
             assert!(back[2] * tau[2] >= 0.0);
         }
         // Moderate thrust, feasible torques: the exact inverse.
-        let tau = [0.3, -0.2, 0.05];
+        let tau = [0.3, -0.2, 0.02];
         let f = allocate(12.0, &tau, a, k, fmin, fmax);
         let back = torque_from_thrusts(&f, a, k);
         assert!((0..3).all(|i| (back[i] - tau[i]).abs() < 1e-12), "{back:?}");

@@ -49,6 +49,10 @@ fn default_gravity() -> f64 {
 /// real vehicle cannot, so the same values are used for `a300`.
 pub const DEFAULT_DRAG_N_PER_MPS: [f64; 3] = [0.26, 0.28, 0.42];
 
+/// The a300's yaw torque per newton of thrust κ [m], as the MRS model computes it from its
+/// config: `km · 3 · r_prop` with km = 0.012 and r_prop = 0.089 m.
+pub const MRS_A300_TORQUE_COEFF_M: f64 = 0.012 * 3.0 * 0.089;
+
 impl Default for VehicleParams {
     fn default() -> Self {
         Self::a300()
@@ -58,7 +62,12 @@ impl Default for VehicleParams {
 impl VehicleParams {
     /// The MRS multirotor simulator's `a300` (ctu-mrs/mrs_multirotor_simulator,
     /// config/uavs/a300.yaml): mass 1.21 kg, arm 0.15 m, body height 0.05 m, motor time constant
-    /// 0.05 s, kf 4.5e-8 N/rpm², km 0.012 (taken as κ [m]), 3200–21400 rpm.
+    /// 0.05 s, kf 4.5e-8 N/rpm², km 0.012, propeller radius 0.089 m, 3200–21400 rpm.
+    ///
+    /// Yaw torque: MRS scales the yaw row of its allocation matrix by `km · (3 r_prop) · kf`
+    /// (include/mrs_multirotor_simulator/uav_system/multirotor_model.hpp), so
+    /// κ = km · 3 · r_prop = 0.012 · 0.267 = 0.003204 m ([`MRS_A300_TORQUE_COEFF_M`]); reading km
+    /// itself as κ would give 3.7× the yaw torque.
     ///
     /// Conversions: `c_f = kf · (30/π)²` = 4.5e-8 · 91.19 ≈ 4.1035e-6 N/(rad/s)²;
     /// Ω = rpm · π/30 → 335.1–2241.0 rad/s (per motor 0.46–20.6 N, thrust-to-weight ≈ 6.9).
@@ -74,7 +83,7 @@ impl VehicleParams {
             inertia_kg_m2: [jxy, jxy, m * l * l / 2.0],
             arm_length_m: l,
             thrust_coeff_n_per_rad_s2: 4.5e-8 / (RAD_S_PER_RPM * RAD_S_PER_RPM),
-            torque_coeff_m: 0.012,
+            torque_coeff_m: MRS_A300_TORQUE_COEFF_M,
             motor_time_constant_s: 0.05,
             motor_speed_min_rad_s: 3200.0 * RAD_S_PER_RPM,
             motor_speed_max_rad_s: 21400.0 * RAD_S_PER_RPM,
@@ -259,6 +268,59 @@ mod tests {
         let neg = text.replace("arm_length_m = 0.15", "arm_length_m = -0.15");
         let e = VehicleParams::from_toml_str(&neg, "x").unwrap_err();
         assert!(matches!(e, SimError::InvalidParam { ref field, .. } if field == "arm_length_m"), "{e}");
+    }
+
+    /// A trace of the MRS model, derived: from hover, motors 3 and 4 (MRS numbering, yaw row
+    /// `[-1, -1, 1, 1]`) commanded 8 % faster and motors 1 and 2 8 % slower than hover, held open
+    /// loop. MRS integrates `d rpm/dt = (rpm_cmd − rpm)/k_mot` and
+    /// `ψ̈ = km·(3 r_prop)·kf·Σ ±rpm² / Jzz` (pure yaw: diagonal inertia, no roll or pitch torque).
+    /// Our motors 1 and 3 push yaw positive (`τz = κ (f1 − f2 + f3 − f4)`), so they take the
+    /// faster command. The simulator must reproduce the yaw to 1e-4 rad over 1.5 s (the motor
+    /// tips 0.15 m out then agree to 0.02 mm), and reading km as κ must not.
+    #[test]
+    fn a300_yaw_manoeuvre_matches_the_mrs_model() {
+        let p = VehicleParams::a300();
+        let (km, r_prop, kf_rpm, k_mot, jzz) = (0.012, 0.089, 4.5e-8, 0.05, p.inertia_kg_m2[2]);
+        let hover_rpm = p.hover_motor_speed_rad_s() / RAD_S_PER_RPM;
+        let (up, down) = (1.08 * hover_rpm, 0.92 * hover_rpm);
+        // MRS trace, RK4 at 0.1 ms on (rpm_up, rpm_down, ψ, ψ̇).
+        let f = |x: [f64; 4]| {
+            let tz = km * 3.0 * r_prop * kf_rpm * 2.0 * (x[0] * x[0] - x[1] * x[1]);
+            [(up - x[0]) / k_mot, (down - x[1]) / k_mot, x[3], tz / jzz]
+        };
+        let mut x = [hover_rpm, hover_rpm, 0.0, 0.0];
+        let h = 1e-4;
+        let mut mrs = Vec::new();
+        for k in 1..=15_000 {
+            let a = f(x);
+            let b = f(std::array::from_fn(|i| x[i] + 0.5 * h * a[i]));
+            let c = f(std::array::from_fn(|i| x[i] + 0.5 * h * b[i]));
+            let d = f(std::array::from_fn(|i| x[i] + h * c[i]));
+            x = std::array::from_fn(|i| x[i] + h / 6.0 * (a[i] + 2.0 * b[i] + 2.0 * c[i] + d[i]));
+            if k % 5000 == 0 {
+                mrs.push(x[2]);
+            }
+        }
+        let fly = |params: VehicleParams| {
+            let state = crate::State::hover_at([0.0; 3], &params);
+            let mut q = crate::Quadrotor::new(params, crate::RateControllerConfig::default(), state);
+            let cmd = [up, down, up, down].map(|rpm| rpm * RAD_S_PER_RPM);
+            let mut yaw = Vec::new();
+            for k in 1..=1500 {
+                q.step_motor_cmd(cmd, 1e-3).unwrap();
+                if k % 500 == 0 {
+                    yaw.push(2.0 * q.state.quat_body_to_world[3].atan2(q.state.quat_body_to_world[0]));
+                }
+            }
+            yaw
+        };
+        let ours = fly(p);
+        for (a, b) in ours.iter().zip(&mrs) {
+            assert!((a - b).abs() < 1e-4, "yaw {a} rad, MRS {b} rad");
+        }
+        assert!(mrs[2] > 0.4, "the manoeuvre turns: {mrs:?}");
+        let km_as_kappa = fly(VehicleParams { torque_coeff_m: 0.012, ..p });
+        assert!((km_as_kappa[2] / mrs[2] - 0.012 / MRS_A300_TORQUE_COEFF_M).abs() < 0.05, "{km_as_kappa:?}");
     }
 
     #[test]

@@ -3,6 +3,22 @@
 use crate::VehicleParams;
 use serde::{Deserialize, Serialize};
 
+/// Heading [rad] of an attitude (unit quaternion body→world `[w, x, y, z]`): the twist about
+/// world z, ψ in `q = q_z(ψ) ⊗ q_tilt` with `q_tilt` a rotation about a horizontal axis,
+/// `2·atan2(q_z, q_w)` wrapped to [−π, π]. Equals [`State::yaw_rad`] when level; unlike it,
+/// defined at every attitude short of upside down (`q_w = q_z = 0`), including body x vertical.
+pub fn heading_rad(q_body_to_world: [f64; 4]) -> f64 {
+    let [w, _, _, z] = q_body_to_world;
+    let h = 2.0 * z.atan2(w);
+    if h > std::f64::consts::PI {
+        h - std::f64::consts::TAU
+    } else if h < -std::f64::consts::PI {
+        h + std::f64::consts::TAU
+    } else {
+        h
+    }
+}
+
 /// State of one quadrotor.
 ///
 /// World frame: z up (ENU-like). Body frame: x forward, y left, z up (thrust along +z body).
@@ -51,7 +67,13 @@ impl State {
         quat_to_rotation(&self.quat_body_to_world)
     }
 
-    /// Heading [rad]: the angle of the body x axis projected on the world xy plane, in (−π, π].
+    /// Heading [rad]: [`heading_rad`] of the attitude.
+    pub fn heading_rad(&self) -> f64 {
+        heading_rad(self.quat_body_to_world)
+    }
+
+    /// Yaw [rad]: the angle of the body x axis projected on the world xy plane, in (−π, π];
+    /// undefined with body x vertical (see [`State::heading_rad`]).
     pub fn yaw_rad(&self) -> f64 {
         let r = self.rotation_matrix();
         r[1][0].atan2(r[0][0])

@@ -98,8 +98,9 @@ pub struct ObsBlock {
 pub struct ObsSpec {
     /// Number of observation values.
     pub dim: usize,
-    /// Frame of the velocity, attitude and position blocks.
-    pub frame: ObsFrame,
+    /// Frame of the velocity, attitude and position blocks, by name (this build: `goal`, see
+    /// [`ObsFrame`]); a name, not an enum, so that a file of another frame is refused by name.
+    pub frame: String,
     /// The blocks in order.
     pub layout: Vec<ObsBlock>,
 }
@@ -109,7 +110,7 @@ impl ObsSpec {
     pub fn current() -> Self {
         Self {
             dim: OBS_DIM,
-            frame: ObsFrame::World,
+            frame: ObsFrame::Goal.name().to_string(),
             layout: OBS_LAYOUT
                 .iter()
                 .map(|(name, start, len, unit)| ObsBlock {
@@ -230,7 +231,7 @@ impl PolicyBundle {
         let want = ObsSpec::current();
         let o = &self.spec.observation;
         if o.frame != want.frame {
-            return mismatch("observation frame", o.frame.name().into(), want.frame.name().into());
+            return mismatch("observation frame", format!("`{}`", o.frame), format!("`{}`", want.frame));
         }
         if o.dim != want.dim || o.layout != want.layout {
             let names = |s: &ObsSpec| {
@@ -306,7 +307,12 @@ mod tests {
         other.spec.observation.layout[0].name = "vel_body".into();
         other.save(&p).unwrap();
         let e = PolicyBundle::load(&p).unwrap_err().to_string();
-        assert!(e.contains("observation layout") && e.contains("vel_body") && e.contains("vel_world"), "{e}");
+        assert!(e.contains("observation layout") && e.contains("vel_body") && e.contains("vel_goal"), "{e}");
+        let mut world = b.clone();
+        world.spec.observation.frame = "world".into();
+        world.save(&p).unwrap();
+        let e = PolicyBundle::load(&p).unwrap_err().to_string();
+        assert!(e.contains("observation frame") && e.contains("`world`") && e.contains("`goal`"), "{e}");
         let mut wide = b.clone();
         wide.policy.actor = nn::Mlp::new(&[OBS_DIM + 3, 8, ACT_DIM], nn::Activation::Relu).unwrap();
         wide.policy.obs_norm = nn::RunningNorm::new(OBS_DIM + 3, 10.0);

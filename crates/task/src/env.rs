@@ -210,13 +210,7 @@ impl Slot {
         }
         let h = cfg.start.heading_range_rad;
         let yaw = if h > 0.0 { self.rng.random_range(-h..=h) } else { 0.0 };
-        let mut v = [0.0; 3];
-        let vr = cfg.start.velocity_range_mps;
-        if vr > 0.0 {
-            for vk in &mut v {
-                *vk = self.rng.random_range(-vr..=vr);
-            }
-        }
+        let v = crate::draw_start_velocity(&mut self.rng, cfg.start.moving_share, cfg.start.speed_max_mps);
         let params = sh.sim_cfg.randomization.sample(sh.nominal, &mut self.rng);
         let mut state = State::hover_at_yaw(p, yaw, &params);
         let tr = cfg.start.tilt_range_rad;
@@ -249,19 +243,36 @@ impl Slot {
         // Likewise drawn only when the range is > 0.
         let gh = cfg.start.goal_heading_range_rad;
         self.goal_yaw_offset_rad = if gh > 0.0 { self.rng.random_range(-gh..=gh) } else { 0.0 };
-        self.replan(sh.limits, cfg.goal_world);
+        self.replan(sh.limits, cfg);
         self.steps = 0;
         self.prev_action = [0.0; 4];
         self.stage = sh.stage;
         self.ep_return = 0.0;
     }
 
-    fn replan(&mut self, limits: &pmm::Limits, goal: [f64; 3]) {
+    /// Plans the PMM reference from the start state to the current goal at rest, in the goal frame
+    /// (relative to the goal, turned by its heading: docs/TASK.md, "The goal frame"), so that the
+    /// reward, like the observation, is the same for every goal heading.
+    fn replan(&mut self, limits: &pmm::Limits, cfg: &TaskConfig) {
+        let goal = self.goal(cfg);
+        let yaw = self.goal_yaw_rad(cfg);
+        let rel = [0, 1, 2].map(|k| self.start_pos_world[k] - goal[k]);
+        let p0 = crate::obs::turn_to_goal(rel, yaw);
+        let v0 = crate::obs::turn_to_goal(self.start_vel_world, yaw);
         // The reference problem is always feasible for validated limits; should the planner still
         // fail, the reference degenerates to the goal at rest (documented), never a panic.
-        self.reference = pmm::state_to_state(self.start_pos_world, self.start_vel_world, goal, limits)
-            .or_else(|_| pmm::state_to_state(goal, [0.0; 3], goal, limits))
+        self.reference = pmm::state_to_state(p0, v0, [0.0; 3], limits)
+            .or_else(|_| pmm::state_to_state([0.0; 3], [0.0; 3], [0.0; 3], limits))
             .unwrap_or_default();
+    }
+
+    /// The reference at `t_s` along it [s], in the world frame: (position [m], velocity [m/s]).
+    fn reference_world(&self, cfg: &TaskConfig, t_s: f64) -> ([f64; 3], [f64; 3]) {
+        let r = self.reference.sample(t_s);
+        let yaw = self.goal_yaw_rad(cfg);
+        let goal = self.goal(cfg);
+        let p = crate::obs::turn_to_world(r.p, yaw);
+        (std::array::from_fn(|k| goal[k] + p[k]), crate::obs::turn_to_world(r.v, yaw))
     }
 
     /// The current goal [m, world].
@@ -288,8 +299,7 @@ impl Slot {
         self.start_vel_world = quad.state.vel_world;
         self.ref_start_step = self.steps;
         self.switches_left -= 1;
-        let goal = self.goal(sh.cfg);
-        self.replan(sh.limits, goal);
+        self.replan(sh.limits, sh.cfg);
     }
 
     fn observe(&self, quad: &Quadrotor, cfg: &TaskConfig, out: &mut [f32]) {
@@ -349,7 +359,7 @@ impl Slot {
         let crashed = crashed || !finite;
         let out_of_bounds = finite && rel.iter().any(|d| d.abs() > cfg.bounds_half_extent_m);
         let terminated = crashed || out_of_bounds;
-        let reference = self.reference.sample(t);
+        let (ref_pos_world, ref_vel_world) = self.reference_world(cfg, t);
         let mut terms = if finite {
             cfg.reward
                 .terms(&StepInputs {
@@ -358,13 +368,13 @@ impl Slot {
                     vel_world: s.vel_world,
                     acc_world: quad.last_accel_world(),
                     omega_body: s.omega_body,
-                    yaw_rad: s.yaw_rad(),
+                    yaw_rad: s.heading_rad(),
                     goal_world: goal,
                     goal_yaw_rad: self.goal_yaw_rad(cfg),
                     action,
                     prev_action: self.prev_action,
-                    pmm_pos_world: reference.p,
-                    pmm_vel_world: reference.v,
+                    pmm_pos_world: ref_pos_world,
+                    pmm_vel_world: ref_vel_world,
                     crashed: terminated,
                     steps_left: sh.max_steps.saturating_sub(self.steps),
                 })
@@ -546,8 +556,7 @@ impl VecEnv for QuadEnv {
         self.slots = saved.slots;
         let limits = self.limits;
         for s in &mut self.slots {
-            let goal = s.goal(&self.cfg);
-            s.replan(&limits, goal);
+            s.replan(&limits, &self.cfg);
         }
         self.curriculum = saved.curriculum;
         self.total_steps = saved.total_steps;
@@ -602,24 +611,78 @@ mod tests {
 
     #[test]
     fn reference_starts_at_the_start_and_ends_at_the_goal_at_rest() {
-        let mut e = env(8, 3);
-        let mut obs = vec![0f32; 8 * OBS_DIM];
+        // Moving starts, goal headings and a goal away from the origin: the reference (planned in
+        // the goal frame) starts at the start state and ends at the goal at rest, in the world.
+        let mut cfg = TaskConfig { seed: 3, goal_world: [4.0, -7.0, 2.0], ..Default::default() };
+        cfg.start.goal_heading_range_rad = std::f64::consts::PI;
+        cfg.start.moving_share = 0.5;
+        cfg.start.speed_max_mps = 3.0;
+        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let mut e = QuadEnv::new(16, &cfg, &sim::SimConfig::default(), lim).unwrap();
+        let mut obs = vec![0f32; 16 * OBS_DIM];
         e.curriculum.stage = 3; // ±20 m starts
         e.reset_all(&mut obs);
+        let moving = e.slots.iter().filter(|s| s.start_vel_world != [0.0; 3]).count();
+        assert!((3..=13).contains(&moving), "{moving} of 16 starts moving");
         for (s, q) in e.slots.iter().zip(&e.quads) {
-            let r0 = s.reference.sample(0.0);
+            let speed = norm3(s.start_vel_world);
+            assert!(speed <= 3.0 && q.state.vel_world == s.start_vel_world);
+            let (p0, v0) = s.reference_world(&e.cfg, 0.0);
             for k in 0..3 {
-                assert!((r0.p[k] - s.start_pos_world[k]).abs() < 1e-9);
-                assert!((r0.p[k] - q.state.pos_world[k]).abs() < 1e-9);
+                assert!((p0[k] - s.start_pos_world[k]).abs() < 1e-9);
+                assert!((p0[k] - q.state.pos_world[k]).abs() < 1e-9);
+                assert!((v0[k] - s.start_vel_world[k]).abs() < 1e-9);
             }
             let d = s.reference.duration_s();
             assert!(d > 0.0 && d.is_finite());
             for t in [d, d + 1.0, 100.0] {
-                let r = s.reference.sample(t);
+                let (p, v) = s.reference_world(&e.cfg, t);
                 for k in 0..3 {
-                    assert!((r.p[k] - e.cfg.goal_world[k]).abs() < 1e-6, "t {t}: {:?}", r.p);
-                    assert!(r.v[k].abs() < 1e-9);
+                    assert!((p[k] - e.cfg.goal_world[k]).abs() < 1e-6, "t {t}: {p:?}");
+                    assert!(v[k].abs() < 1e-9);
                 }
+            }
+        }
+    }
+
+    /// The task is the same for every goal heading: the same start turned with the goal heading
+    /// gives the same observations and rewards (to rounding), episode after episode.
+    #[test]
+    fn a_turned_task_gives_the_same_observations_and_rewards() {
+        let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
+        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let cfg = TaskConfig { seed: 8, ..Default::default() };
+        let mut a = QuadEnv::new(4, &cfg, &sim_cfg, lim).unwrap();
+        let mut b = QuadEnv::new(4, &cfg, &sim_cfg, lim).unwrap();
+        let mut obs = vec![0f32; 4 * OBS_DIM];
+        a.curriculum.stage = 3;
+        b.curriculum.stage = 3;
+        a.reset_all(&mut obs);
+        b.reset_all(&mut obs);
+        let alpha = 2.3f64;
+        let (sa, ca) = alpha.sin_cos();
+        for (slot, quad) in b.slots.iter_mut().zip(b.quads.iter_mut()) {
+            slot.goal_yaw_offset_rad = alpha;
+            let p = slot.start_pos_world;
+            slot.start_pos_world = [ca * p[0] - sa * p[1], sa * p[0] + ca * p[1], p[2]];
+            let mut st = quad.state;
+            st.pos_world = slot.start_pos_world;
+            st.quat_body_to_world = crate::obs::quat_from_yaw(st.heading_rad() + alpha);
+            quad.reset(st, quad.params);
+            slot.replan(&lim, &b.cfg);
+        }
+        let (mut oa, mut ob) = (StepBuffers::new(4, OBS_DIM), StepBuffers::new(4, OBS_DIM));
+        for k in 0..120 {
+            let act = actions(4, k, false);
+            a.step(&act, &mut oa);
+            b.step(&act, &mut ob);
+            for i in 0..4 * OBS_DIM {
+                let d = (oa.obs[i] - ob.obs[i]).abs();
+                let d = if i % OBS_DIM == 18 { d.min((d - std::f32::consts::TAU).abs()) } else { d };
+                assert!(d < 2e-3 * (1.0 + oa.obs[i].abs()), "step {k}, value {i}: {} vs {}", oa.obs[i], ob.obs[i]);
+            }
+            for i in 0..4 {
+                assert!((oa.reward[i] - ob.reward[i]).abs() < 1e-3 * (1.0 + oa.reward[i].abs()), "step {k}");
             }
         }
     }
@@ -747,12 +810,12 @@ mod tests {
             assert!(s.goal_offset_world.iter().all(|o| o.abs() <= 1.0));
             assert_eq!(s.ref_start_step, 1);
             // The new reference starts at the present state and ends at the new goal at rest.
-            let r0 = s.reference.sample(0.0);
+            let (p0, v0) = s.reference_world(&e.cfg, 0.0);
             let goal = s.goal(&e.cfg);
             for k in 0..3 {
-                assert!((r0.p[k] - q.state.pos_world[k]).abs() < 1e-9);
-                assert!((r0.v[k] - q.state.vel_world[k]).abs() < 1e-9);
-                assert!((s.reference.sample(1e3).p[k] - goal[k]).abs() < 1e-6);
+                assert!((p0[k] - q.state.pos_world[k]).abs() < 1e-9);
+                assert!((v0[k] - q.state.vel_world[k]).abs() < 1e-9);
+                assert!((s.reference_world(&e.cfg, 1e3).0[k] - goal[k]).abs() < 1e-6);
             }
             // The observation is relative to the new goal.
             for k in 0..3 {
@@ -795,11 +858,11 @@ mod tests {
         assert!(spread > 1.0, "goal headings not spread over ±1 rad: {offsets:?}");
         // Observation 18 is the heading relative to this episode's goal heading.
         for (i, (s, q)) in e.slots.iter().zip(&e.quads).enumerate() {
-            let want = crate::reward::wrap_pi(q.state.yaw_rad() - s.goal_yaw_offset_rad) as f32;
+            let want = crate::reward::wrap_pi(q.state.heading_rad() - s.goal_yaw_offset_rad) as f32;
             assert!((obs[i * OBS_DIM + 18] - want).abs() < 1e-5, "slot {i}");
         }
         // The same starts with the goal heading always 0: after one hover step the heading term
-        // must differ and the PMM term (which ignores the heading) must not.
+        // must differ.
         let mut plain_cfg = cfg.clone();
         plain_cfg.start.goal_heading_range_rad = 0.0;
         let mut plain = QuadEnv::new(32, &plain_cfg, &sim_cfg, lim).unwrap();
@@ -815,7 +878,6 @@ mod tests {
         plain.step(&vec![0f32; 32 * ACT_DIM], &mut out);
         let mp: std::collections::HashMap<_, _> = plain.take_metrics().into_iter().collect();
         assert!(m["r_heading"] != mp["r_heading"], "the goal heading did not reach the reward");
-        assert_eq!(m["r_pmm"], mp["r_pmm"]);
         // A checkpoint carries the episode's goal heading.
         let saved = e.save_state();
         let mut b = QuadEnv::new(32, &cfg, &sim_cfg, lim).unwrap();

@@ -66,8 +66,11 @@ pub fn action_map_for(cfg: &ActionConfig, vehicle: &sim::VehicleParams) -> Resul
 pub struct StartConfig {
     /// Start heading drawn uniformly in ±this [rad] (the paper: π).
     pub heading_range_rad: f64,
-    /// Start velocity: each axis uniform in ±this [m/s] (0: at rest, the paper).
-    pub velocity_range_mps: f64,
+    /// Share of episodes that start moving [0, 1] (0: all at rest, the paper); see
+    /// [`draw_start_velocity`].
+    pub moving_share: f64,
+    /// A moving start's speed is uniform in [0, this] [m/s], in a direction uniform on the sphere.
+    pub speed_max_mps: f64,
     /// Start tilt: roll and pitch each uniform in ±this [rad] (0: level, the paper).
     pub tilt_range_rad: f64,
     /// Goal heading drawn per episode uniformly in `task.goal_yaw_rad` ± this [rad] (0: always
@@ -81,11 +84,28 @@ impl Default for StartConfig {
     fn default() -> Self {
         Self {
             heading_range_rad: std::f64::consts::PI,
-            velocity_range_mps: 0.0,
+            moving_share: 0.0,
+            speed_max_mps: 0.0,
             tilt_range_rad: 0.0,
             goal_heading_range_rad: 0.0,
         }
     }
+}
+
+/// A start velocity [m/s, world]: with probability `moving_share` a speed uniform in
+/// [0, `speed_max_mps`] in a direction uniform on the sphere, else at rest. Draws nothing when
+/// `moving_share` is 0 (so that runs at rest keep their random streams); `eval --random` and the
+/// training environment both draw through this function.
+pub fn draw_start_velocity<R: rand::Rng + ?Sized>(rng: &mut R, moving_share: f64, speed_max_mps: f64) -> [f64; 3] {
+    use rand::RngExt;
+    if moving_share <= 0.0 || rng.random_range(0.0..1.0) >= moving_share {
+        return [0.0; 3];
+    }
+    let speed = speed_max_mps * rng.random_range(0.0..=1.0);
+    let z: f64 = rng.random_range(-1.0..=1.0);
+    let phi = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    [speed * r * phi.cos(), speed * r * phi.sin(), speed * z]
 }
 
 /// Goal switches in mid-episode (the `[task.goal_switch]` table), so that flying on from a goal
@@ -182,13 +202,19 @@ impl TaskConfig {
         let s = &self.start;
         for (f, v) in [
             ("task.start.heading_range_rad", s.heading_range_rad),
-            ("task.start.velocity_range_mps", s.velocity_range_mps),
+            ("task.start.speed_max_mps", s.speed_max_mps),
             ("task.start.tilt_range_rad", s.tilt_range_rad),
             ("task.start.goal_heading_range_rad", s.goal_heading_range_rad),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Invalid { field: f, reason: format!("must be finite and ≥ 0, got {v}") });
             }
+        }
+        if !(0.0..=1.0).contains(&s.moving_share) {
+            return Err(Invalid {
+                field: "task.start.moving_share",
+                reason: format!("must be in [0, 1], got {}", s.moving_share),
+            });
         }
         let g = &self.goal_switch;
         if !(0.0..=1.0).contains(&g.share) {

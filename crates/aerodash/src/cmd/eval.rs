@@ -13,12 +13,30 @@ pub struct EvalArgs {
     /// Tasks file ({"tasks": [{"id", "start": {"position", "velocity"?, "heading"?}, "waypoints"?, "goal": {"position", "heading"?}}]}).
     #[arg(long, value_name = "FILE", conflicts_with = "random")]
     pub tasks: Option<PathBuf>,
-    /// Generate N random state-to-state tasks instead (start in ±range per axis, goal hover at the origin).
+    /// Generate N random state-to-state tasks instead, from `[eval.random]`: by default the full
+    /// task (goal anywhere in ±10 m, start within ±20 m of it per axis, start and goal heading
+    /// uniform in ±π, half the starts moving at up to 3 m/s). `--goal-heading 0 --start-speed 0
+    /// --goal-box 0` gives the paper's distribution.
     #[arg(long, value_name = "N")]
     pub random: Option<usize>,
-    /// Half-range per axis of the random starts [m].
-    #[arg(long, default_value_t = 20.0)]
-    pub range: f64,
+    /// Start offset from the goal, per axis, uniform in ±this [m] (eval.random.start_range_m).
+    #[arg(long, value_name = "M")]
+    pub range: Option<f64>,
+    /// Goal position per axis uniform in ±this [m] (eval.random.goal_box_half_extent_m).
+    #[arg(long, value_name = "M")]
+    pub goal_box: Option<f64>,
+    /// Every goal at this heading [rad] (eval.random.goal_heading_rad; default uniform in ±π).
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true)]
+    pub goal_heading: Option<f64>,
+    /// Every start at this heading [rad] (eval.random.start_heading_rad; default uniform in ±π).
+    #[arg(long, value_name = "RAD", allow_hyphen_values = true)]
+    pub start_heading: Option<f64>,
+    /// Moving starts up to this speed [m/s] (eval.random.speed_max_mps; 0: every start at rest).
+    #[arg(long, value_name = "MPS")]
+    pub start_speed: Option<f64>,
+    /// Share of moving starts [0, 1] (eval.random.moving_share).
+    #[arg(long, value_name = "SHARE")]
+    pub moving_share: Option<f64>,
     /// Sample each task's vehicle from sim.randomization.
     #[arg(long)]
     pub randomize_dynamics: bool,
@@ -38,7 +56,35 @@ pub struct EvalArgs {
 }
 
 pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
-    let cfg = resolve_config(global, &args.ctl)?;
+    let mut cfg = resolve_config(global, &args.ctl)?;
+    let r = &mut cfg.eval.random;
+    if let Some(v) = args.range {
+        r.start_range_m = v;
+    }
+    if let Some(v) = args.goal_box {
+        r.goal_box_half_extent_m = v;
+    }
+    if let Some(v) = args.goal_heading {
+        r.goal_heading_rad = Some(v);
+    }
+    if let Some(v) = args.start_heading {
+        r.start_heading_rad = Some(v);
+    }
+    if let Some(v) = args.start_speed {
+        r.speed_max_mps = v;
+    }
+    if let Some(v) = args.moving_share {
+        r.moving_share = v;
+    }
+    cfg.eval.random.validate()?;
+    let limits = pmm::Limits::from_config(&cfg.pmm);
+    eval::check_stoppable(
+        "eval.random.speed_max_mps (--start-speed)",
+        "random",
+        cfg.eval.random.speed_max_mps,
+        &limits,
+        cfg.eval.bounds_margin_m,
+    )?;
     let tasks = match (&args.tasks, args.random) {
         (Some(path), _) => {
             let text = std::fs::read_to_string(path)
@@ -49,10 +95,7 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
             if n == 0 {
                 bail!("--random needs at least one task");
             }
-            if !(args.range.is_finite() && args.range >= 0.0) {
-                bail!("--range must be a finite distance ≥ 0 in metres, got {}", args.range);
-            }
-            eval::random_tasks(n, args.range, args.seed)
+            cfg.eval.random.draw(n, args.seed)?
         }
         (None, None) => bail!("give --tasks FILE or --random N"),
     };
@@ -60,7 +103,7 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
     let setup = eval::EvalSetup {
         sim_cfg: &cfg.sim,
         eval_cfg: &cfg.eval,
-        limits: pmm::Limits::from_config(&cfg.pmm),
+        limits,
         pmm_cfg: &cfg.pmm,
         substeps,
         randomize_dynamics: args.randomize_dynamics,
@@ -84,7 +127,7 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
             title: format!(
                 "{name}: {} flights from random starts in ±{} m (success {n_ok}/{}), seed {}",
                 paths.len(),
-                args.range,
+                cfg.eval.random.start_range_m,
                 paths.len(),
                 args.seed
             ),
@@ -103,6 +146,12 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
         f(summary.median_time_ratio),
         f(summary.p90_time_ratio),
         t0.elapsed().as_secs_f64()
+    );
+    let p = |q: &eval::Percentiles, unit: &str| format!("{} / {} / {} {unit}", f(q.p50), f(q.p90), f(q.p99));
+    println!(
+        "{name}: final error median / p90 / p99: position {}, heading {}",
+        p(&summary.final_position_error_m, "m"),
+        p(&summary.final_heading_error_rad, "rad")
     );
     if !summary.approach.is_empty() {
         let parts: Vec<String> = summary

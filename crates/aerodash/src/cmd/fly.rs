@@ -21,9 +21,15 @@ pub struct FlyArgs {
     /// (data/scenarios/paper_shapes.json, built in).
     #[arg(long, value_name = "FILE")]
     pub scenarios: Option<PathBuf>,
-    /// Start heading (yaw of the body x axis from world x) [rad]; default 0. The goal heading stays 0.
+    /// Start heading (twist about world z from world x) [rad]; default 0.
     #[arg(long, value_name = "RAD", default_value_t = 0.0, allow_hyphen_values = true)]
     pub start_heading: f64,
+    /// Goal heading [rad]: the heading to hover at, at the last point; default 0.
+    #[arg(long, value_name = "RAD", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub goal_heading: f64,
+    /// Start velocity "vx,vy,vz" [m/s, world frame]; default at rest.
+    #[arg(long, value_name = "V", allow_hyphen_values = true)]
+    pub start_velocity: Option<String>,
     /// Fly a vehicle sampled from sim.randomization instead of the nominal one.
     #[arg(long)]
     pub randomize_dynamics: bool,
@@ -64,6 +70,23 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     if !args.start_heading.is_finite() {
         bail!("--start-heading must be a finite number of radians, got {}", args.start_heading);
     }
+    if !args.goal_heading.is_finite() {
+        bail!("--goal-heading must be a finite number of radians, got {}", args.goal_heading);
+    }
+    let start_velocity = match &args.start_velocity {
+        None => [0.0; 3],
+        Some(text) => {
+            let v: Vec<f64> = text
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("--start-velocity `{text}` is not three numbers vx,vy,vz"))?;
+            if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+                bail!("--start-velocity `{text}` must be three finite numbers vx,vy,vz in m/s");
+            }
+            [v[0], v[1], v[2]]
+        }
+    };
     let mut task = match (&args.waypoints, &args.scenario) {
         (Some(w), _) => eval::from_waypoints("flight", &parse_points(w)?)?,
         (None, Some(id)) => {
@@ -76,6 +99,16 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
         (None, None) => bail!("give --waypoints \"x,y,z;...\" or --scenario ID"),
     };
     task.start.heading = args.start_heading;
+    task.goal.heading = args.goal_heading;
+    task.start.velocity = start_velocity;
+    let speed = start_velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+    eval::check_stoppable(
+        "--start-velocity",
+        &task.id,
+        speed,
+        &pmm::Limits::from_config(&cfg.pmm),
+        cfg.eval.bounds_margin_m,
+    )?;
     let (substeps, make) = factory(&cfg, &args.ctl)?;
     let nominal = cfg.sim.resolve_vehicle()?;
     let vehicle = if args.randomize_dynamics {
