@@ -49,8 +49,15 @@ pub struct MpcModel {
     pub mass_kg: f64,
     /// Linear drag coefficients on the body-frame velocity, per body axis (N/(m/s)).
     pub drag_body_n_per_mps: [f64; 3],
-    /// Time constant of the first-order body-rate response to the commanded rates (s).
+    /// Time constant of the first-order roll- and pitch-rate response to the commanded rates (s).
     pub rate_time_constant_s: f64,
+    /// Time constant of the first-order yaw-rate response (s). The yaw torque is a small share of
+    /// the roll and pitch torques (`κ` against `l/√2`: 0.0032 m against 0.106 m on the a300), so
+    /// the yaw rate follows a step as a saturated, acceleration-limited ramp: +2 rad/s settles in
+    /// 830 ms (docs/SIM.md), a first-order lag of ≈ 0.28 s. Modelled as fast as roll and pitch,
+    /// the NMPC asked for yaw rates the vehicle reached a second late and overshot the goal
+    /// heading by up to 1.4 rad (90 % success on 100 random tasks with random goal headings).
+    pub yaw_rate_time_constant_s: f64,
     /// Lowest mass-normalised collective thrust the controller may command (m/s²).
     pub thrust_min_mps2: f64,
     /// Highest mass-normalised collective thrust the controller may command (m/s²).
@@ -67,6 +74,7 @@ impl Default for MpcModel {
             mass_kg: 1.2,
             drag_body_n_per_mps: [0.26, 0.28, 0.42],
             rate_time_constant_s: 0.04,
+            yaw_rate_time_constant_s: 0.28,
             thrust_min_mps2: 5.0,
             thrust_max_mps2: 45.0,
             rate_max_body_rad_s: [10.0, 10.0, 4.0],
@@ -99,6 +107,7 @@ impl MpcModel {
             non_negative("model.drag_body_n_per_mps", d)?;
         }
         positive("model.rate_time_constant_s", self.rate_time_constant_s)?;
+        positive("model.yaw_rate_time_constant_s", self.yaw_rate_time_constant_s)?;
         non_negative("model.thrust_min_mps2", self.thrust_min_mps2)?;
         positive("model.thrust_max_mps2", self.thrust_max_mps2)?;
         if self.thrust_max_mps2 <= self.thrust_min_mps2 {
@@ -151,6 +160,7 @@ impl MpcModel {
             [r[0] * vx + r[3] * vy + r[6] * vz, r[1] * vx + r[4] * vy + r[7] * vz, r[2] * vx + r[5] * vy + r[8] * vz];
         let fb = [vb[0] * (-d[0] * inv_m), vb[1] * (-d[1] * inv_m), u[0] - vb[2] * (d[2] * inv_m)];
         let inv_tau = 1.0 / self.rate_time_constant_s;
+        let inv_tau_yaw = 1.0 / self.yaw_rate_time_constant_s;
         [
             vx,
             vy,
@@ -164,7 +174,7 @@ impl MpcModel {
             r[6] * fb[0] + r[7] * fb[1] + r[8] * fb[2] + (-self.gravity_mps2),
             (u[1] - wx) * inv_tau,
             (u[2] - wy) * inv_tau,
-            (u[3] - wz) * inv_tau,
+            (u[3] - wz) * inv_tau_yaw,
         ]
     }
 

@@ -128,6 +128,13 @@ impl LoadedPolicy {
             return mismatch("vehicle (sim.vehicle)", spec.vehicle.name.clone(), cfg.sim.vehicle.clone());
         }
         let vehicle = cfg.sim.resolve_vehicle().map_err(SetupError::Sim)?;
+        if let Some((field, file, config)) = first_difference(&spec.vehicle.params, &vehicle) {
+            return mismatch(
+                "vehicle parameters (sim.vehicle)",
+                format!("{} with {field} = {file}", spec.vehicle.name),
+                format!("{} with {field} = {config}", cfg.sim.vehicle),
+            );
+        }
         let map = task::action_map_for(&cfg.task.action, &vehicle).map_err(SetupError::Task)?;
         if map != spec.action_map {
             return mismatch(
@@ -138,6 +145,16 @@ impl LoadedPolicy {
         }
         Ok(())
     }
+}
+
+/// The first field (in declaration order) in which two vehicles differ, with both values.
+fn first_difference(a: &sim::VehicleParams, b: &sim::VehicleParams) -> Option<(String, String, String)> {
+    let (ta, tb) = (a.to_toml_string(), b.to_toml_string());
+    ta.lines().zip(tb.lines()).find(|(x, y)| x != y).map(|(x, y)| {
+        let (key, va) = x.split_once(" = ").unwrap_or((x, ""));
+        let vb = y.split_once(" = ").map(|p| p.1).unwrap_or(y);
+        (key.to_string(), va.to_string(), vb.to_string())
+    })
 }
 
 /// Simulator steps per control step, and a factory of fresh controllers of `choice` built from
@@ -227,6 +244,29 @@ mod tests {
         std::fs::write(&near, "").unwrap();
         assert_eq!(training_config_of(&snap).as_deref(), Some(near.as_path()));
         std::fs::remove_dir_all(&run).ok();
+    }
+
+    #[test]
+    fn a_vehicle_file_that_no_longer_matches_the_policy_is_refused_naming_the_field() {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s-ppo");
+        let dir = std::env::temp_dir().join(format!("aerodash_vehicle_mismatch_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let vehicle_file = dir.join("vehicle.toml");
+        let name = vehicle_file.display().to_string();
+        let mut b = task::PolicyBundle::load(&src.join("policy.safetensors")).unwrap();
+        assert_eq!(b.spec.vehicle.params.torque_coeff_m, 0.012);
+        b.spec.vehicle.name = name.clone();
+        b.save(&dir.join("policy.safetensors")).unwrap();
+        std::fs::copy(src.join(RESOLVED_FILE), dir.join(RESOLVED_FILE)).unwrap();
+        let set = vec![format!("sim.vehicle={name:?}")];
+        // The file as the policy was trained with: accepted; the same file with the a300's κ: refused.
+        std::fs::write(&vehicle_file, b.spec.vehicle.params.to_toml_string()).unwrap();
+        load_policy(&dir, None, &set).unwrap();
+        std::fs::write(&vehicle_file, sim::VehicleParams::a300().to_toml_string()).unwrap();
+        let e = load_policy(&dir, None, &set).unwrap_err().to_string();
+        assert!(e.contains("vehicle parameters") && e.contains("torque_coeff_m = 0.012"), "{e}");
+        assert!(e.contains(&format!("torque_coeff_m = {}", sim::params::MRS_A300_TORQUE_COEFF_M)), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

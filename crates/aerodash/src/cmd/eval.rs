@@ -114,7 +114,7 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
     let (results, paths) = eval::evaluate_recorded(&tasks, make.as_ref(), &setup, record)?;
     let summary = eval::summarize(&results);
     let name = args.ctl.kind().name();
-    let doc = serde_json::json!({"controller": name, "results": results, "summary": summary});
+    let doc = serde_json::json!({"controller": name, "tasks": tasks, "results": results, "summary": summary});
     if let Some(dir) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
