@@ -207,20 +207,21 @@ pub(crate) fn generalisation(
     Ok(gen)
 }
 
-/// The nominal row (the first `tasks.len()` of the nominal generalisation flights in `gen`), then
-/// one row per case of [`Perturbation::standard_set`], flown in parallel.
+/// The nominal row (the first tasks of the nominal generalisation flights in `gen`), then one row
+/// per case of [`Perturbation::standard_set`], flown in parallel: the policy on `tasks.0`, the NMPC
+/// on `tasks.1`.
 pub(crate) fn robustness(
-    tasks: &[FlightTask],
+    tasks: (&[FlightTask], &[FlightTask]),
     cfg: &Config,
     ctl: &Controllers,
     gen: &[GenRow],
     seed: u64,
 ) -> Result<Vec<RobustRow>, ReportError> {
     let hold = sim::Ctbr::hover(&cfg.sim.resolve_vehicle().map_err(ReportError::Sim)?);
-    let nominal_of = |name: &str| -> Result<Summary, String> {
+    let nominal_of = |name: &str, n: usize| -> Result<Summary, String> {
         let g = gen.iter().find(|g| g.controller == name && !g.randomized_dynamics).expect("flown before");
-        if tasks.len() <= g.results.len() {
-            Ok(eval::summarize(&g.results[..tasks.len()]))
+        if n <= g.results.len() {
+            Ok(eval::summarize(&g.results[..n]))
         } else {
             Err("not flown".into())
         }
@@ -228,18 +229,23 @@ pub(crate) fn robustness(
     let mut robust = vec![RobustRow {
         perturbation: Perturbation::Nominal,
         label: Perturbation::Nominal.label(),
-        policy: nominal_of("policy"),
-        nmpc: nominal_of("nmpc"),
+        policy: nominal_of("policy", tasks.0.len()),
+        nmpc: nominal_of("nmpc", tasks.1.len()),
     }];
     let perturbed: Vec<RobustRow> = Perturbation::standard_set()
         .par_iter()
         .map(|p| {
-            let go = |(sub, make): (usize, &Factory)| {
+            let go = |(sub, make): (usize, &Factory), tasks: &[FlightTask]| {
                 eval::evaluate_perturbed(tasks, make.as_ref(), &eval_setup(cfg, sub, false, seed), p, hold)
                     .map(|r| eval::summarize(&r))
                     .map_err(|e| e.to_string())
             };
-            RobustRow { perturbation: *p, label: p.label(), policy: go(ctl.policy), nmpc: go(ctl.nmpc) }
+            RobustRow {
+                perturbation: *p,
+                label: p.label(),
+                policy: go(ctl.policy, tasks.0),
+                nmpc: go(ctl.nmpc, tasks.1),
+            }
         })
         .collect();
     robust.extend(perturbed);

@@ -114,11 +114,14 @@ pub struct ReportOptions {
     pub out: PathBuf,
     /// Tiny run for smoke tests: the defaults of the sizes below become 2, 1, 3 and 3 m.
     pub quick: bool,
-    /// Random tasks of the generalisation section [default: 40; 2 with `quick`].
+    /// Random tasks of the generalisation section [default: 1000; 2 with `quick`].
     pub tasks: Option<usize>,
-    /// Random tasks per robustness case (the first N of the generalisation tasks) [default: 12; 1
-    /// with `quick`].
+    /// Random tasks per robustness case flown by the policy (the first N of the random tasks)
+    /// [default: 1000; 1 with `quick`].
     pub robust_tasks: Option<usize>,
+    /// Random tasks per robustness case flown by the NMPC (the first N; its solves make it ~50×
+    /// slower than the policy) [default: 200; 1 with `quick`].
+    pub robust_nmpc_tasks: Option<usize>,
     /// Rollouts per policy in Fig. 3 [default: 100; 3 with `quick`].
     pub rollouts: Option<usize>,
     /// Half-range per axis of the random starts [m] [default: 20; 3 with `quick`].
@@ -142,12 +145,23 @@ pub struct ReportOptions {
 pub struct Sizes {
     /// Random tasks of the generalisation section.
     pub gen_tasks: usize,
-    /// Random tasks per robustness case.
+    /// Random tasks per robustness case, policy.
     pub robust_tasks: usize,
+    /// Random tasks per robustness case, NMPC.
+    pub robust_nmpc_tasks: usize,
     /// Rollouts per policy in Fig. 3.
     pub rollouts: usize,
     /// Half-range per axis of the random starts [m].
     pub range_m: f64,
+}
+
+impl Sizes {
+    /// The random-task distribution of the generalisation and robustness sections: the config's
+    /// `[eval.random]` (by default the full task: goal poses, moving starts) with the start range
+    /// `range_m`.
+    pub fn distribution(&self, cfg: &Config) -> eval::RandomTaskConfig {
+        eval::RandomTaskConfig { start_range_m: self.range_m, ..cfg.eval.random.clone() }
+    }
 }
 
 impl ReportOptions {
@@ -159,8 +173,9 @@ impl ReportOptions {
         }
         let q = self.quick;
         let s = Sizes {
-            gen_tasks: self.tasks.unwrap_or(if q { 2 } else { 40 }),
-            robust_tasks: self.robust_tasks.unwrap_or(if q { 1 } else { 12 }),
+            gen_tasks: self.tasks.unwrap_or(if q { 2 } else { 1000 }),
+            robust_tasks: self.robust_tasks.unwrap_or(if q { 1 } else { 1000 }),
+            robust_nmpc_tasks: self.robust_nmpc_tasks.unwrap_or(if q { 1 } else { 200 }),
             rollouts: self.rollouts.unwrap_or(if q { 3 } else { 100 }),
             range_m: self.range_m.unwrap_or(if q { 3.0 } else { 20.0 }),
         };
@@ -170,6 +185,9 @@ impl ReportOptions {
         }
         if s.robust_tasks == 0 {
             return invalid("--robust-tasks needs at least one task");
+        }
+        if s.robust_nmpc_tasks == 0 {
+            return invalid("--robust-nmpc-tasks needs at least one task");
         }
         if s.rollouts == 0 {
             return invalid("--rollouts needs at least one rollout");
@@ -331,10 +349,18 @@ pub fn write_report_with_progress(
     progress("paper shapes flown");
 
     // --- Generalisation and robustness: random tasks.
-    let all_tasks = eval::random_tasks(sizes.gen_tasks.max(sizes.robust_tasks), sizes.range_m, opts.seed);
+    let distribution = sizes.distribution(cfg);
+    let n_random = sizes.gen_tasks.max(sizes.robust_tasks).max(sizes.robust_nmpc_tasks);
+    let all_tasks = distribution.draw(n_random, opts.seed).map_err(ReportError::eval("[eval.random]".to_string()))?;
     let gen = experiments::generalisation(&all_tasks[..sizes.gen_tasks], cfg, &ctl, opts.seed)?;
     progress("generalisation done");
-    let robust = experiments::robustness(&all_tasks[..sizes.robust_tasks], cfg, &ctl, &gen, opts.seed)?;
+    let robust = experiments::robustness(
+        (&all_tasks[..sizes.robust_tasks], &all_tasks[..sizes.robust_nmpc_tasks]),
+        cfg,
+        &ctl,
+        &gen,
+        opts.seed,
+    )?;
     progress("robustness done");
 
     // --- Figures and the report.
@@ -353,7 +379,7 @@ pub fn write_report_with_progress(
         &sizes,
         command,
     )?;
-    markdown::write_generalisation(&mut md, &figs, &gen, &sizes, opts.seed, command)?;
+    markdown::write_generalisation(&mut md, &figs, &gen, &all_tasks[..sizes.gen_tasks], &sizes, opts.seed, command)?;
     markdown::write_robustness(&mut md, &robust, &sizes, command);
     let readme = opts.out.join("README.md");
     std::fs::write(&readme, md).map_err(|source| ReportError::Io {
@@ -365,6 +391,8 @@ pub fn write_report_with_progress(
         "seed": opts.seed,
         "random_tasks": sizes.gen_tasks,
         "robust_tasks": sizes.robust_tasks,
+        "robust_nmpc_tasks": sizes.robust_nmpc_tasks,
+        "distribution": distribution,
         "range_m": sizes.range_m,
         "shapes": rows,
         "generalisation": gen,
@@ -393,6 +421,7 @@ mod tests {
             quick: true,
             tasks: None,
             robust_tasks: None,
+            robust_nmpc_tasks: None,
             rollouts: None,
             range_m: None,
             seed: 1,
@@ -407,12 +436,16 @@ mod tests {
     #[test]
     fn sizes_take_the_quick_defaults_and_refuse_empty_sections() {
         let s = opts().sizes().unwrap();
-        assert_eq!(s, Sizes { gen_tasks: 2, robust_tasks: 1, rollouts: 3, range_m: 3.0 });
+        assert_eq!(s, Sizes { gen_tasks: 2, robust_tasks: 1, robust_nmpc_tasks: 1, rollouts: 3, range_m: 3.0 });
         let full = ReportOptions { quick: false, ..opts() }.sizes().unwrap();
-        assert_eq!(full, Sizes { gen_tasks: 40, robust_tasks: 12, rollouts: 100, range_m: 20.0 });
+        assert_eq!(
+            full,
+            Sizes { gen_tasks: 1000, robust_tasks: 1000, robust_nmpc_tasks: 200, rollouts: 100, range_m: 20.0 }
+        );
         for (o, flag) in [
             (ReportOptions { tasks: Some(0), ..opts() }, "--tasks"),
             (ReportOptions { robust_tasks: Some(0), ..opts() }, "--robust-tasks"),
+            (ReportOptions { robust_nmpc_tasks: Some(0), ..opts() }, "--robust-nmpc-tasks"),
             (ReportOptions { rollouts: Some(0), ..opts() }, "--rollouts"),
             (ReportOptions { range_m: Some(f64::NAN), ..opts() }, "--range"),
             (ReportOptions { policy: PathBuf::from("/no/such/policy"), ..opts() }, "--policy /no/such/policy"),

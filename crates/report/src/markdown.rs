@@ -21,6 +21,8 @@ const PAPER_TABLE2: [(&str, [f64; 3], [f64; 3]); 3] = [
 
 /// Bins of the time-ratio histograms.
 const HIST_BINS: usize = 20;
+/// Bins of the success and time-ratio curves against start heading, goal heading and start speed.
+const GEN_BINS: usize = 8;
 
 pub(crate) fn f3(x: Option<f64>) -> String {
     x.filter(|v| v.is_finite()).map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into())
@@ -58,6 +60,21 @@ fn source(md: &mut String, command: &str, what: &str) {
     );
 }
 
+/// The random-task distribution in words.
+pub(crate) fn describe(d: &eval::RandomTaskConfig) -> String {
+    let heading = |h: Option<f64>| h.map_or("uniform in ±π".to_string(), |v| format!("{v} rad"));
+    format!(
+        "goal position uniform in ±{} m per axis, start within ±{} m of it per axis, start heading {}, goal heading {}, \
+         {:.0} % of the starts moving at up to {} m/s in any direction (the rest at rest)",
+        d.goal_box_half_extent_m,
+        d.start_range_m,
+        heading(d.start_heading_rad),
+        heading(d.goal_heading_rad),
+        100.0 * d.moving_share,
+        d.speed_max_mps
+    )
+}
+
 pub(crate) fn write_header(md: &mut String, command: &str, opts: &ReportOptions, cfg: &Config, s: &Sizes) {
     let _ = writeln!(md, "# The paper's experiments, reproduced side by side\n");
     let _ = writeln!(
@@ -69,14 +86,15 @@ pub(crate) fn write_header(md: &mut String, command: &str, opts: &ReportOptions,
     let _ = writeln!(md, "```sh\n{command}\n```\n");
     let _ = writeln!(
         md,
-        "- Policy: `{}`. Shapes: `{}`. Seed {}; random tasks: {} (robustness: the first {} of them), \
-         starts uniform in ±{} m per axis, heading in ±π, goal hover at the origin.",
+        "- Policy: `{}`. Shapes: `{}`. Seed {}; random tasks: {} (robustness: the first {} of them for the \
+         policy, {} for the NMPC), {}.",
         opts.policy.display(),
         opts.scenarios.as_deref().map_or("data/scenarios/paper_shapes.json".to_string(), |p| p.display().to_string()),
         opts.seed,
         s.gen_tasks,
         s.robust_tasks,
-        s.range_m
+        s.robust_nmpc_tasks,
+        describe(&s.distribution(cfg))
     );
     let _ = writeln!(
         md,
@@ -396,10 +414,48 @@ pub(crate) fn write_rollouts(
     Ok(())
 }
 
+/// Success rate and median time ratio per bin of `key` (bins of equal width over `[lo, hi]`;
+/// bins without flights are left out; the time ratio over the flights that arrived).
+fn binned(
+    tasks: &[FlightTask],
+    results: &[FlightResult],
+    key: &dyn Fn(&FlightTask) -> f64,
+    lo: f64,
+    hi: f64,
+    bins: usize,
+) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    let w = (hi - lo) / bins as f64;
+    let (mut success, mut ratio) = (Vec::new(), Vec::new());
+    for b in 0..bins {
+        let (a, z) = (lo + b as f64 * w, lo + (b + 1) as f64 * w);
+        let inside: Vec<&FlightResult> = tasks
+            .iter()
+            .zip(results)
+            .filter(|(t, _)| {
+                let k = key(t);
+                k >= a && (k < z || (b + 1 == bins && k <= z))
+            })
+            .map(|(_, r)| r)
+            .collect();
+        if inside.is_empty() {
+            continue;
+        }
+        let c = 0.5 * (a + z);
+        success.push((c, 100.0 * inside.iter().filter(|r| r.success).count() as f64 / inside.len() as f64));
+        let mut rs: Vec<f64> = inside.iter().filter_map(|r| r.time_ratio).collect();
+        rs.sort_by(|x, y| x.total_cmp(y));
+        if let Some(m) = eval::quantile(&rs, 0.5) {
+            ratio.push((c, m));
+        }
+    }
+    (success, ratio)
+}
+
 pub(crate) fn write_generalisation(
     md: &mut String,
     figs: &Figures,
     gen: &[GenRow],
+    tasks: &[FlightTask],
     s: &Sizes,
     seed: u64,
     command: &str,
@@ -407,21 +463,24 @@ pub(crate) fn write_generalisation(
     let _ = writeln!(md, "## Generalisation (added by Aerodash)\n");
     let _ = writeln!(
         md,
-        "{} random tasks (seed {seed}, starts in ±{} m, goal hover at the origin), flown with the nominal vehicle and \
-         with each task's vehicle drawn from `[sim.randomization]` (the training's domain randomisation; the same \
-         vehicle per task for both controllers). Time ratios over the tasks that arrived.\n",
-        s.gen_tasks, s.range_m
+        "{} random tasks (seed {seed}; the distribution of the header: any start state to any goal pose), flown with \
+         the nominal vehicle and with each task's vehicle drawn from `[sim.randomization]` (the training's domain \
+         randomisation; the same vehicle per task for both controllers). Success needs the goal position held and the \
+         goal heading within the tolerance at the end (docs/EVALUATION.md). Time ratios over the tasks that arrived; \
+         final errors over all flights.\n",
+        s.gen_tasks
     );
     let _ = writeln!(
         md,
-        "| controller | dynamics | tasks | success | arrived | out of bounds | time ratio median | time ratio p90 |"
+        "| controller | dynamics | tasks | success | arrived | out of bounds | time ratio median | time ratio p90 | \
+         final position error median / p99 (m) | final heading error median / p99 (rad) |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
     for g in gen {
         let sm = &g.summary;
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} / {} |",
             g.controller,
             if g.randomized_dynamics { "randomised" } else { "nominal" },
             sm.n,
@@ -429,10 +488,51 @@ pub(crate) fn write_generalisation(
             pct(sm.arrived_rate),
             pct(sm.out_of_bounds_rate),
             f3(sm.median_time_ratio),
-            f3(sm.p90_time_ratio)
+            f3(sm.p90_time_ratio),
+            f3(sm.final_position_error_m.p50),
+            f3(sm.final_position_error_m.p99),
+            f3(sm.final_heading_error_rad.p50),
+            f3(sm.final_heading_error_rad.p99)
         );
     }
     source(md, command, "Generalisation table");
+    // Success and time ratio against start heading, goal heading and start speed (randomised dynamics).
+    let pi = std::f64::consts::PI;
+    let speed = |t: &FlightTask| t.start.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let speed_max = tasks.iter().map(speed).fold(0.0, f64::max).max(1e-9);
+    let keys: [(&str, &str, &dyn Fn(&FlightTask) -> f64, f64, f64); 3] = [
+        ("start heading", "rad", &|t| t.start.heading, -pi, pi),
+        ("goal heading", "rad", &|t| t.goal.heading, -pi, pi),
+        ("start speed", "m/s", &speed, 0.0, speed_max),
+    ];
+    let mut charts = Vec::new();
+    for (ylabel, pick) in [("success [%]", 0usize), ("time ratio, median", 1)] {
+        for (name, unit, key, lo, hi) in &keys {
+            let series = gen
+                .iter()
+                .filter(|g| g.randomized_dynamics)
+                .map(|g| {
+                    let (succ, ratio) = binned(tasks, &g.results, *key, *lo, *hi, GEN_BINS);
+                    plot::Series::new(g.controller, if pick == 0 { succ } else { ratio })
+                })
+                .collect();
+            charts.push(plot::LineChart {
+                title: format!("{ylabel} against {name}"),
+                x_label: format!("{name} [{unit}]"),
+                y_label: ylabel.to_string(),
+                series,
+            });
+        }
+    }
+    let f = figs.draw("generalisation_by_start_and_goal", |p| plot::line_chart_grid(p, &charts, 3))?;
+    let _ = writeln!(
+        md,
+        "![success and time ratio against start heading, goal heading and start speed]({f})\n\n\
+         Success (top) and median time ratio (bottom) of the randomised-dynamics flights in {GEN_BINS} bins of the \
+         start heading, the goal heading and the start speed (the speed bins hold the moving starts and, in the \
+         first, the starts at rest).\n"
+    );
+    source(md, command, &format!("Success and time ratio by start and goal (`{f}`)"));
     for randomized in [false, true] {
         let label = if randomized { "randomised" } else { "nominal" };
         let samples: Vec<(String, Vec<f64>)> = gen
@@ -461,12 +561,13 @@ pub(crate) fn write_robustness(md: &mut String, rows: &[RobustRow], s: &Sizes, c
     let _ = writeln!(md, "## Robustness (added by Aerodash)\n");
     let _ = writeln!(
         md,
-        "The first {} random tasks, flown by a vehicle that differs from the one the controllers were built for, \
+        "The first {} random tasks for the policy and the first {} for the NMPC, flown by a vehicle that differs from \
+         the one the controllers were built for, \
          one mismatch at a time (eval::perturb, docs/EVALUATION.md \"The report\"): the true motor time constant, a \
          FIFO delay on the CTBR commands (hover command until the first one arrives), the rate controller's kp/ki/kd, \
          the true mass (the rate controller and the NMPC keep the nominal mass). The paper's real flights lost \
          altitude from such mismatches.\n",
-        s.robust_tasks
+        s.robust_tasks, s.robust_nmpc_tasks
     );
     let _ = writeln!(md, "| vehicle | policy success | policy arrived | policy time ratio median (p90) | NMPC success | NMPC arrived | NMPC time ratio median (p90) |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");

@@ -27,18 +27,23 @@ pub struct ReportArgs {
     /// Tiny run for smoke tests (2 random tasks, 1 per robustness case, ±3 m).
     #[arg(long)]
     pub quick: bool,
-    /// Random tasks of the generalisation section [default: 40; 2 with --quick].
+    /// Random tasks of the generalisation section, drawn from `[eval.random]` (by default the full
+    /// task: goal poses, moving starts) [default: 1000; 2 with --quick].
     #[arg(long, value_name = "N")]
     pub tasks: Option<usize>,
-    /// Random tasks per robustness case (the first N of the generalisation tasks) [default: 12;
-    /// 1 with --quick].
+    /// Random tasks per robustness case flown by the policy (the first N of the random tasks)
+    /// [default: 1000; 1 with --quick].
     #[arg(long, value_name = "N")]
     pub robust_tasks: Option<usize>,
+    /// Random tasks per robustness case flown by the NMPC (the first N) [default: 200; 1 with
+    /// --quick].
+    #[arg(long, value_name = "N")]
+    pub robust_nmpc_tasks: Option<usize>,
     /// Rollouts per policy in Fig. 3 (random starts to a hover at the origin) [default: 100; 3 with
     /// --quick].
     #[arg(long, value_name = "N")]
     pub rollouts: Option<usize>,
-    /// Half-range per axis of the random starts [m] [default: 20; 3 with --quick].
+    /// Half-range per axis of the random starts around the goal [m] [default: 20; 3 with --quick].
     #[arg(long, value_name = "M")]
     pub range: Option<f64>,
     /// Seed of the random tasks and randomised vehicles.
@@ -63,6 +68,7 @@ pub fn run(args: ReportArgs, global: &Global) -> Result<()> {
         quick: args.quick,
         tasks: args.tasks,
         robust_tasks: args.robust_tasks,
+        robust_nmpc_tasks: args.robust_nmpc_tasks,
         rollouts: args.rollouts,
         range_m: args.range,
         seed: args.seed,
