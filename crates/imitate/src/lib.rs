@@ -85,8 +85,9 @@ pub struct ImitateConfig {
     pub lr_start: f64,
     /// Adam learning rate in the last round.
     pub lr_end: f64,
-    /// Half-range per axis of the random starts [m] (goal at the origin, start heading in ±π, at
-    /// rest: `eval::random_tasks`).
+    /// Half-range per axis of the random starts around the goal [m]; the rest of the task
+    /// distribution is `[eval.random]` (by default goal poses anywhere, start and goal headings in
+    /// ±π, half the starts moving).
     pub range_m: f64,
     /// Draw each flight's vehicle from `sim.randomization` (±30 % mass and inertia by default).
     pub randomize_dynamics: bool,

@@ -110,7 +110,40 @@ impl LoadedPolicy {
         Ok(lp)
     }
 
+    /// Loads the policy at `path` as the starting point of training on `config`'s vehicle
+    /// (`imitate --init`): checked as in [`load_policy`] except that the vehicle may differ (the
+    /// control period and the action map must not: they give the network's outputs their meaning).
+    pub fn init_for_training(path: &Path, config: Config) -> Result<Self, SetupError> {
+        let file = policy_file(path);
+        let bundle = task::PolicyBundle::load(&file).map_err(SetupError::Bundle)?;
+        let lp = LoadedPolicy { bundle, config, file };
+        lp.check_outputs()?;
+        Ok(lp)
+    }
+
     fn check(&self) -> Result<(), SetupError> {
+        self.check_outputs()?;
+        let spec = &self.bundle.spec;
+        let cfg = &self.config;
+        let mismatch = |what: &'static str, file: String, config: String| {
+            Err(SetupError::PolicyMismatch { path: self.file.clone(), what, file, config })
+        };
+        if cfg.sim.vehicle != spec.vehicle.name {
+            return mismatch("vehicle (sim.vehicle)", spec.vehicle.name.clone(), cfg.sim.vehicle.clone());
+        }
+        let vehicle = cfg.sim.resolve_vehicle().map_err(SetupError::Sim)?;
+        if let Some((field, file, config)) = first_difference(&spec.vehicle.params, &vehicle) {
+            return mismatch(
+                "vehicle parameters (sim.vehicle)",
+                format!("{} with {field} = {file}", spec.vehicle.name),
+                format!("{} with {field} = {config}", cfg.sim.vehicle),
+            );
+        }
+        Ok(())
+    }
+
+    /// The control period and the action map.
+    fn check_outputs(&self) -> Result<(), SetupError> {
         let spec = &self.bundle.spec;
         let cfg = &self.config;
         let mismatch = |what: &'static str, file: String, config: String| {
@@ -124,17 +157,7 @@ impl LoadedPolicy {
                 format!("{period} s"),
             );
         }
-        if cfg.sim.vehicle != spec.vehicle.name {
-            return mismatch("vehicle (sim.vehicle)", spec.vehicle.name.clone(), cfg.sim.vehicle.clone());
-        }
         let vehicle = cfg.sim.resolve_vehicle().map_err(SetupError::Sim)?;
-        if let Some((field, file, config)) = first_difference(&spec.vehicle.params, &vehicle) {
-            return mismatch(
-                "vehicle parameters (sim.vehicle)",
-                format!("{} with {field} = {file}", spec.vehicle.name),
-                format!("{} with {field} = {config}", cfg.sim.vehicle),
-            );
-        }
         let map = task::action_map_for(&cfg.task.action, &vehicle).map_err(SetupError::Task)?;
         if map != spec.action_map {
             return mismatch(

@@ -5,7 +5,6 @@
 //! `policy.safetensors`, `config.resolved.toml` (the initial policy's config with the `[imitate]`
 //! table used), `imitate.csv` (one row per round) and `rounds/policy_R.safetensors`.
 
-use super::common::load_policy;
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
@@ -37,7 +36,9 @@ fn round_seed(seed: u64, r: usize) -> u64 {
 const MEASURE_SEED: u64 = 999_999;
 
 pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
-    let lp = load_policy(global, &args.init)?;
+    let lp = setup::policy_config(&args.init, global.config.as_deref(), &global.set)
+        .and_then(|cfg| setup::LoadedPolicy::init_for_training(&args.init, cfg))
+        .with_context(|| format!("--init {}", args.init.display()))?;
     let cfg = lp.config.clone();
     let ic = cfg.imitate.clone();
     ic.validate()?;
@@ -46,6 +47,8 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
     let mut policy = lp.bundle.policy.clone();
     let nominal = cfg.sim.resolve_vehicle().context("sim.vehicle")?;
     let action_map = lp.bundle.spec.action_map;
+    // The imitated network flies the config's vehicle, whatever the initial policy's was.
+    let spec = task::BundleSpec::for_training(&cfg.task, &cfg.sim)?;
     let od = task::OBS_DIM;
     if policy.obs_dim() != od || policy.act_dim() != task::ACT_DIM {
         bail!(
@@ -81,20 +84,21 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
         csv,
         "round,beta,lr,samples,loss,mixture_success,mixture_arrived,success,arrived,time_ratio_median,time_ratio_p90,final_error_median_m,wall_s"
     )?;
-    let measure_tasks = eval::random_tasks(ic.eval_flights, ic.range_m, MEASURE_SEED);
+    let distribution = eval::RandomTaskConfig { start_range_m: ic.range_m, ..cfg.eval.random.clone() };
+    let measure_tasks = distribution.draw(ic.eval_flights, MEASURE_SEED)?;
     let mut data = imitate::Dataset { obs_dim: od, ..Default::default() };
     let mut adam = nn::Adam::new(policy.actor.params.len());
     let t0 = std::time::Instant::now();
     for r in 0..ic.rounds {
         let beta = ic.beta(r);
-        let tasks = eval::random_tasks(ic.flights_per_round, ic.range_m, round_seed(ic.seed, r));
+        let tasks = distribution.draw(ic.flights_per_round, round_seed(ic.seed, r))?;
         let shared = Arc::new(policy.clone());
         let (d, flown) = imitate::collect(&tasks, &shared, &setup, beta, ic.action_noise_std, round_seed(ic.seed, r))?;
         let mix = eval::summarize(&flown);
         data.extend(&d);
         let lr = ic.lr(r);
         let loss = imitate::fit(&mut policy, &data, ic.epochs_per_round, ic.minibatch_size, lr, &mut adam, &mut rng);
-        let bundle = task::PolicyBundle { policy: policy.clone(), spec: lp.bundle.spec.clone() };
+        let bundle = task::PolicyBundle { policy: policy.clone(), spec: spec.clone() };
         bundle.save(&args.out.join("rounds").join(format!("policy_{r}.safetensors")))?;
         bundle.save(&args.out.join("policy.safetensors"))?;
         let (mut success, mut arrived, mut med, mut p90, mut err) = (f64::NAN, f64::NAN, None, None, f64::NAN);
