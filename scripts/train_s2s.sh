@@ -22,11 +22,16 @@
 # as two legs, 120 -> 130 M and 130 -> 150 M, each from 1.5e-4 at step 0. This script reproduces
 # the recipe's schedule up to that change (one stage-3 leg, 3e-5 at 120 M -> 2e-5 at 150 M), not
 # the shipped weights bit for bit.
+# The shipped policies were trained on the vehicle preset a300-km-as-kappa (the a300 with
+# kappa = 0.012 m, docs/SIM.md); VEHICLE chooses another, e.g. VEHICLE=a300 for the MRS a300.
+# The imitation flies the full task distribution of [eval.random] (the shipped imitation flew the
+# paper's: goal heading 0, starts at rest).
 # The results do not depend on --threads (tested), so any thread count gives the same weights.
 set -euo pipefail
 run=${1:-runs/s2s}
 bin=${AERODASH:-target/release/aerodash}
-"$bin" train --config configs/default.toml --set ppo.total_env_steps=80000000 --out "$run"
+vehicle=${VEHICLE:-a300-km-as-kappa}
+"$bin" train --config configs/default.toml --set ppo.total_env_steps=80000000 --set "sim.vehicle=\"$vehicle\"" --out "$run"
 "$bin" --set ppo.total_env_steps=100000000 --set ppo.lr_start=5e-5 --set ppo.log_std_min=-3.0 \
   train --resume "$run"
 "$bin" --set ppo.total_env_steps=120000000 --set ppo.lr_start=4e-5 --set ppo.log_std_min=-3.5 \

@@ -296,7 +296,7 @@ mod tests {
     fn the_shipped_policy_loads_and_a_config_that_flies_it_otherwise_is_refused() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s");
         let lp = load_policy(&dir, None, &[]).unwrap();
-        assert_eq!(lp.bundle.spec.vehicle.name, "a300");
+        assert_eq!(lp.bundle.spec.vehicle.name, "a300-km-as-kappa");
         assert_eq!(lp.bundle.spec.control_period_s, 0.01);
         let e = load_policy(&dir, None, &["task.substeps=5".into()]).unwrap_err().to_string();
         assert!(e.contains("control period") && e.contains("0.01 s") && e.contains("0.005 s"), "{e}");

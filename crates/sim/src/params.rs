@@ -116,10 +116,19 @@ impl VehicleParams {
         }
     }
 
-    /// A preset by name (`a300`, `lol`), or `None`.
+    /// The `a300` with the MRS config's km = 0.012 read as κ [m] itself: 3.7× the yaw torque of the
+    /// MRS model ([`MRS_A300_TORQUE_COEFF_M`]), the yaw torque coefficient of CTU's lol_nmpc model
+    /// of a vehicle of the same class ([`VehicleParams::lol`]). The vehicle the shipped policies
+    /// were trained on (docs/SIM.md); every other value is the `a300`'s.
+    pub fn a300_km_as_kappa() -> Self {
+        Self { torque_coeff_m: 0.012, ..Self::a300() }
+    }
+
+    /// A preset by name (`a300`, `a300-km-as-kappa`, `lol`), or `None`.
     pub fn preset(name: &str) -> Option<Self> {
         match name {
             "a300" => Some(Self::a300()),
+            "a300-km-as-kappa" => Some(Self::a300_km_as_kappa()),
             "lol" => Some(Self::lol()),
             _ => None,
         }

@@ -276,7 +276,11 @@ fn reset_clears_controller_memory() {
 #[test]
 fn vehicle_files_equal_presets() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/vehicles");
-    for (name, preset) in [("a300", VehicleParams::a300()), ("lol", VehicleParams::lol())] {
+    for (name, preset) in [
+        ("a300", VehicleParams::a300()),
+        ("a300-km-as-kappa", VehicleParams::a300_km_as_kappa()),
+        ("lol", VehicleParams::lol()),
+    ] {
         let file = VehicleParams::from_toml_file(&dir.join(format!("{name}.toml"))).unwrap();
         assert_eq!(file, preset, "{name}");
         for (a, b) in file.inertia_kg_m2.iter().zip(&preset.inertia_kg_m2) {
