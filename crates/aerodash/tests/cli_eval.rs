@@ -108,6 +108,20 @@ fn bad_flags_are_refused_naming_the_flag() {
         ),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--pmm-max-vel=0"], "--pmm-max-vel"),
         (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--start-heading=nan"], "--start-heading"),
+        (vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--goal-heading=inf"], "--goal-heading"),
+        (
+            vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--start-velocity", "1,nan,0"],
+            "--start-velocity",
+        ),
+        (
+            vec!["fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0", "--start-velocity", "40,0,0"],
+            "--start-velocity",
+        ),
+        (
+            vec!["eval", "--controller", "nmpc", "--random", "2", "--goal-heading", "nan", "--out", out_s],
+            "--goal-heading",
+        ),
+        (vec!["eval", "--controller", "nmpc", "--random", "2", "--start-speed", "50", "--out", out_s], "--start-speed"),
         (vec!["fly", "--controller", "nmpc"], "--waypoints"),
         (
             vec!["--set", "eval.arrival_radius_m=-1", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"],

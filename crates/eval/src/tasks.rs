@@ -170,24 +170,27 @@ impl RandomTaskConfig {
     pub fn validate(&self) -> Result<(), EvalError> {
         let bad = |field: &'static str, reason: String| Err(EvalError::Invalid { field, reason });
         for (f, v) in [
-            ("eval.random.goal_box_half_extent_m", self.goal_box_half_extent_m),
-            ("eval.random.start_range_m", self.start_range_m),
-            ("eval.random.speed_max_mps", self.speed_max_mps),
+            ("eval.random.goal_box_half_extent_m (--goal-box)", self.goal_box_half_extent_m),
+            ("eval.random.start_range_m (--range)", self.start_range_m),
+            ("eval.random.speed_max_mps (--start-speed)", self.speed_max_mps),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(f, format!("must be finite and ≥ 0, got {v}"));
             }
         }
         for (f, v) in [
-            ("eval.random.start_heading_rad", self.start_heading_rad),
-            ("eval.random.goal_heading_rad", self.goal_heading_rad),
+            ("eval.random.start_heading_rad (--start-heading)", self.start_heading_rad),
+            ("eval.random.goal_heading_rad (--goal-heading)", self.goal_heading_rad),
         ] {
             if let Some(v) = v.filter(|v| !v.is_finite()) {
                 return bad(f, format!("must be a finite angle in radians, got {v}"));
             }
         }
         if !(0.0..=1.0).contains(&self.moving_share) {
-            return bad("eval.random.moving_share", format!("must be in [0, 1], got {}", self.moving_share));
+            return bad(
+                "eval.random.moving_share (--moving-share)",
+                format!("must be in [0, 1], got {}", self.moving_share),
+            );
         }
         Ok(())
     }
