@@ -3,14 +3,15 @@
  *
  *   policy_demo POLICY.safetensors OBS.csv
  *
- * POLICY.safetensors comes from `aerodash export --format safetensors`; OBS.csv holds 23
- * comma-separated numbers per row (a first line starting with a letter is a header). Prints a
+ * POLICY.safetensors comes from `aerodash export --format safetensors`; OBS.csv holds 24
+ * comma-separated numbers per row, the 23 values of the world-frame observation and the goal
+ * heading goal_yaw_rad (a first line starting with a letter is a header). Prints a
  * header and one command per row, "thrust_mps2,omega_x,omega_y,omega_z" (m/s^2, rad/s), in the
  * format of `aerodash act`, so the two can be compared.
  *
- * In a flight loop (100 Hz in the paper) the pattern is: build obs[23] from the state estimate
- * (layout in aerodash_policy.h), with obs[19..23] = the previous call's action_normalised, call
- * aerodash_policy_act, send action[0] as collective thrust and action[1..4] as body rates.
+ * In a flight loop (100 Hz in the paper) the pattern is: build the world-frame obs[23] from the
+ * state estimate (layout in aerodash_policy.h), with obs[19..23] = the previous call's
+ * action_normalised, call aerodash_policy_act with the goal heading beside it, send action[0] as collective thrust and action[1..4] as body rates.
  */
 #include "aerodash_policy.h"
 
@@ -49,16 +50,18 @@ static uint8_t *read_file(const char *path, size_t *len) {
     return buf;
 }
 
-/* Parses 23 comma-separated floats; returns 0 on success. */
-static int parse_row(char *line, float obs[AERODASH_POLICY_OBS_DIM]) {
+/* Parses the 23 world-frame observation values and the goal heading (24 comma-separated floats,
+   the columns of data/examples/obs.csv); returns 0 on success. */
+static int parse_row(char *line, float obs[AERODASH_POLICY_OBS_DIM], float *goal_yaw_rad) {
     char *p = line;
-    for (int i = 0; i < AERODASH_POLICY_OBS_DIM; i++) {
+    for (int i = 0; i <= AERODASH_POLICY_OBS_DIM; i++) {
         char *end;
         errno = 0;
-        obs[i] = strtof(p, &end);
+        float v = strtof(p, &end);
         if (end == p || errno == ERANGE) return -1;
+        if (i < AERODASH_POLICY_OBS_DIM) obs[i] = v; else *goal_yaw_rad = v;
         while (*end == ' ' || *end == '\t') end++;
-        if (i + 1 < AERODASH_POLICY_OBS_DIM) {
+        if (i < AERODASH_POLICY_OBS_DIM) {
             if (*end != ',') return -1;
             p = end + 1;
         } else if (*end != '\0' && *end != '\n' && *end != '\r') {
@@ -97,12 +100,14 @@ int main(int argc, char **argv) {
         if (line_no == 1 && isalpha((unsigned char)line[0])) continue; /* header */
         if (line[0] == '\n' || line[0] == '\r' || line[0] == '\0') continue;
         float obs[AERODASH_POLICY_OBS_DIM], action[AERODASH_POLICY_ACT_DIM], normalised[AERODASH_POLICY_ACT_DIM];
-        if (parse_row(line, obs) != 0) {
-            fprintf(stderr, "policy_demo: %s line %d: expected %d numbers\n", argv[2], line_no, AERODASH_POLICY_OBS_DIM);
+        float goal_yaw_rad = 0.0f;
+        if (parse_row(line, obs, &goal_yaw_rad) != 0) {
+            fprintf(stderr, "policy_demo: %s line %d: expected %d numbers (the world-frame observation, then goal_yaw_rad)\n",
+                    argv[2], line_no, AERODASH_POLICY_OBS_DIM + 1);
             status = 1;
             break;
         }
-        if (aerodash_policy_act(policy, obs, action, normalised) != 0) die_with_policy_error("act");
+        if (aerodash_policy_act(policy, obs, goal_yaw_rad, action, normalised) != 0) die_with_policy_error("act");
         printf("%.9g,%.9g,%.9g,%.9g\n", action[0], action[1], action[2], action[3]);
     }
     fclose(in);

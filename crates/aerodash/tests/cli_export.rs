@@ -1,13 +1,20 @@
 //! Tests of `aerodash export`, `aerodash act`, the `policy` crate through the CLI and its C example,
 //! and `aerodash bench policy`. Each test makes its own tiny random policy in a temp dir.
 //!
+//! Every runtime takes the world-frame observation and the goal heading and turns the observation
+//! into the goal frame itself; the tests feed each the same rows at the goal headings of
+//! [`HEADINGS`] (0, 0.7, −2.5, π and others) and random ones.
+//!
 //! With the `tract` feature (`cargo test -p aerodash --features tract`) the exported ONNX file is
 //! run through tract here and compared with our own forward pass computed in this file from the
-//! `nn` and `task` crates: max |Δ| ≤ 1e-5 on random observations. Without it (the default, and
+//! `nn` and `task` crates (`task::obs::to_goal_frame`, then the network): max |Δ| ≤ 1e-5 on random
+//! observations. Without it (the default, and
 //! CI's `cargo test --workspace`), the same policies are exported and, when the environment
 //! variable `AERODASH_ONNX_VARIANTS` names a directory, their policy directories are written there
 //! for scripts/check_onnx.py, which runs every one in onnxruntime against `aerodash act` (.ci/run
 //! does this).
+#[cfg(feature = "tract")]
+use deploy::tract_onnx;
 use rand::{RngExt, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -93,26 +100,72 @@ fn save_bundle(dir: &Path, policy: &nn::GaussianPolicy) {
     task::PolicyBundle { policy: policy.clone(), spec }.save(&dir.join("policy.safetensors")).unwrap();
 }
 
-/// `rows` observations: most within ±3σ of the normaliser's mean, every 8th far outside (so the
-/// observation clip is exercised), prev_action in [−1, 1].
-fn observations(policy: &nn::GaussianPolicy, rows: usize, seed: u64) -> Vec<f32> {
+/// The goal headings every runtime is checked at: row `r` of [`observations`] has heading
+/// `HEADINGS[r % 8]` on the first 8 of every 10 rows, a random one on the other two.
+const HEADINGS: [f32; 8] = [0.0, 0.7, -2.5, std::f32::consts::PI, -std::f32::consts::PI, 1.9, -0.3, -0.0];
+
+/// World-frame observations and their goal headings, `rows` of each: goal-frame values (what the
+/// network sees) most within ±3σ of the normaliser's mean, every 8th far outside (so the
+/// observation clip is exercised), prev_action in [−1, 1], turned back into the world frame by the
+/// row's goal heading (see [`HEADINGS`]).
+fn observations(policy: &nn::GaussianPolicy, rows: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let (mean, inv_std) = policy.obs_norm.coefficients();
-    let mut v = Vec::new();
+    let (mut v, mut yaw) = (Vec::new(), Vec::new());
     for r in 0..rows {
         let k = if r % 8 == 7 { 12.0 } else { 3.0 };
-        for j in 0..23 {
-            let x = mean[j] + rng.random_range(-k..k) / inv_std[j];
-            v.push(if j >= 19 { x.clamp(-1.0, 1.0) } else { x });
-        }
+        let g: Vec<f32> = (0..23)
+            .map(|j| {
+                let x = mean[j] + rng.random_range(-k..k) / inv_std[j];
+                if j >= 19 {
+                    x.clamp(-1.0, 1.0)
+                } else {
+                    x
+                }
+            })
+            .collect();
+        let psi = if r % 10 < 8 { HEADINGS[r % 8] } else { rng.random_range(-4.0f32..4.0) };
+        v.extend(to_world(&g, psi));
+        yaw.push(psi);
     }
-    v
+    (v, yaw)
 }
 
-/// Our own forward pass: nn actor + task::ActionMap, rows × 4 physical commands.
-fn reference(policy: &nn::GaussianPolicy, map: &task::ActionMap, obs: &[f32], rows: usize) -> (Vec<f32>, Vec<f32>) {
+/// A goal-frame observation turned back into the world frame (`R_z(ψ)` on each pair, the heading
+/// made absolute), in f64.
+fn to_world(g: &[f32], psi: f32) -> Vec<f32> {
+    let mut w = g.to_vec();
+    let (s, c) = (psi as f64).sin_cos();
+    for (x, y) in task::obs::GOAL_TURN_PAIRS {
+        let (gx, gy) = (g[x] as f64, g[y] as f64);
+        w[x] = (c * gx - s * gy) as f32;
+        w[y] = (s * gx + c * gy) as f32;
+    }
+    w[18] = task::obs::wrap_pi_f32(g[18] + psi);
+    w
+}
+
+/// The goal-frame observations the network takes: `task::obs::to_goal_frame` row by row.
+fn goal_frame(obs_world: &[f32], yaw: &[f32]) -> Vec<f32> {
+    let mut out = vec![0.0f32; obs_world.len()];
+    for ((w, g), &psi) in obs_world.chunks_exact(23).zip(out.chunks_exact_mut(23)).zip(yaw) {
+        task::obs::to_goal_frame(w, psi, g);
+    }
+    out
+}
+
+/// Our own forward pass: `task::obs::to_goal_frame`, nn actor, task::ActionMap; rows × 4
+/// physical commands and the normalised actions.
+fn reference(
+    policy: &nn::GaussianPolicy,
+    map: &task::ActionMap,
+    obs_world: &[f32],
+    yaw: &[f32],
+    rows: usize,
+) -> (Vec<f32>, Vec<f32>) {
+    let obs = goal_frame(obs_world, yaw);
     let mut raw = vec![0.0f32; rows * 4];
-    policy.act_deterministic_batch(obs, rows, &mut raw);
+    policy.act_deterministic_batch(&obs, rows, &mut raw);
     let mut phys = Vec::new();
     let mut norm = Vec::new();
     for a in raw.chunks_exact(4) {
@@ -128,12 +181,33 @@ fn max_abs_diff(a: &[f32], b: &[f32]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (*x as f64 - *y as f64).abs()).fold(0.0, f64::max)
 }
 
-fn write_obs_csv(path: &Path, obs: &[f32]) {
-    let mut text =
-        String::from("vel_x,vel_y,vel_z,r00,r01,r02,r10,r11,r12,r20,r21,r22,px,py,pz,wx,wy,wz,heading,a0,a1,a2,a3\n");
-    for row in obs.chunks_exact(23) {
+/// Max |Δ| of two `rows × 4` command sets over the rows at each goal heading of [`HEADINGS`] (the
+/// two zeros together) and over the random ones; printed (`--nocapture`) and returned as
+/// (label, max |Δ|).
+fn max_abs_diff_by_heading(what: &str, a: &[f32], b: &[f32], yaw: &[f32]) -> Vec<(String, f64)> {
+    let mut groups: Vec<(String, f64)> = Vec::new();
+    for (r, &psi) in yaw.iter().enumerate() {
+        let label =
+            if HEADINGS.contains(&psi) { format!("{}", if psi == 0.0 { 0.0 } else { psi }) } else { "random".into() };
+        let d = max_abs_diff(&a[4 * r..4 * r + 4], &b[4 * r..4 * r + 4]);
+        match groups.iter_mut().find(|(l, _)| *l == label) {
+            Some(g) => g.1 = g.1.max(d),
+            None => groups.push((label, d)),
+        }
+    }
+    let text: Vec<String> = groups.iter().map(|(l, d)| format!("ψ_g {l}: {d:.2e}")).collect();
+    eprintln!("{what}: max |Δ| {}", text.join(", "));
+    groups
+}
+
+/// An observations CSV: the 23 world-frame values, then the goal_yaw_rad column.
+fn write_obs_csv(path: &Path, obs: &[f32], yaw: &[f32]) {
+    let mut text = String::from(
+        "vel_x,vel_y,vel_z,r00,r01,r02,r10,r11,r12,r20,r21,r22,px,py,pz,wx,wy,wz,heading,a0,a1,a2,a3,goal_yaw_rad\n",
+    );
+    for (row, psi) in obs.chunks_exact(23).zip(yaw) {
         text.push_str(&row.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","));
-        text.push('\n');
+        text.push_str(&format!(",{psi}\n"));
     }
     std::fs::write(path, text).unwrap();
 }
@@ -160,12 +234,18 @@ fn act(policy: &Path, obs_csv: &Path, out_csv: &Path) -> Vec<f32> {
     read_actions(&std::fs::read_to_string(out_csv).unwrap())
 }
 
-/// The two outputs of the ONNX model through tract, for `rows` observations in one batch.
+/// The two outputs of the ONNX model through tract, for `rows` world-frame observations and goal
+/// headings in one batch.
 #[cfg(feature = "tract")]
-fn run_tract(model: &Path, obs: &[f32], rows: usize) -> (Vec<f32>, Vec<f32>) {
+fn run_tract(model: &Path, obs: &[f32], yaw: &[f32], rows: usize) -> (Vec<f32>, Vec<f32>) {
     use tract_onnx::prelude::*;
     let plan = tract_onnx::onnx().model_for_path(model).unwrap().into_optimized().unwrap().into_runnable().unwrap();
-    let out = plan.run(tvec!(Tensor::from_shape(&[rows, 23], obs).unwrap().into())).unwrap();
+    let out = plan
+        .run(tvec!(
+            Tensor::from_shape(&[rows, 23], obs).unwrap().into(),
+            Tensor::from_shape(&[rows, 1], yaw).unwrap().into()
+        ))
+        .unwrap();
     assert_eq!(out.len(), 2);
     let v = |i: usize| {
         let a = out[i].to_plain_array_view::<f32>().unwrap();
@@ -197,12 +277,21 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high
     let bytes = std::fs::read(&model).unwrap();
     // Weights of 23·h + h·h + 4·h floats at least, and the metadata keys in the file.
     assert!(bytes.len() > 4 * (23 * hidden + hidden * hidden + 4 * hidden), "{} bytes", bytes.len());
-    for key in ["aerodash.obs_layout", "aerodash.obs_frame", "aerodash.action_map"] {
+    for key in [
+        "aerodash.obs_layout",
+        "aerodash.obs_frame",
+        "aerodash.network_obs_layout",
+        "aerodash.goal_frame_turn",
+        "aerodash.action_map",
+        "aerodash-policy-onnx/2",
+        "goal_yaw_rad",
+        "obs_world",
+    ] {
         assert!(bytes.windows(key.len()).any(|w| w == key.as_bytes()), "{key} missing");
     }
     // An ONNX file is refused by `act` with a message naming the missing feature.
     let csv = dir.join("obs.csv");
-    write_obs_csv(&csv, &[0.0; 23]);
+    write_obs_csv(&csv, &[0.0; 23], &[0.7]);
     let out = aerodash().arg("act").arg("--policy").arg(&model).arg("--obs").arg(&csv).output().unwrap();
     assert!(!out.status.success() && stderr(&out).contains("--features tract"), "{}", stderr(&out));
     keep_for_onnxruntime(&dir, name);
@@ -224,20 +313,40 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high
     assert!(proto.opset_import.iter().any(|o| o.domain.is_empty() && o.version >= 13), "{:?}", proto.opset_import);
     let graph = proto.graph.as_ref().unwrap();
     let names = |v: &[tract_onnx::pb::ValueInfoProto]| v.iter().map(|x| x.name.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&graph.input), ["obs"]);
+    assert_eq!(names(&graph.input), ["obs_world", "goal_yaw_rad"]);
     assert_eq!(names(&graph.output), ["action", "action_normalised"]);
+    // The turn is built from standard operators before the normaliser.
+    let ops: Vec<&str> = graph.node.iter().map(|n| n.op_type.as_str()).collect();
+    for op in ["Cos", "Sin", "Gather", "Round", "Div"] {
+        assert!(ops.contains(&op), "no {op} node: {ops:?}");
+    }
     let meta: std::collections::HashMap<String, String> =
         proto.metadata_props.iter().map(|e| (e.key.clone(), e.value.clone())).collect();
-    for key in
-        ["aerodash.obs_layout", "aerodash.action_layout", "aerodash.vehicle", "aerodash.action_map", "aerodash.network"]
-    {
+    for key in [
+        "aerodash.obs_layout",
+        "aerodash.network_obs_layout",
+        "aerodash.goal_frame_turn",
+        "aerodash.action_layout",
+        "aerodash.vehicle",
+        "aerodash.action_map",
+        "aerodash.network",
+    ] {
         let v: serde_json::Value =
             serde_json::from_str(meta.get(key).unwrap_or_else(|| panic!("metadata {key} missing"))).unwrap();
         assert!(!v.is_null(), "{key}");
     }
+    assert_eq!(meta["aerodash.format"], "aerodash-policy-onnx/2");
+    assert!(meta["aerodash.inputs"].contains("obs_world") && meta["aerodash.inputs"].contains("goal_yaw_rad"));
+    assert!(meta["aerodash.obs_frame"].starts_with("world:"), "{}", meta["aerodash.obs_frame"]);
     let layout: serde_json::Value = serde_json::from_str(&meta["aerodash.obs_layout"]).unwrap();
     assert_eq!(layout[0]["name"], "vel_world");
+    assert_eq!(layout[4]["name"], "heading_world");
     assert_eq!(layout[5]["start"], 19);
+    let network: serde_json::Value = serde_json::from_str(&meta["aerodash.network_obs_layout"]).unwrap();
+    assert_eq!(network[0]["name"], "vel_goal");
+    let turn: serde_json::Value = serde_json::from_str(&meta["aerodash.goal_frame_turn"]).unwrap();
+    assert_eq!(turn["pairs"], serde_json::json!([[0, 1], [3, 6], [4, 7], [5, 8], [12, 13]]));
+    assert_eq!(turn["heading_index"], 18);
     let vehicle: serde_json::Value = serde_json::from_str(&meta["aerodash.vehicle"]).unwrap();
     assert_eq!(vehicle["name"], sim::SimConfig::default().vehicle);
     assert!(vehicle["mass_kg"].as_f64().unwrap() > 0.0);
@@ -246,14 +355,23 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high
     assert_eq!(amap["thrust_min_mps2"], if high_floor { 6.0 } else { 2.0 });
     assert!(meta["aerodash.action_layout"].contains("m/s²") && meta["aerodash.action_layout"].contains("rad/s"));
 
-    // Numbers: tract on a batch of random observations vs our forward pass.
+    // Numbers: tract on a batch of random observations at every goal heading vs our forward pass.
     let rows = 300;
-    let obs = observations(&policy, rows, 3);
-    let (phys, norm) = run_tract(&model, &obs, rows);
-    let (want_phys, want_norm) = reference(&policy, &action_map(high_floor), &obs, rows);
+    let (obs, yaw) = observations(&policy, rows, 3);
+    let (phys, norm) = run_tract(&model, &obs, &yaw, rows);
+    let (want_phys, want_norm) = reference(&policy, &action_map(high_floor), &obs, &yaw, rows);
+    max_abs_diff_by_heading(&format!("{name}: tract vs nn"), &phys, &want_phys, &yaw);
     let d_phys = max_abs_diff(&phys, &want_phys);
     let d_norm = max_abs_diff(&norm, &want_norm);
     assert!(d_phys <= 1e-5 && d_norm <= 1e-5, "{name}: max |Δ| action {d_phys:e}, normalised {d_norm:e}");
+    // The graph turns the observation itself: on the goal-frame rows at heading 0 it gives the
+    // same commands (up to its f32 Cos/Sin, an ulp from the f64 values rounded).
+    let (phys_g, _) = run_tract(&model, &goal_frame(&obs, &yaw), &vec![0.0; rows], rows);
+    let d_frame = max_abs_diff(&phys, &phys_g);
+    assert!(d_frame <= 1e-5, "{name}: (obs_world, ψ) vs (goal frame, 0): {d_frame:e}");
+    // And the heading is not ignored.
+    let (phys_0, _) = run_tract(&model, &obs, &vec![0.0; rows], rows);
+    assert!(max_abs_diff(&phys, &phys_0) > 1e-2, "{name}: the goal heading changes nothing");
     // The data cover the clamped and the interior part of the action range on every output.
     for j in 0..4 {
         let col: Vec<f32> = want_norm.iter().skip(j).step_by(4).copied().collect();
@@ -281,24 +399,38 @@ fn act_gives_the_same_commands_through_every_runtime() {
     let out = export(&dir, "safetensors", &deploy);
     assert!(stderr(&out).contains("read back with the policy crate"), "{}", stderr(&out));
     let rows = 200;
-    let obs = observations(&policy, rows, 9);
+    let (obs, yaw) = observations(&policy, rows, 9);
     let csv = dir.join("obs.csv");
-    write_obs_csv(&csv, &obs);
+    write_obs_csv(&csv, &obs, &yaw);
 
     let by_dir = act(&dir, &csv, &dir.join("a_dir.csv"));
     let by_file = act(&dir.join("policy.safetensors"), &csv, &dir.join("a_file.csv"));
     let by_crate = act(&deploy, &csv, &dir.join("a_crate.csv"));
     // The directory runs our forward pass: exactly the in-test reference (f32 printed round-trip).
-    let (want, _) = reference(&policy, &action_map(false), &obs, rows);
+    let (want, _) = reference(&policy, &action_map(false), &obs, &yaw, rows);
     assert_eq!(by_dir, want);
     assert_eq!(by_file, want);
     #[cfg(feature = "tract")]
     {
-        let d_onnx = max_abs_diff(&act(&model, &csv, &dir.join("a_onnx.csv")), &want);
+        let by_onnx = act(&model, &csv, &dir.join("a_onnx.csv"));
+        max_abs_diff_by_heading("act: tract vs nn", &by_onnx, &want, &yaw);
+        let d_onnx = max_abs_diff(&by_onnx, &want);
         assert!(d_onnx <= 1e-5, "tract vs nn: {d_onnx:e}");
     }
+    max_abs_diff_by_heading("act: policy crate vs nn", &by_crate, &want, &yaw);
     let d_crate = max_abs_diff(&by_crate, &want);
     assert!(d_crate <= 1e-5, "policy crate vs nn: {d_crate:e}");
+    // The crate turns the observation itself: (obs_world, ψ) gives bit for bit what the
+    // goal-frame observation gives at ψ = 0 (its sin/cos are std's rounded to f32).
+    let csv_goal = dir.join("obs_goal_frame.csv");
+    write_obs_csv(&csv_goal, &goal_frame(&obs, &yaw), &vec![0.0; rows]);
+    assert_eq!(act(&deploy, &csv_goal, &dir.join("a_crate_goal.csv")), by_crate);
+    // And at ψ = 0 on those rows the nn path gives the reference as well.
+    assert_eq!(act(&dir, &csv_goal, &dir.join("a_dir_goal.csv")), want);
+    // The goal heading is not ignored.
+    let csv_zero = dir.join("obs_zero.csv");
+    write_obs_csv(&csv_zero, &obs, &vec![0.0; rows]);
+    assert!(max_abs_diff(&act(&deploy, &csv_zero, &dir.join("a_zero.csv")), &by_crate) > 1e-2);
     // Standard output when --out is left out.
     let out = run_ok(aerodash().arg("act").arg("--policy").arg(&deploy).arg("--obs").arg(&csv));
     assert_eq!(read_actions(&String::from_utf8_lossy(&out.stdout)), by_crate);
@@ -309,15 +441,31 @@ fn act_gives_the_same_commands_through_every_runtime() {
 fn bad_input_is_refused_naming_the_row_column_or_field() {
     let dir = temp_dir("bad_input");
     make_policy(&dir, 8, nn::Activation::Relu, false, 1);
-    let row = vec!["0.5"; 23].join(",");
+    let row = vec!["0.5"; 24].join(",");
+    let header = format!("{},goal_yaw_rad", vec!["h"; 23].join(","));
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
-        ("columns", format!("h1,h2\n{row}\n{}\n", vec!["1"; 22].join(",")), vec!["line 3", "22 columns, expected 23"]),
+        (
+            "columns",
+            format!("{header}\n{row}\n{}\n", vec!["1"; 22].join(",")),
+            vec!["line 3", "22 columns, expected 24", "goal_yaw_rad"],
+        ),
+        // The observation alone, without the goal heading: refused naming the column.
+        (
+            "no_goal_heading",
+            format!("{}\n{}\n", vec!["h"; 23].join(","), vec!["1"; 23].join(",")),
+            vec!["no `goal_yaw_rad` column"],
+        ),
+        (
+            "no_goal_heading_no_header",
+            format!("{}\n", vec!["1"; 23].join(",")),
+            vec!["line 1: 23 columns, expected 24", "goal_yaw_rad"],
+        ),
         (
             "number",
             format!("{row}\n{}\n", row.replacen("0.5", "abc", 5).replacen("abc", "0.5", 4)),
             vec!["line 2, column 5", "`abc`"],
         ),
-        ("empty", "header\n".to_string(), vec!["no observation rows"]),
+        ("empty", format!("{header}\n"), vec!["no observation rows"]),
     ];
     for (name, text, needles) in cases {
         let csv = dir.join(format!("{name}.csv"));
@@ -432,16 +580,17 @@ fn the_c_example_prints_what_act_prints() {
     let policy = make_policy(&dir, 16, nn::Activation::Relu, true, 23);
     let deploy = dir.join("p.safetensors");
     export(&dir, "safetensors", &deploy);
-    let obs = observations(&policy, 50, 4);
+    let (obs, yaw) = observations(&policy, 50, 4);
     let csv = dir.join("obs.csv");
-    write_obs_csv(&csv, &obs);
+    write_obs_csv(&csv, &obs, &yaw);
     let out = run_ok(Command::new(&demo).arg(&deploy).arg(&csv));
     let from_c = read_actions(&String::from_utf8_lossy(&out.stdout));
     let from_act = act(&deploy, &csv, &dir.join("a.csv"));
     assert_eq!(from_c.len(), 50 * 4);
     // %.9g round-trips f32, so the C ABI must give exactly the crate's numbers.
     assert_eq!(from_c, from_act);
-    let (want, _) = reference(&policy, &action_map(true), &obs, 50);
+    let (want, _) = reference(&policy, &action_map(true), &obs, &yaw, 50);
+    max_abs_diff_by_heading("C ABI vs nn", &from_c, &want, &yaw);
     assert!(max_abs_diff(&from_c, &want) <= 1e-5);
     // Errors come back through aerodash_policy_last_error.
     let out = Command::new(&demo).arg(&csv).arg(&csv).output().unwrap();
@@ -486,29 +635,33 @@ fn compressed_observations_give_the_same_commands_through_every_runtime() {
     export(&dir, "onnx", &model);
     export(&dir, "safetensors", &deploy);
     let rows = 200;
-    let mut obs = observations(&policy, rows, 31);
+    let (mut obs, yaw) = observations(&policy, rows, 31);
     for r in 0..rows {
         for j in (0..3).chain(12..15) {
             obs[r * 23 + j] = rng.random_range(-30.0f32..30.0) * if r % 2 == 0 { 1.0 } else { 0.01 };
         }
     }
     let csv = dir.join("obs.csv");
-    write_obs_csv(&csv, &obs);
-    let (want, _) = reference(&policy, &action_map(false), &obs, rows);
+    write_obs_csv(&csv, &obs, &yaw);
+    let (want, _) = reference(&policy, &action_map(false), &obs, &yaw, rows);
     let by_dir = act(&dir, &csv, &dir.join("a_dir.csv"));
     assert_eq!(by_dir, want);
     #[cfg(feature = "tract")]
     {
-        let d_onnx = max_abs_diff(&act(&model, &csv, &dir.join("a_onnx.csv")), &want);
+        let by_onnx = act(&model, &csv, &dir.join("a_onnx.csv"));
+        max_abs_diff_by_heading("compressed: tract vs nn", &by_onnx, &want, &yaw);
+        let d_onnx = max_abs_diff(&by_onnx, &want);
         assert!(d_onnx <= 1e-4, "tract vs nn: {d_onnx:e}");
     }
     keep_for_onnxruntime(&dir, "onnx_compressed");
-    let d_crate = max_abs_diff(&act(&deploy, &csv, &dir.join("a_crate.csv")), &want);
+    let by_crate = act(&deploy, &csv, &dir.join("a_crate.csv"));
+    max_abs_diff_by_heading("compressed: policy crate vs nn", &by_crate, &want, &yaw);
+    let d_crate = max_abs_diff(&by_crate, &want);
     assert!(d_crate <= 1e-4, "policy crate vs nn: {d_crate:e}");
     // The compression changes the commands (it is really applied).
     let mut plain = policy.clone();
     plain.obs_norm.asinh_scale.clear();
-    let (uncompressed, _) = reference(&plain, &action_map(false), &obs, rows);
+    let (uncompressed, _) = reference(&plain, &action_map(false), &obs, &yaw, rows);
     assert!(max_abs_diff(&uncompressed, &want) > 1e-2);
     let _ = std::fs::remove_dir_all(&dir);
 }

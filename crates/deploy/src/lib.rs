@@ -3,9 +3,13 @@
 //! - [`export`]: the [`Deployment`] of a [`task::PolicyBundle`] (network, normaliser, action map)
 //!   and its two formats, an ONNX model ([`onnx`], a hand-written encoder) and the safetensors file
 //!   of the no_std `policy` crate (`aerodash_policy`, the reader and C ABI). Both carry the
-//!   bundle's spec (observation layout and frame, vehicle, control period) in their metadata.
-//! - [`runtime`]: the same observations through our own forward pass, the `policy` crate or tract
-//!   (feature `tract`), for `aerodash act` and the read-back check after `aerodash export`.
+//!   bundle's spec (observation layouts and frames, vehicle, control period) in their metadata.
+//!   Both take the world-frame observation (`task::obs::observe_world`) and the goal heading and
+//!   turn the observation into the goal frame the network takes (`task::obs::to_goal_frame`)
+//!   themselves.
+//! - [`runtime`]: the same world-frame observations and goal headings through our own forward pass
+//!   (`to_goal_frame` + `nn`), the `policy` crate or tract (feature `tract`), for `aerodash act` and
+//!   the read-back check after `aerodash export`.
 //!
 //! The contract for a caller is in docs/DEPLOYMENT.md.
 
@@ -15,8 +19,12 @@ pub mod export;
 pub mod onnx;
 pub mod runtime;
 
-pub use export::{reference_actions, sample_observations, Deployment, ACTION_LAYOUT};
+pub use export::{goal_frame_observations, reference_actions, sample_world_observations, Deployment, ACTION_LAYOUT};
 pub use runtime::{crate_actions, tract_actions, Runtime, HAS_TRACT};
+/// The ONNX runtime behind the `tract` feature, for callers that run an exported model themselves
+/// (`aerodash bench policy`, the CLI tests).
+#[cfg(feature = "tract")]
+pub use tract_onnx;
 
 use std::path::PathBuf;
 

@@ -6,8 +6,10 @@
 //! model_version = 5, doc_string = 6, graph = 7, opset_import = 8, metadata_props = 14};
 //! OperatorSetIdProto {domain = 1, version = 2}; StringStringEntryProto {key = 1, value = 2};
 //! GraphProto {node = 1, name = 2, initializer = 5, doc_string = 10, input = 11, output = 12};
-//! NodeProto {input = 1, output = 2, name = 3, op_type = 4, doc_string = 6, domain = 7};
-//! TensorProto {dims = 1 (int64), data_type = 2 (FLOAT = 1), name = 8, raw_data = 9 (little-endian)};
+//! NodeProto {input = 1, output = 2, name = 3, op_type = 4, attribute = 5, doc_string = 6, domain = 7};
+//! AttributeProto {name = 1, i = 3, type = 20 (INT = 2)};
+//! TensorProto {dims = 1 (int64), data_type = 2 (FLOAT = 1, INT64 = 7), name = 8, raw_data = 9
+//! (little-endian)};
 //! ValueInfoProto {name = 1, type = 2, doc_string = 3}; TypeProto {tensor_type = 1};
 //! TypeProto.Tensor {elem_type = 1, shape = 2}; TensorShapeProto {dim = 1};
 //! Dimension {dim_value = 1, dim_param = 2}.
@@ -21,6 +23,10 @@
 
 /// ONNX `TensorProto.DataType.FLOAT`.
 pub const FLOAT: i64 = 1;
+/// ONNX `TensorProto.DataType.INT64`.
+pub const INT64: i64 = 7;
+/// ONNX `AttributeProto.AttributeType.INT`.
+const ATTRIBUTE_INT: i64 = 2;
 
 /// Appends protobuf fields to a byte buffer.
 #[derive(Debug, Default, Clone)]
@@ -75,18 +81,28 @@ pub struct ValueInfo {
     pub doc: String,
 }
 
-/// A constant float tensor (an initializer).
+/// Values of a constant tensor, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TensorData {
+    /// float32 values (weights, coefficients).
+    Float(Vec<f32>),
+    /// int64 values (indices).
+    Int64(Vec<i64>),
+}
+
+/// A constant tensor (an initializer).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tensor {
     /// The tensor's name in the graph.
     pub name: String,
     /// Its shape.
     pub dims: Vec<i64>,
-    /// Its values, row-major.
-    pub data: Vec<f32>,
+    /// Its values.
+    pub data: TensorData,
 }
 
-/// One operator application (no attributes: the policy graph needs none at opset 13+).
+/// One operator application, with its integer attributes (the policy graph needs no others:
+/// `Gather`'s `axis`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Node {
     /// ONNX operator (e.g. `MatMul`, `Relu`).
@@ -97,6 +113,8 @@ pub struct Node {
     pub inputs: Vec<String>,
     /// Names of its output values.
     pub outputs: Vec<String>,
+    /// Integer attributes (name, value).
+    pub int_attributes: Vec<(String, i64)>,
 }
 
 /// The model: one graph, the default-domain opset, free-form metadata.
@@ -132,9 +150,12 @@ impl Tensor {
         for &d in &self.dims {
             t.int(1, d);
         }
-        t.int(2, FLOAT);
+        let (data_type, raw): (i64, Vec<u8>) = match &self.data {
+            TensorData::Float(v) => (FLOAT, v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+            TensorData::Int64(v) => (INT64, v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+        };
+        t.int(2, data_type);
         t.string(8, &self.name);
-        let raw: Vec<u8> = self.data.iter().flat_map(|x| x.to_le_bytes()).collect();
         t.bytes(9, &raw);
         t
     }
@@ -177,6 +198,13 @@ impl Node {
         }
         n.string(3, &self.name);
         n.string(4, &self.op_type);
+        for (name, value) in &self.int_attributes {
+            let mut a = Pb::default();
+            a.string(1, name);
+            a.int(3, *value);
+            a.int(20, ATTRIBUTE_INT);
+            n.message(5, &a);
+        }
         n
     }
 }
@@ -245,10 +273,30 @@ mod tests {
 
     #[test]
     fn a_tensor_is_dims_type_name_and_raw_data() {
-        let t = Tensor { name: "w".into(), dims: vec![2, 1], data: vec![1.0, -2.0] };
+        let t = Tensor { name: "w".into(), dims: vec![2, 1], data: TensorData::Float(vec![1.0, -2.0]) };
         let mut want = vec![0x08, 2, 0x08, 1, 0x10, 1, 0x42, 1, b'w', 0x4a, 8];
         want.extend_from_slice(&1.0f32.to_le_bytes());
         want.extend_from_slice(&(-2.0f32).to_le_bytes());
         assert_eq!(t.encode().0, want);
+        // int64: data type 7, eight bytes a value.
+        let t = Tensor { name: "i".into(), dims: vec![1], data: TensorData::Int64(vec![18]) };
+        let mut want = vec![0x08, 1, 0x10, 7, 0x42, 1, b'i', 0x4a, 8];
+        want.extend_from_slice(&18i64.to_le_bytes());
+        assert_eq!(t.encode().0, want);
+    }
+
+    #[test]
+    fn an_int_attribute_is_name_value_and_type() {
+        let n = Node {
+            op_type: "Gather".into(),
+            name: "g".into(),
+            inputs: vec!["x".into()],
+            outputs: vec!["y".into()],
+            int_attributes: vec![("axis".into(), 1)],
+        };
+        let bytes = n.encode().0;
+        // attribute (field 5, length 11): name "axis" (0a 04 ...), i = 1 (18 01), type INT (a0 01 02).
+        let want_attr = [0x2a, 11, 0x0a, 4, b'a', b'x', b'i', b's', 0x18, 1, 0xa0, 0x01, 2];
+        assert!(bytes.ends_with(&want_attr), "{bytes:?}");
     }
 }

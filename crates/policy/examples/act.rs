@@ -1,11 +1,14 @@
-//! Loads an exported deployment file and computes the command for one observation.
+//! Loads an exported deployment file and computes the command for one world-frame observation and
+//! goal heading.
 //!
 //! ```text
 //! aerodash export --policy policies/s2s --format safetensors --out policy.safetensors
 //! cargo run --release -p policy --example act -- policy.safetensors
 //! ```
-//! The observation is hover 5 m above and 3 m east of the goal, level, at rest; the example then
-//! feeds the normalised action back into `prev_action` (indices 19..23) as a flight loop must.
+//! The vehicle hovers 5 m above and 3 m east of the goal, level, at rest, facing east (heading 0,
+//! index 18), and the goal heading is 0.7 rad; the example then feeds the normalised action back
+//! into `prev_action` (indices 19..23) as a flight loop must. The observation is in the world frame
+//! (ENU, z up); `act` turns it into the goal frame the network takes.
 use aerodash_policy::{Policy, ACT_DIM, OBS_DIM};
 
 fn main() {
@@ -28,16 +31,17 @@ fn main() {
         policy.metadata("aerodash.vehicle").unwrap_or("?")
     );
     let mut obs = [0.0f32; OBS_DIM];
-    // Rotation matrix body→world = identity (row-major at 3..12).
+    let goal_yaw_rad = 0.7f32;
+    // Rotation matrix body→world = identity (row-major at 3..12), so the heading at 18 is 0.
     obs[3] = 1.0;
     obs[7] = 1.0;
     obs[11] = 1.0;
-    // Position relative to the goal (world, m) at 12..15.
+    // Position relative to the goal, p − p_goal (world, m) at 12..15.
     obs[12] = 3.0;
     obs[14] = 5.0;
     let (mut action, mut normalised) = ([0.0f32; ACT_DIM], [0.0f32; ACT_DIM]);
     for step in 0..3 {
-        if let Err(e) = policy.act_full(&obs, &mut action, &mut normalised) {
+        if let Err(e) = policy.act_full(&obs, goal_yaw_rad, &mut action, &mut normalised) {
             eprintln!("act: {e}");
             std::process::exit(1);
         }

@@ -1,5 +1,7 @@
 //! The C ABI, declared in `include/aerodash_policy.h` (kept in step by a test that compares every
-//! `extern "C"` name here with the header).
+//! `extern "C"` name here with the header), version [`ABI_VERSION`] (`AERODASH_POLICY_ABI_VERSION`):
+//! `aerodash_policy_act` takes the world-frame observation and the goal heading and turns the
+//! observation into the goal frame itself. Version 1 took the goal-frame observation alone.
 //!
 //! Ownership: `aerodash_policy_new` returns a heap handle the caller releases with
 //! `aerodash_policy_free`. A handle is not thread-safe (it owns its work buffers); use one per
@@ -12,6 +14,11 @@ use core::cell::UnsafeCell;
 use core::ffi::c_char;
 use core::fmt::Write;
 use core::sync::atomic::{AtomicBool, Ordering};
+
+/// Version of the C ABI (`AERODASH_POLICY_ABI_VERSION` in the header): 2 =
+/// `aerodash_policy_act(policy, obs_world, goal_yaw_rad, action, action_normalised)` on deployment
+/// files of format [`crate::FORMAT`].
+pub const ABI_VERSION: u32 = 2;
 
 /// Opaque handle of the C ABI (a boxed [`Policy`]).
 pub struct AerodashPolicy {
@@ -107,30 +114,33 @@ pub unsafe extern "C" fn aerodash_policy_new(bytes: *const u8, len: usize) -> *m
     }
 }
 
-/// One observation (`obs[23]`, raw, the layout of docs/DEPLOYMENT.md) to the command
-/// `action[4]` = (collective mass-normalised thrust m/s², body rates x, y, z rad/s). If
-/// `action_normalised` is not NULL it receives the sanitised network action in [−1, 1] (the next
-/// observation's `prev_action`). Returns 0 on success, −1 on a NULL argument.
+/// One world-frame observation (`obs_world[23]`, the layout of docs/DEPLOYMENT.md) and the goal
+/// heading `goal_yaw_rad` [rad] to the command `action[4]` = (collective mass-normalised thrust
+/// m/s², body rates x, y, z rad/s); the observation is turned into the goal frame inside
+/// ([`crate::to_goal_frame`]). If `action_normalised` is not NULL it receives the sanitised network
+/// action in [−1, 1] (the next observation's `prev_action`). Returns 0 on success, −1 on a NULL
+/// argument or a goal heading that is not finite or exceeds ±1e6 rad.
 ///
 /// # Safety
-/// `policy` must come from `aerodash_policy_new` and not be freed; `obs` must point to 23 readable
+/// `policy` must come from `aerodash_policy_new` and not be freed; `obs_world` must point to 23 readable
 /// floats, `action` (and `action_normalised` unless NULL) to 4 writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aerodash_policy_act(
     policy: *mut AerodashPolicy,
-    obs: *const f32,
+    obs_world: *const f32,
+    goal_yaw_rad: f32,
     action: *mut f32,
     action_normalised: *mut f32,
 ) -> i32 {
-    if policy.is_null() || obs.is_null() || action.is_null() {
-        set_error(format_args!("aerodash_policy_act: policy, obs and action must not be NULL"));
+    if policy.is_null() || obs_world.is_null() || action.is_null() {
+        set_error(format_args!("aerodash_policy_act: policy, obs_world and action must not be NULL"));
         return -1;
     }
     // SAFETY: the caller guarantees a live handle and buffers of these lengths.
-    let (p, obs, action) = unsafe {
+    let (p, obs_world, action) = unsafe {
         (
             &mut (*policy).policy,
-            core::slice::from_raw_parts(obs, OBS_DIM),
+            core::slice::from_raw_parts(obs_world, OBS_DIM),
             core::slice::from_raw_parts_mut(action, ACT_DIM),
         )
     };
@@ -141,7 +151,7 @@ pub unsafe extern "C" fn aerodash_policy_act(
         // SAFETY: as above.
         unsafe { core::slice::from_raw_parts_mut(action_normalised, ACT_DIM) }
     };
-    match p.act_full(obs, action, norm) {
+    match p.act_full(obs_world, goal_yaw_rad, action, norm) {
         Ok(()) => 0,
         Err(e) => {
             set_error(format_args!("aerodash_policy_act: {e}"));
@@ -221,6 +231,7 @@ mod tests {
                 aerodash_policy_act(
                     core::ptr::null_mut(),
                     [0.0; 23].as_ptr(),
+                    0.0,
                     [0.0f32; 4].as_mut_ptr(),
                     core::ptr::null_mut(),
                 )
@@ -268,5 +279,14 @@ mod tests {
         }
         assert!(header.contains(&std::format!("#define AERODASH_POLICY_OBS_DIM {OBS_DIM}")));
         assert!(header.contains(&std::format!("#define AERODASH_POLICY_ACT_DIM {ACT_DIM}")));
+        assert!(header.contains(&std::format!("#define AERODASH_POLICY_ABI_VERSION {ABI_VERSION}")));
+        assert!(header.contains(&std::format!("#define AERODASH_POLICY_FORMAT \"{}\"", crate::FORMAT)));
+        // The declaration carries the goal heading after the observation.
+        assert!(
+            header.contains(
+                "int32_t aerodash_policy_act(AerodashPolicy *policy, const float *obs_world, float goal_yaw_rad,"
+            ),
+            "aerodash_policy_act's declaration"
+        );
     }
 }

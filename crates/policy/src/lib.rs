@@ -1,9 +1,26 @@
 //! `aerodash_policy` (package `policy`): evaluates an exported Aerodash policy on a flight computer.
 //!
 //! `#![no_std]` with `alloc` and no dependencies. It loads the deployment file that
-//! `aerodash export --format safetensors` writes (from bytes: no file system needed) and maps one raw
-//! 23-value observation to the 4-value command in physical units:
+//! `aerodash export --format safetensors` writes (from bytes: no file system needed) and maps one
+//! world-frame observation and the goal heading to the 4-value command in physical units.
 //!
+//! # What the caller passes
+//! - `obs_world[23]`, the world-frame observation (`task::obs::observe_world`, docs/DEPLOYMENT.md),
+//!   built from the state estimate in the ENU world frame (z up): velocity (0..3, m/s), the
+//!   rotation matrix body→world row-major (3..12), the position relative to the goal `p − p_goal`
+//!   (12..15, m), body rates (15..18, rad/s, body frame), the heading from the attitude matrix
+//!   `atan2(R10 − R01, R00 + R11)` (18, rad) and the previous call's `action_normalised` (19..23);
+//! - `goal_yaw_rad`, the goal heading ψ_g [rad] (finite, |ψ_g| ≤ [`GOAL_YAW_MAX_RAD`]).
+//!
+//! The network never sees world-frame values: [`Policy::act`] first turns the observation into the
+//! goal frame, the world turned about z by ψ_g, which is what the policy was trained on.
+//!
+//! # The computation, in f32
+//! 0. goal frame ([`to_goal_frame`]): with `c = cos ψ_g`, `s = sin ψ_g` (computed in f64 by this
+//!    crate's own `sin`/`cos`, within an f64 ulp of std's, and rounded to f32), each pair `(x, y)`
+//!    of [`GOAL_TURN_PAIRS`] becomes `(c·x + s·y, c·y − s·x)` and index 18 becomes
+//!    `d − 2π·round_half_even(d/2π)`, `d = obs_world[18] − ψ_g`; at ψ_g = 0 the observation is
+//!    used unchanged;
 //! 1. normalise: `x = clamp((c(obs) − mean) · inv_std, ±obs_clip)` (the training normaliser's
 //!    frozen statistics, as `nn::normalizer::normalise_with` computes them), where `c` is the
 //!    optional compression `c_j(o) = s_j·asinh(o/s_j)` of the dimensions with `s_j > 0` (identity
@@ -29,8 +46,12 @@
 //! | `action_scale_pos`, `action_scale_neg`, `action_offset` | `[act_dim]` | the action map above |
 //! | `action_min`, `action_max` | `[act_dim]` | its clamp (physical units) |
 //!
-//! Metadata (`__metadata__`, strings): `aerodash.format` = [`FORMAT`], `aerodash.activation` =
-//! `relu` | `tanh`; the exporter adds the observation layout, units and vehicle (see
+//! The first layer takes [`OBS_DIM`] = 23 inputs. Metadata (`__metadata__`, strings):
+//! `aerodash.format` = [`FORMAT`] (a file of another format, such as `aerodash-policy-deploy/1`
+//! whose input was the goal-frame observation, is refused naming both), `aerodash.activation` =
+//! `relu` | `tanh`; the exporter adds the inputs (`aerodash.inputs`), the world-frame layout of
+//! `obs_world` (`aerodash.obs_layout`), the goal-frame layout the network takes
+//! (`aerodash.network_obs_layout`), the turn (`aerodash.goal_frame_turn`), units and vehicle (see
 //! docs/DEPLOYMENT.md), readable through [`Policy::metadata`].
 //!
 //! # Speed
@@ -41,7 +62,8 @@
 //!
 //! # C ABI
 //! [`ffi`] exports `aerodash_policy_new / _act / _free / _last_error`, declared in
-//! `include/aerodash_policy.h`. The `std` feature (default) only links `std` for the panic handler
+//! `include/aerodash_policy.h` (ABI version [`ffi::ABI_VERSION`]:
+//! `aerodash_policy_act(policy, obs_world, goal_yaw_rad, action, action_normalised)`). The `std` feature (default) only links `std` for the panic handler
 //! and allocator that the `cdylib`/`staticlib` need on a hosted target; the library code uses
 //! `core` + `alloc` alone (checked by `tests/no_std.rs`, which builds it without `std`).
 
@@ -53,8 +75,11 @@ extern crate alloc;
 extern crate std;
 
 pub mod ffi;
+pub mod frame;
 mod json;
 mod math;
+
+pub use frame::{goal_turn, to_goal_frame, wrap_pi_f32, GOAL_TURN_PAIRS, GOAL_YAW_MAX_RAD, HEADING_INDEX};
 
 use alloc::format;
 use alloc::string::{String, ToString};
@@ -63,13 +88,15 @@ use alloc::vec::Vec;
 use core::fmt;
 use json::Json;
 
-/// Value of the `aerodash.format` metadata entry of a deployment file this crate reads.
-pub const FORMAT: &str = "aerodash-policy-deploy/1";
+/// Value of the `aerodash.format` metadata entry of a deployment file this crate reads: version 2
+/// takes the world-frame observation and the goal heading (version 1 took the goal-frame
+/// observation and is refused).
+pub const FORMAT: &str = "aerodash-policy-deploy/2";
 /// Metadata key of the format entry.
 pub const FORMAT_KEY: &str = "aerodash.format";
 /// Metadata key of the hidden-layer activation (`relu` or `tanh`).
 pub const ACTIVATION_KEY: &str = "aerodash.activation";
-/// Observation length of the Aerodash task (the C ABI's `obs[23]`).
+/// Observation length of the Aerodash task (the C ABI's `obs_world[23]`, the first layer's inputs).
 pub const OBS_DIM: usize = 23;
 /// Action length of the Aerodash task (the C ABI's `action[4]`).
 pub const ACT_DIM: usize = 4;
@@ -107,6 +134,9 @@ pub enum PolicyError {
         /// What is wrong with it.
         reason: String,
     },
+    /// The goal heading passed to [`Policy::act`] is not finite or exceeds
+    /// [`GOAL_YAW_MAX_RAD`] in magnitude.
+    GoalHeading(f32),
     /// A buffer passed to [`Policy::act`] has the wrong length.
     Length {
         /// Which argument.
@@ -125,6 +155,9 @@ impl fmt::Display for PolicyError {
             PolicyError::MissingTensor(n) => write!(f, "tensor `{n}` is missing"),
             PolicyError::Tensor { name, reason } => write!(f, "tensor `{name}`: {reason}"),
             PolicyError::Metadata { key, reason } => write!(f, "metadata `{key}`: {reason}"),
+            PolicyError::GoalHeading(v) => {
+                write!(f, "goal_yaw_rad = {v}: expected a finite angle in rad within ±{GOAL_YAW_MAX_RAD:e}")
+            }
             PolicyError::Length { what, expected, got } => write!(f, "{what} has {got} values, expected {expected}"),
         }
     }
@@ -279,10 +312,16 @@ impl Policy {
         match meta(FORMAT_KEY) {
             Some(FORMAT) => {}
             Some(other) => {
+                let why = if other == "aerodash-policy-deploy/1" {
+                    "; its input was the goal-frame observation, this crate takes the world-frame observation \
+                     and the goal heading: export the policy again with `aerodash export --format safetensors`"
+                } else {
+                    ""
+                };
                 return Err(PolicyError::Metadata {
                     key: FORMAT_KEY,
-                    reason: format!("`{other}` is not supported (expected `{FORMAT}`)"),
-                })
+                    reason: format!("`{other}` is not supported (expected `{FORMAT}`){why}"),
+                });
             }
             None => {
                 return Err(PolicyError::Metadata {
@@ -334,6 +373,12 @@ impl Policy {
             return Err(PolicyError::MissingTensor("layer.0.weight".into()));
         };
         let (obs_dim, act_dim) = (first.fan_in, last.fan_out);
+        if obs_dim != OBS_DIM {
+            return Err(PolicyError::Tensor {
+                name: "layer.0.weight".into(),
+                reason: format!("{obs_dim} inputs, expected the {OBS_DIM} values of the observation"),
+            });
+        }
         let obs_mean = file.vector("obs_mean", obs_dim)?;
         let obs_inv_std = file.vector("obs_inv_std", obs_dim)?;
         if let Some(i) = obs_inv_std.iter().position(|&v| v <= 0.0) {
@@ -410,16 +455,17 @@ impl Policy {
         self.metadata.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
 
-    /// The command for one raw observation: `action` = (collective mass-normalised thrust m/s²,
+    /// The command for one world-frame observation `obs_world` (23 values, see the crate docs) and
+    /// the goal heading `goal_yaw_rad` [rad]: `action` = (collective mass-normalised thrust m/s²,
     /// body rates x, y, z rad/s).
-    pub fn act(&mut self, obs: &[f32], action: &mut [f32]) -> Result<(), PolicyError> {
+    pub fn act(&mut self, obs_world: &[f32], goal_yaw_rad: f32, action: &mut [f32]) -> Result<(), PolicyError> {
         let mut normalised = [0.0f32; 16];
         let n = self.act_dim();
         if n <= normalised.len() {
-            self.act_full(obs, action, &mut normalised[..n])
+            self.act_full(obs_world, goal_yaw_rad, action, &mut normalised[..n])
         } else {
             let mut v = vec![0.0; n];
-            self.act_full(obs, action, &mut v)
+            self.act_full(obs_world, goal_yaw_rad, action, &mut v)
         }
     }
 
@@ -427,13 +473,17 @@ impl Policy {
     /// observation's `prev_action` block holds) into `action_normalised`.
     pub fn act_full(
         &mut self,
-        obs: &[f32],
+        obs_world: &[f32],
+        goal_yaw_rad: f32,
         action: &mut [f32],
         action_normalised: &mut [f32],
     ) -> Result<(), PolicyError> {
         let (d, a) = (self.obs_dim(), self.act_dim());
-        if obs.len() != d {
-            return Err(PolicyError::Length { what: "observation", expected: d, got: obs.len() });
+        if obs_world.len() != d {
+            return Err(PolicyError::Length { what: "observation", expected: d, got: obs_world.len() });
+        }
+        if !(goal_yaw_rad.abs() <= GOAL_YAW_MAX_RAD) {
+            return Err(PolicyError::GoalHeading(goal_yaw_rad));
         }
         if action.len() != a {
             return Err(PolicyError::Length { what: "action", expected: a, got: action.len() });
@@ -441,10 +491,13 @@ impl Policy {
         if action_normalised.len() != a {
             return Err(PolicyError::Length { what: "action_normalised", expected: a, got: action_normalised.len() });
         }
+        // Step 0: the goal frame (d = OBS_DIM, checked at load).
+        let mut obs = [0.0f32; OBS_DIM];
+        to_goal_frame(obs_world, goal_yaw_rad, &mut obs);
         let clip = self.obs_clip;
         let scale = &self.obs_asinh_scale;
         for (j, (((x, &o), &m), &s)) in
-            self.buf_a.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_inv_std).enumerate()
+            self.buf_a.iter_mut().zip(&obs).zip(&self.obs_mean).zip(&self.obs_inv_std).enumerate()
         {
             let c = scale.get(j).copied().unwrap_or(0.0);
             let o = if c > 0.0 { c * math::asinh_f32(o / c) } else { o };

@@ -110,7 +110,7 @@ fn check_against_reference(sizes: &[usize], activation: &str) {
     for _ in 0..200 {
         let obs = r.vec(sizes[0], 4.0);
         let (mut act, mut norm) = (vec![0.0; a], vec![0.0; a]);
-        p.act_full(&obs, &mut act, &mut norm).unwrap();
+        p.act_full(&obs, 0.0, &mut act, &mut norm).unwrap();
         let (want, want_norm) = reference(&t, sizes, tanh, &obs);
         for j in 0..a {
             worst = worst.max((act[j] as f64 - want[j]).abs());
@@ -122,7 +122,7 @@ fn check_against_reference(sizes: &[usize], activation: &str) {
             }
         }
         let mut act2 = vec![0.0; a];
-        p.act(&obs, &mut act2).unwrap();
+        p.act(&obs, 0.0, &mut act2).unwrap();
         assert_eq!(act, act2, "act and act_full agree");
     }
     // f32 against f64: the network's f32 sums leave ~1e-7..1e-6 in the normalised action (this
@@ -143,7 +143,7 @@ fn matches_the_f64_reference_relu_and_tanh() {
     check_against_reference(&[23, 70, 70, 4], "relu");
     check_against_reference(&[23, 70, 70, 4], "tanh");
     check_against_reference(&[23, 256, 256, 4], "relu");
-    check_against_reference(&[5, 3], "relu"); // no hidden layer
+    check_against_reference(&[23, 3], "relu"); // no hidden layer
 }
 
 #[test]
@@ -161,7 +161,7 @@ fn action_map_and_sanitising_follow_the_formulas() {
     }
     let mut p = Policy::from_bytes(&serialize(&t, &meta("relu"))).unwrap();
     let (mut act, mut norm) = ([0.0f32; 4], [0.0f32; 4]);
-    p.act_full(&[0.0; 23], &mut act, &mut norm).unwrap();
+    p.act_full(&[0.0; 23], 0.0, &mut act, &mut norm).unwrap();
     assert_eq!(norm, [1.0, -0.5, 0.25, -1.0]);
     // thrust: 9.8 + 1·10 = 19.8, clamped to 18; rates: a·scale (scale_pos = scale_neg = 10 + j).
     assert_eq!(act, [18.0, -5.5, 3.0, -13.0]);
@@ -172,7 +172,7 @@ fn action_map_and_sanitising_follow_the_formulas() {
         }
     }
     let mut p = Policy::from_bytes(&serialize(&t, &meta("relu"))).unwrap();
-    p.act(&[0.0; 23], &mut act).unwrap();
+    p.act(&[0.0; 23], 0.0, &mut act).unwrap();
     assert_eq!(act, [9.8 - 3.75, 0.0, 0.0, 0.0]);
     for (n, _, v) in t.iter_mut() {
         if n == "layer.1.bias" {
@@ -180,13 +180,13 @@ fn action_map_and_sanitising_follow_the_formulas() {
         }
     }
     let mut p = Policy::from_bytes(&serialize(&t, &meta("relu"))).unwrap();
-    p.act(&[0.0; 23], &mut act).unwrap();
+    p.act(&[0.0; 23], 0.0, &mut act).unwrap();
     assert_eq!(act[0], 4.0);
     // A NaN observation normalises to NaN; ReLU (f32::max) maps it to 0 as the nn forward pass does,
     // so the result is finite and sanitised.
     let mut obs = [0.0f32; 23];
     obs[3] = f32::NAN;
-    p.act(&obs, &mut act).unwrap();
+    p.act(&obs, 0.0, &mut act).unwrap();
     assert!(act.iter().all(|v| v.is_finite()));
 }
 
@@ -222,6 +222,17 @@ fn bad_files_are_refused_naming_what_is_wrong() {
 
     assert!(err_of(&good, &[(ACTIVATION_KEY, "relu")]).contains("aerodash.format"));
     assert!(err_of(&good, &[(FORMAT_KEY, "v0"), (ACTIVATION_KEY, "relu")]).contains("`v0` is not supported"));
+    // A file of the first format (goal-frame input) is refused naming both formats.
+    let e = err_of(&good, &[(FORMAT_KEY, "aerodash-policy-deploy/1"), (ACTIVATION_KEY, "relu")]);
+    assert!(
+        e.contains("`aerodash-policy-deploy/1` is not supported (expected `aerodash-policy-deploy/2`)")
+            && e.contains("goal heading")
+            && e.contains("export the policy again"),
+        "{e}"
+    );
+    // The first layer takes the 23 observation values.
+    let e = err_of(&random_tensors(&[5, 8, 4], 5), &meta("relu"));
+    assert!(e.contains("layer.0.weight") && e.contains("5 inputs, expected the 23"), "{e}");
     assert!(err_of(&good, &[(FORMAT_KEY, FORMAT)]).contains("aerodash.activation"));
     assert!(err_of(&good, &meta("gelu")).contains("`gelu`"));
 
@@ -278,11 +289,17 @@ fn wrong_buffer_lengths_are_errors() {
     let t = random_tensors(&[23, 8, 4], 5);
     let mut p = Policy::from_bytes(&serialize(&t, &meta("relu"))).unwrap();
     let mut act = [0.0f32; 4];
-    let e = p.act(&[0.0; 22], &mut act).unwrap_err();
+    let e = p.act(&[0.0; 22], 0.0, &mut act).unwrap_err();
     assert_eq!(e, PolicyError::Length { what: "observation", expected: 23, got: 22 });
     assert!(e.to_string().contains("observation has 22 values, expected 23"));
     let mut short = [0.0f32; 3];
-    assert!(p.act(&[0.0; 23], &mut short).unwrap_err().to_string().contains("action has 3"));
+    assert!(p.act(&[0.0; 23], 0.0, &mut short).unwrap_err().to_string().contains("action has 3"));
+    // The goal heading must be a finite angle of sensible size.
+    for bad in [f32::NAN, f32::INFINITY, -f32::INFINITY, 2.0e6, -1.5e6] {
+        let e = p.act(&[0.0; 23], bad, &mut act).unwrap_err();
+        assert_eq!(e.to_string(), format!("goal_yaw_rad = {bad}: expected a finite angle in rad within ±1e6"));
+    }
+    p.act(&[0.0; 23], GOAL_YAW_MAX_RAD, &mut act).unwrap();
 }
 
 #[test]
@@ -302,4 +319,122 @@ fn f64_dtype_is_refused_by_name() {
     let bytes = safetensors::tensor::serialize(views, Some(m)).unwrap();
     let e = Policy::from_bytes(&bytes).unwrap_err().to_string();
     assert!(e.contains("obs_clip") && e.contains("dtype F64"), "{e}");
+}
+
+/// A world-frame observation: a proper rotation matrix (yaw, then a tilt), its heading, the
+/// other blocks random; `r.next()` in [−1, 1).
+fn world_observation(r: &mut Rng) -> Vec<f32> {
+    let yaw = r.next() as f64 * core::f64::consts::PI;
+    let (tilt, axis) = (r.next().abs() as f64 * 1.2, r.next() as f64 * core::f64::consts::PI);
+    // R = R_z(yaw) · R_axis(tilt), axis horizontal at angle `axis`.
+    let (ux, uy) = (axis.cos(), axis.sin());
+    let (st, ct) = (tilt.sin(), tilt.cos());
+    let tl = [
+        [ct + ux * ux * (1.0 - ct), ux * uy * (1.0 - ct), uy * st],
+        [ux * uy * (1.0 - ct), ct + uy * uy * (1.0 - ct), -ux * st],
+        [-uy * st, ux * st, ct],
+    ];
+    let (sy, cy) = (yaw.sin(), yaw.cos());
+    let z = [[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]];
+    let mut m = [[0.0f64; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            m[i][j] = (0..3).map(|k| z[i][k] * tl[k][j]).sum();
+        }
+    }
+    let mut o = vec![0.0f32; OBS_DIM];
+    for k in 0..3 {
+        o[k] = r.next() * 8.0;
+        o[12 + k] = r.next() * 25.0;
+        o[15 + k] = r.next() * 4.0;
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            o[3 + 3 * i + j] = m[i][j] as f32;
+        }
+    }
+    o[18] = (m[1][0] - m[0][1]).atan2(m[0][0] + m[1][1]) as f32;
+    for k in 0..4 {
+        o[19 + k] = r.next();
+    }
+    o
+}
+
+/// The goal headings the turn is tested at: 0, ±π, the brief's examples and a spread.
+const HEADINGS: [f32; 9] = [0.0, 0.7, -2.5, core::f32::consts::PI, -core::f32::consts::PI, 1.3, -0.4, 3.0, 12.9];
+
+#[test]
+fn the_goal_frame_turn_follows_its_formulas() {
+    let mut r = Rng(41);
+    for _ in 0..200 {
+        let w = world_observation(&mut r);
+        for psi in HEADINGS {
+            let mut g = [0.0f32; OBS_DIM];
+            to_goal_frame(&w, psi, &mut g);
+            if psi == 0.0 {
+                assert_eq!(g.map(f32::to_bits).to_vec(), w.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+                continue;
+            }
+            // R_z(ψ)ᵀ in f64 on the f32 values: within f32 rounding.
+            let (s, c) = (psi as f64).sin_cos();
+            for (ix, iy) in GOAL_TURN_PAIRS {
+                let (x, y) = (w[ix] as f64, w[iy] as f64);
+                let scale = 1.0 + x.abs() + y.abs();
+                assert!((g[ix] as f64 - (c * x + s * y)).abs() < 2e-7 * scale, "ψ {psi}, index {ix}");
+                assert!((g[iy] as f64 - (c * y - s * x)).abs() < 2e-7 * scale, "ψ {psi}, index {iy}");
+            }
+            for j in (9..12).chain(14..18).chain(19..23) {
+                assert_eq!(g[j].to_bits(), w[j].to_bits(), "ψ {psi}: index {j} is not turned");
+            }
+            // The heading relative to the goal's, wrapped: the turned attitude matrix's own
+            // heading, up to the f32 rounding of both.
+            let h = (g[6] as f64 - g[4] as f64).atan2(g[3] as f64 + g[7] as f64);
+            let d = (g[18] as f64 - h).rem_euclid(core::f64::consts::TAU);
+            assert!(d.min(core::f64::consts::TAU - d) < 2e-6, "ψ {psi}: {} vs {h}", g[18]);
+            assert!(g[18].abs() <= core::f32::consts::PI, "{}", g[18]);
+            // In f32 exactly: d − 2π·round_half_even(d/2π).
+            let dd = w[18] - psi;
+            assert_eq!(g[18], dd - core::f32::consts::TAU * (dd / core::f32::consts::TAU).round_ties_even());
+            // cos and sin are std's, rounded to f32.
+            assert_eq!(goal_turn(psi), ((psi as f64).cos() as f32, (psi as f64).sin() as f32));
+        }
+    }
+    assert_eq!(wrap_pi_f32(1.0), 1.0);
+    // −0.0 is a goal heading of zero too.
+    let w = world_observation(&mut r);
+    let mut g = [0.0f32; OBS_DIM];
+    to_goal_frame(&w, -0.0, &mut g);
+    assert_eq!(g.to_vec(), w);
+}
+
+#[test]
+fn act_at_a_goal_heading_is_act_on_the_goal_frame_observation_at_zero() {
+    for (sizes, activation) in [([23, 70, 70, 4], "relu"), ([23, 70, 70, 4], "tanh")] {
+        let t = random_tensors(&sizes, 13);
+        let mut p = Policy::from_bytes(&serialize(&t, &meta(activation))).unwrap();
+        let mut r = Rng(5);
+        let mut moved = 0;
+        for _ in 0..100 {
+            let w = world_observation(&mut r);
+            let (mut a0, mut n0) = ([0.0f32; 4], [0.0f32; 4]);
+            p.act_full(&w, 0.0, &mut a0, &mut n0).unwrap();
+            // At ψ_g = 0 the command is that of the documented formulas on the observation itself.
+            let (want, _) = reference(&t, &sizes, activation == "tanh", &w);
+            assert!(a0.iter().zip(&want).all(|(a, b)| (*a as f64 - b).abs() < 1e-4), "{a0:?} {want:?}");
+            for psi in HEADINGS {
+                let mut g = [0.0f32; OBS_DIM];
+                to_goal_frame(&w, psi, &mut g);
+                let (mut a, mut n, mut b, mut m) = ([0.0f32; 4], [0.0f32; 4], [0.0f32; 4], [0.0f32; 4]);
+                p.act_full(&w, psi, &mut a, &mut n).unwrap();
+                p.act_full(&g, 0.0, &mut b, &mut m).unwrap();
+                assert_eq!((a.map(f32::to_bits), n.map(f32::to_bits)), (b.map(f32::to_bits), m.map(f32::to_bits)));
+                let mut a2 = [0.0f32; 4];
+                p.act(&w, psi, &mut a2).unwrap();
+                assert_eq!(a2, a);
+                moved += usize::from(psi != 0.0 && a != a0);
+            }
+        }
+        // The goal heading changes the command (the turn is applied).
+        assert!(moved > 700, "{moved}");
+    }
 }

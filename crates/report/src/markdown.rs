@@ -414,6 +414,11 @@ pub(crate) fn write_rollouts(
     Ok(())
 }
 
+/// (x, y) points of one curve.
+type Curve = Vec<(f64, f64)>;
+/// A quantity of a task, with its name, unit and range: what a generalisation curve is drawn against.
+type TaskKey<'a> = (&'static str, &'static str, &'a dyn Fn(&FlightTask) -> f64, f64, f64);
+
 /// Success rate and median time ratio per bin of `key` (bins of equal width over `[lo, hi]`;
 /// bins without flights are left out; the time ratio over the flights that arrived).
 fn binned(
@@ -423,7 +428,7 @@ fn binned(
     lo: f64,
     hi: f64,
     bins: usize,
-) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+) -> (Curve, Curve) {
     let w = (hi - lo) / bins as f64;
     let (mut success, mut ratio) = (Vec::new(), Vec::new());
     for b in 0..bins {
@@ -500,7 +505,7 @@ pub(crate) fn write_generalisation(
     let pi = std::f64::consts::PI;
     let speed = |t: &FlightTask| t.start.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
     let speed_max = tasks.iter().map(speed).fold(0.0, f64::max).max(1e-9);
-    let keys: [(&str, &str, &dyn Fn(&FlightTask) -> f64, f64, f64); 3] = [
+    let keys: [TaskKey; 3] = [
         ("start heading", "rad", &|t| t.start.heading, -pi, pi),
         ("goal heading", "rad", &|t| t.goal.heading, -pi, pi),
         ("start speed", "m/s", &speed, 0.0, speed_max),

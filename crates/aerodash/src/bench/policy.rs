@@ -11,7 +11,9 @@
 
 use super::{median, Figure};
 use anyhow::Result;
-use deploy::{reference_actions, sample_observations, Deployment};
+#[cfg(feature = "tract")]
+use deploy::tract_onnx;
+use deploy::{reference_actions, sample_world_observations, Deployment};
 use rand::SeedableRng;
 use setup::Config;
 use std::hint::black_box;
@@ -61,18 +63,19 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
     let dep = Deployment::new(&bundle)?;
     let policy = bundle.policy;
     let mut deployed = aerodash_policy::Policy::from_bytes(&dep.to_safetensors()?)?;
-    let obs = sample_observations(&policy, N_OBS, 5);
+    let (obs, yaw) = sample_world_observations(&policy, N_OBS, 5);
     let row = |i: usize| &obs[(i % N_OBS) * task::OBS_DIM..(i % N_OBS + 1) * task::OBS_DIM];
+    let psi = |i: usize| &yaw[i % N_OBS..i % N_OBS + 1];
     let (samples, reps) = if quick { (5, 200) } else { (41, 5000) };
     let shape = format!("{:?}", deployed.sizes());
 
     let mut action = [0.0f32; task::ACT_DIM];
     let t_crate = time_per_call(samples, reps, |i| {
-        deployed.act(black_box(row(i)), &mut action).expect("validated sizes");
+        deployed.act(black_box(row(i)), black_box(psi(i)[0]), &mut action).expect("validated sizes");
         black_box(&action);
     });
     let t_nn = time_per_call(samples, reps / 4, |i| {
-        black_box(reference_actions(&policy, &map, black_box(row(i)), 1));
+        black_box(reference_actions(&policy, &map, black_box(row(i)), psi(i), 1));
     });
 
     #[allow(unused_mut)] // pushed to only with the `tract` feature
@@ -81,13 +84,20 @@ pub fn run(cfg: &Config, quick: bool) -> Result<Vec<Figure>> {
         Figure::new("policy_nn_forward_us", t_nn, "µs", format!("nn forward + action map, 1 obs, {shape}")),
     ];
     #[cfg(feature = "tract")]
-    figures.push(tract_figure(&dep, &obs, samples, reps, &shape)?);
+    figures.push(tract_figure(&dep, &obs, &yaw, samples, reps, &shape)?);
     Ok(figures)
 }
 
 /// `policy_tract_us`: the exported ONNX model in tract (only with the `tract` feature).
 #[cfg(feature = "tract")]
-fn tract_figure(dep: &Deployment, obs: &[f32], samples: usize, reps: usize, shape: &str) -> Result<Figure> {
+fn tract_figure(
+    dep: &Deployment,
+    obs: &[f32],
+    yaw: &[f32],
+    samples: usize,
+    reps: usize,
+    shape: &str,
+) -> Result<Figure> {
     let row = |i: usize| &obs[(i % N_OBS) * task::OBS_DIM..(i % N_OBS + 1) * task::OBS_DIM];
     let onnx_bytes = dep.to_onnx().encode();
     let plan = {
@@ -95,6 +105,7 @@ fn tract_figure(dep: &Deployment, obs: &[f32], samples: usize, reps: usize, shap
         tract_onnx::onnx()
             .model_for_read(&mut onnx_bytes.as_slice())
             .and_then(|m| m.with_input_fact(0, f32::fact([1, task::OBS_DIM]).into()))
+            .and_then(|m| m.with_input_fact(1, f32::fact([1, 1]).into()))
             .and_then(|m| m.into_optimized())
             .and_then(|m| m.into_runnable())
             .map_err(|e| anyhow::anyhow!("tract: {e:#}"))?
@@ -102,7 +113,8 @@ fn tract_figure(dep: &Deployment, obs: &[f32], samples: usize, reps: usize, shap
     let t_tract = time_per_call(samples, reps / 10, |i| {
         use tract_onnx::prelude::*;
         let input = Tensor::from_shape(&[1, task::OBS_DIM], row(i)).expect("23 values");
-        black_box(plan.run(tvec!(input.into())).expect("runs"));
+        let goal = Tensor::from_shape(&[1, 1], &yaw[i % N_OBS..i % N_OBS + 1]).expect("1 value");
+        black_box(plan.run(tvec!(input.into(), goal.into())).expect("runs"));
     });
     Ok(Figure::new("policy_tract_us", t_tract, "µs", format!("exported ONNX in tract, 1 obs, {shape}")))
 }

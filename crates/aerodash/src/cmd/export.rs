@@ -1,13 +1,14 @@
 //! `aerodash export --policy DIR --format onnx|safetensors --out FILE`: the trained policy as a
 //! self-contained file for flight software (the formats: `deploy::export`, docs/DEPLOYMENT.md).
 //! The file is read back with the runtime it is meant for (tract for ONNX when built with the
-//! `tract` feature, the `policy` crate for safetensors) and compared with our forward pass.
+//! `tract` feature, the `policy` crate for safetensors) and compared with our forward pass on
+//! world-frame observations at a spread of goal headings.
 
 use super::common::load_policy;
 use crate::Global;
 use anyhow::{bail, Context, Result};
 use deploy::export::{activation_name, max_abs_diff};
-use deploy::{reference_actions, sample_observations, Deployment};
+use deploy::{reference_actions, sample_world_observations, Deployment};
 use std::path::PathBuf;
 
 /// Output format of `aerodash export`.
@@ -61,15 +62,16 @@ pub fn run(args: ExportArgs, global: &Global) -> Result<()> {
         return Ok(());
     }
     let policy = &lp.bundle.policy;
-    let obs = sample_observations(policy, CHECK_ROWS, 1);
-    let want = reference_actions(policy, &lp.bundle.spec.action_map, &obs, CHECK_ROWS);
+    let (obs, yaw) = sample_world_observations(policy, CHECK_ROWS, 1);
+    let want = reference_actions(policy, &lp.bundle.spec.action_map, &obs, &yaw, CHECK_ROWS);
     let (got, runtime) = match args.format {
-        Format::Onnx => (deploy::tract_actions(&args.out, &obs, CHECK_ROWS)?, "tract"),
-        Format::Safetensors => (deploy::crate_actions(&bytes, &obs, CHECK_ROWS)?, "the policy crate"),
+        Format::Onnx => (deploy::tract_actions(&args.out, &obs, &yaw, CHECK_ROWS)?, "tract"),
+        Format::Safetensors => (deploy::crate_actions(&bytes, &obs, &yaw, CHECK_ROWS)?, "the policy crate"),
     };
     let diff = max_abs_diff(&got, &want);
     eprintln!(
-        "{what}; read back with {runtime}: max |Δ| = {diff:.2e} vs the nn forward pass on {CHECK_ROWS} observations"
+        "{what}; read back with {runtime}: max |Δ| = {diff:.2e} vs the nn forward pass on {CHECK_ROWS} observations \
+         and goal headings"
     );
     if diff > 1e-4 {
         bail!("the exported file disagrees with the policy (max |Δ| = {diff:.3e} > 1e-4): please report this");
