@@ -181,7 +181,8 @@ mod tests {
         assert_eq!(Config::default().task.reward.k_acc, -0.15);
         let shipped = Config::load(Some(&root.join("policies/s2s/config.resolved.toml")), &[]).unwrap();
         assert_eq!(shipped.task, default.task);
-        assert_eq!(shipped.sim, default.sim);
+        // The shipped policy flies the vehicle it was trained on (docs/SIM.md), the rest is the default's.
+        assert_eq!(shipped.sim, sim::SimConfig { vehicle: "a300-km-as-kappa".into(), ..default.sim });
         assert_eq!(shipped.nn, default.nn);
     }
 
