@@ -63,9 +63,10 @@
 //! # C ABI
 //! [`ffi`] exports `aerodash_policy_new / _act / _free / _last_error`, declared in
 //! `include/aerodash_policy.h` (ABI version [`ffi::ABI_VERSION`]:
-//! `aerodash_policy_act(policy, obs_world, goal_yaw_rad, action, action_normalised)`). The `std` feature (default) only links `std` for the panic handler
-//! and allocator that the `cdylib`/`staticlib` need on a hosted target; the library code uses
-//! `core` + `alloc` alone (checked by `tests/no_std.rs`, which builds it without `std`).
+//! `aerodash_policy_act(policy, obs_world, goal_yaw_rad, action, action_normalised)`). The `std`
+//! feature (default) only links `std` for the panic handler and allocator that the
+//! `cdylib`/`staticlib` need on a hosted target; the library code uses `core` + `alloc` alone
+//! (checked by `tests/no_std.rs`, which builds it without `std`).
 
 #![no_std]
 #![deny(missing_docs)]
