@@ -21,7 +21,7 @@ pub const GOAL_TURN_PAIRS: [(usize, usize); 5] = [(0, 1), (3, 6), (4, 7), (5, 8)
 pub const HEADING_INDEX: usize = 18;
 
 /// Largest |goal heading| [rad] the turn accepts, so that `cos` and `sin` are computed exactly as
-/// std computes them (within [`math::SIN_COS_MAX_ARG`], 2^20·π/2). A goal heading is an angle of
+/// std computes them (their range reduction is exact within 2^20·π/2). A goal heading is an angle of
 /// a few turns at most; a larger one is a unit or sign error of the caller.
 pub const GOAL_YAW_MAX_RAD: f32 = 1.0e6;
 
