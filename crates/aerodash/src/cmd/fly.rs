@@ -45,19 +45,22 @@ pub struct FlyArgs {
     pub plot: Option<PathBuf>,
 }
 
+/// "a,b,c" as three numbers: `Err` if a part is not a number, `Ok(None)` if there are not three
+/// or one is not finite.
+fn parse_triple(text: &str) -> Result<Option<[f64; 3]>, std::num::ParseFloatError> {
+    let v: Vec<f64> = text.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>()?;
+    Ok((v.len() == 3 && v.iter().all(|x| x.is_finite())).then(|| [v[0], v[1], v[2]]))
+}
+
 /// Parses "x,y,z;x,y,z;..." into points.
 pub fn parse_points(s: &str) -> Result<Vec<[f64; 3]>> {
     let mut out = Vec::new();
     for (i, part) in s.split(';').map(str::trim).filter(|p| !p.is_empty()).enumerate() {
-        let v: Vec<f64> = part
-            .split(',')
-            .map(|x| x.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .with_context(|| format!("--waypoints: point {i} `{part}` is not three numbers"))?;
-        if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+        let p = parse_triple(part).with_context(|| format!("--waypoints: point {i} `{part}` is not three numbers"))?;
+        let Some(p) = p else {
             bail!("--waypoints: point {i} `{part}` must be three finite numbers x,y,z");
-        }
-        out.push([v[0], v[1], v[2]]);
+        };
+        out.push(p);
     }
     if out.len() < 2 {
         bail!("--waypoints needs at least a start and a goal, e.g. \"0,0,0;10,0,0\"");
@@ -75,17 +78,9 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     }
     let start_velocity = match &args.start_velocity {
         None => [0.0; 3],
-        Some(text) => {
-            let v: Vec<f64> = text
-                .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<Result<_, _>>()
-                .with_context(|| format!("--start-velocity `{text}` is not three numbers vx,vy,vz"))?;
-            if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
-                bail!("--start-velocity `{text}` must be three finite numbers vx,vy,vz in m/s");
-            }
-            [v[0], v[1], v[2]]
-        }
+        Some(text) => parse_triple(text)
+            .with_context(|| format!("--start-velocity `{text}` is not three numbers vx,vy,vz"))?
+            .with_context(|| format!("--start-velocity `{text}` must be three finite numbers vx,vy,vz in m/s"))?,
     };
     let mut task = match (&args.waypoints, &args.scenario) {
         (Some(w), _) => eval::from_waypoints("flight", &parse_points(w)?)?,
