@@ -3,20 +3,22 @@
 //!
 //! - a policy directory or policy file: our own forward pass (`task::obs::to_goal_frame`, `nn`,
 //!   `task::ActionMap`);
-//! - a `.onnx` file (from `aerodash export --format onnx`, or any model with inputs `[N, 23]` and
+//! - a `.onnx` file (from `aerodash export --format onnx`, or any model with inputs `[N, 27]` and
 //!   `[N, 1]` whose first output is `[N, 4]`): tract (the optional `tract` feature);
 //! - a deployment `.safetensors` (from `aerodash export --format safetensors`): the `policy` crate.
 //!
 //! Every runtime gets the same inputs: the world-frame observation (`task::obs::observe_world`) and
 //! the goal heading, and turns the observation into the goal frame itself.
 //!
-//! Observations CSV: 24 comma-separated numbers per row, the 23 world-frame observation values in
-//! the order of `task::obs::OBS_WORLD_LAYOUT` and the goal heading `goal_yaw_rad` [rad]. A first
-//! line starting with a letter is a header: it names 24 columns, one of them `goal_yaw_rad` (at
-//! any position; the other 23 are the observation in order), and a header without that column is
-//! refused. Without a header `goal_yaw_rad` is the last column. Blank lines are skipped. Actions
-//! CSV: a header line, then 4 numbers per row (collective mass-normalised thrust m/s², body rates
-//! x, y, z rad/s), each the shortest decimal that reads back as the same f32.
+//! Observations CSV: 28 comma-separated numbers per row, the 27 world-frame observation values in
+//! the order of `task::obs::OBS_WORLD_LAYOUT` (the next waypoint relative to the goal and
+//! `has_next` after the previous action; four zeros when the goal is the last) and the goal heading
+//! `goal_yaw_rad` [rad]. A first line starting with a letter is a header: it names 28 columns, one
+//! of them `goal_yaw_rad` (at any position; the other 27 are the observation in order), and a
+//! header without that column is refused. Without a header `goal_yaw_rad` is the last column.
+//! Blank lines are skipped. Actions CSV: a header line, then 4 numbers per row (collective
+//! mass-normalised thrust m/s², body rates x, y, z rad/s), each the shortest decimal that reads
+//! back as the same f32.
 
 use crate::export::ACTION_LAYOUT;
 use crate::DeployError;
@@ -84,13 +86,17 @@ pub const OBS_CSV_COLUMNS: [&str; task::OBS_DIM + 1] = [
     "prev_wx",
     "prev_wy",
     "prev_wz",
+    "next_rel_goal_x",
+    "next_rel_goal_y",
+    "next_rel_goal_z",
+    "has_next",
     GOAL_YAW_COLUMN,
 ];
 
 /// The rows of an observations CSV: what every runtime takes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Observations {
-    /// `rows × 23` world-frame observations, row-major.
+    /// `rows × 27` world-frame observations, row-major.
     pub obs_world: Vec<f32>,
     /// `rows` goal headings [rad].
     pub goal_yaw_rad: Vec<f32>,
@@ -153,7 +159,7 @@ pub fn parse_obs_csv(text: &str) -> Result<Observations> {
     Ok(obs)
 }
 
-/// An observations CSV of `rows × 23` world-frame observations and their goal headings, with the
+/// An observations CSV of `rows × 27` world-frame observations and their goal headings, with the
 /// header [`OBS_CSV_COLUMNS`]; each value the shortest decimal that reads back as the same f32.
 pub fn obs_csv(obs_world: &[f32], goal_yaw_rad: &[f32]) -> String {
     let mut text = OBS_CSV_COLUMNS.join(",");
@@ -167,7 +173,7 @@ pub fn obs_csv(obs_world: &[f32], goal_yaw_rad: &[f32]) -> String {
     text
 }
 
-/// Commands through tract for `rows × 23` world-frame observations and `rows` goal headings: the
+/// Commands through tract for `rows × 27` world-frame observations and `rows` goal headings: the
 /// model's first output, `rows × 4`. Needs the `tract` cargo feature; without it, an error that
 /// says so.
 #[cfg(not(feature = "tract"))]
@@ -183,10 +189,10 @@ pub fn tract_actions(model_path: &Path, _obs_world: &[f32], _goal_yaw_rad: &[f32
 /// Whether this binary can run ONNX files (the `tract` feature).
 pub const HAS_TRACT: bool = cfg!(feature = "tract");
 
-/// Commands through tract for `rows × 23` world-frame observations and `rows` goal headings: the
+/// Commands through tract for `rows × 27` world-frame observations and `rows` goal headings: the
 /// model's first output, `rows × 4`. A model of another `aerodash.format` (such as
-/// `aerodash-policy-onnx/1`, whose one input was the goal-frame observation) is refused naming
-/// both.
+/// `aerodash-policy-onnx/1`, whose one input was the goal-frame observation, or
+/// `aerodash-policy-onnx/2`, whose `obs_world` had 23 values) is refused naming both.
 #[cfg(feature = "tract")]
 pub fn tract_actions(model_path: &Path, obs_world: &[f32], goal_yaw_rad: &[f32], rows: usize) -> Result<Vec<f32>> {
     use tract_onnx::prelude::*;
@@ -197,17 +203,19 @@ pub fn tract_actions(model_path: &Path, obs_world: &[f32], goal_yaw_rad: &[f32],
     let format = proto.metadata_props.iter().find(|e| e.key == "aerodash.format").map(|e| e.value.clone());
     if let Some(f) = format.filter(|f| f != crate::export::ONNX_FORMAT) {
         return Err(invalid(format!(
-            "{}: aerodash.format `{f}` is not supported (expected `{}`, whose inputs are obs_world and \
+            "{}: aerodash.format `{f}` is not supported (expected `{}`, whose inputs are obs_world [N, {}] and \
              goal_yaw_rad): export the policy again",
             model_path.display(),
-            crate::export::ONNX_FORMAT
+            crate::export::ONNX_FORMAT,
+            task::OBS_DIM
         )));
     }
     let inputs = proto.graph.as_ref().map_or(0, |g| g.input.len());
     if inputs != 2 {
         return Err(invalid(format!(
-            "{}: the model takes {inputs} inputs, expected 2 (obs_world [N, 23], goal_yaw_rad [N, 1])",
-            model_path.display()
+            "{}: the model takes {inputs} inputs, expected 2 (obs_world [N, {}], goal_yaw_rad [N, 1])",
+            model_path.display(),
+            task::OBS_DIM
         )));
     }
     let model = onnx
@@ -234,7 +242,7 @@ pub fn tract_actions(model_path: &Path, obs_world: &[f32], goal_yaw_rad: &[f32],
     Ok(view.iter().copied().collect())
 }
 
-/// Commands through the `policy` crate for `rows × 23` world-frame observations and `rows` goal
+/// Commands through the `policy` crate for `rows × 27` world-frame observations and `rows` goal
 /// headings, from a deployment file's bytes.
 pub fn crate_actions(bytes: &[u8], obs_world: &[f32], goal_yaw_rad: &[f32], rows: usize) -> Result<Vec<f32>> {
     let mut p = aerodash_policy::Policy::from_bytes(bytes).map_err(DeployError::PolicyCrate)?;
@@ -276,41 +284,48 @@ impl Runtime {
 mod tests {
     use super::*;
 
+    const N: usize = task::OBS_DIM;
+
     fn row(v: f32, psi: f32) -> String {
-        let mut r = vec![format!("{v}"); 23];
+        let mut r = vec![format!("{v}"); N];
         r.push(format!("{psi}"));
         r.join(",")
     }
 
     #[test]
     fn csv_rows_header_and_errors() {
+        assert_eq!(N, 27);
         let header = OBS_CSV_COLUMNS.join(",");
         let text = format!("{header}\n{}\n\n{}\n", row(1.0, 0.7), row(-2.5, -3.0));
         let o = parse_obs_csv(&text).unwrap();
         assert_eq!(o.rows, 2);
-        assert_eq!(o.obs_world.len(), 46);
-        assert_eq!((o.obs_world[0], o.obs_world[23]), (1.0, -2.5));
+        assert_eq!(o.obs_world.len(), 2 * N);
+        assert_eq!((o.obs_world[0], o.obs_world[N - 1], o.obs_world[N]), (1.0, 1.0, -2.5));
         assert_eq!(o.goal_yaw_rad, [0.7, -3.0]);
         // Without a header the first line is data and the goal heading the last column.
         let o = parse_obs_csv(&row(0.5, 1.5)).unwrap();
         assert_eq!((o.rows, o.goal_yaw_rad[0]), (1, 1.5));
         // A header may put goal_yaw_rad first.
         let mut first: Vec<&str> = vec![GOAL_YAW_COLUMN];
-        first.extend(&OBS_CSV_COLUMNS[..23]);
-        let o = parse_obs_csv(&format!("{}\n0.25,{}\n", first.join(","), vec!["2"; 23].join(","))).unwrap();
-        assert_eq!((o.goal_yaw_rad[0], o.obs_world.clone()), (0.25, vec![2.0; 23]));
-        // The 23 observation values alone, with or without a header, are refused naming the column.
-        let bare = vec!["1"; 23].join(",");
-        let e = parse_obs_csv(&format!("{}\n{bare}\n", OBS_CSV_COLUMNS[..23].join(","))).unwrap_err().to_string();
+        first.extend(&OBS_CSV_COLUMNS[..N]);
+        let o = parse_obs_csv(&format!("{}\n0.25,{}\n", first.join(","), vec!["2"; N].join(","))).unwrap();
+        assert_eq!((o.goal_yaw_rad[0], o.obs_world.clone()), (0.25, vec![2.0; N]));
+        // The 27 observation values alone, with or without a header, are refused naming the column.
+        let bare = vec!["1"; N].join(",");
+        let e = parse_obs_csv(&format!("{}\n{bare}\n", OBS_CSV_COLUMNS[..N].join(","))).unwrap_err().to_string();
         assert!(e.contains("no `goal_yaw_rad` column"), "{e}");
         let e = parse_obs_csv(&format!("{bare}\n")).unwrap_err().to_string();
-        assert!(e.contains("line 1: 23 columns, expected 24") && e.contains("goal_yaw_rad"), "{e}");
+        assert!(e.contains("line 1: 27 columns, expected 28") && e.contains("goal_yaw_rad"), "{e}");
+        // So are rows of the 23 values without the next waypoint and the goal heading.
+        let old = vec!["1"; 24].join(",");
+        let e = parse_obs_csv(&format!("{old}\n")).unwrap_err().to_string();
+        assert!(e.contains("line 1: 24 columns, expected 28") && e.contains("27 world-frame"), "{e}");
         let e = parse_obs_csv(&format!("{header},extra\n{}\n", row(1.0, 0.0))).unwrap_err().to_string();
-        assert!(e.contains("header names 25 columns, expected 24"), "{e}");
-        let short = vec!["1"; 22].join(",");
+        assert!(e.contains("header names 29 columns, expected 28"), "{e}");
+        let short = vec!["1"; N - 1].join(",");
         let e = parse_obs_csv(&format!("{}\n{short}\n", row(1.0, 0.0))).unwrap_err().to_string();
-        assert!(e.contains("line 2") && e.contains("22 columns"), "{e}");
-        let mut bad: Vec<String> = vec!["0".into(); 24];
+        assert!(e.contains("line 2") && e.contains("26 columns"), "{e}");
+        let mut bad: Vec<String> = vec!["0".into(); N + 1];
         bad[4] = "x1".into();
         let e = parse_obs_csv(&bad.join(",")).unwrap_err().to_string();
         assert!(e.contains("line 1, column 5") && e.contains("`x1`"), "{e}");
@@ -318,9 +333,9 @@ mod tests {
         let e = parse_obs_csv(&format!("{header}\n{}", bad.join(","))).unwrap_err().to_string();
         assert!(e.contains("line 2, column 5") && e.contains("finite"), "{e}");
         bad[4] = "0".into();
-        bad[23] = "inf".into();
+        bad[N] = "inf".into();
         let e = parse_obs_csv(&bad.join(",")).unwrap_err().to_string();
-        assert!(e.contains("line 1, column 24") && e.contains("finite"), "{e}");
+        assert!(e.contains("line 1, column 28") && e.contains("finite"), "{e}");
         // A letter on a later line is an error, not a header.
         let e = parse_obs_csv(&format!("{}\nabc\n", row(1.0, 0.0))).unwrap_err().to_string();
         assert!(e.contains("line 2"), "{e}");
@@ -329,9 +344,43 @@ mod tests {
 
     #[test]
     fn obs_csv_reads_back_bit_for_bit() {
-        let obs: Vec<f32> = (0..46).map(|i| (i as f32 * 0.37).sin() * 10.0f32.powi(i % 5 - 2)).collect();
+        let obs: Vec<f32> = (0..2 * N).map(|i| (i as f32 * 0.37).sin() * 10.0f32.powi(i as i32 % 5 - 2)).collect();
         let psi = [0.7f32, -std::f32::consts::PI];
-        let o = parse_obs_csv(&obs_csv(&obs, &psi)).unwrap();
+        let text = obs_csv(&obs, &psi);
+        assert!(text.starts_with(&format!("{}\n", OBS_CSV_COLUMNS.join(","))));
+        let o = parse_obs_csv(&text).unwrap();
         assert_eq!((o.obs_world, o.goal_yaw_rad, o.rows), (obs, psi.to_vec(), 2));
+    }
+
+    /// data/examples/obs.csv (the README's example) has this header and physically consistent
+    /// rows: a proper rotation matrix and its heading, and a next waypoint on some rows
+    /// (`has_next` 1) and none on others (the four values 0).
+    #[test]
+    fn the_example_observations_follow_the_layout() {
+        let text = include_str!("../../../data/examples/obs.csv");
+        assert_eq!(text.lines().next(), Some(OBS_CSV_COLUMNS.join(",").as_str()));
+        let o = parse_obs_csv(text).unwrap();
+        let (mut with_next, mut without) = (0, 0);
+        for (r, row) in o.obs_world.chunks_exact(N).enumerate() {
+            let m: Vec<f64> = row[3..12].iter().map(|&v| v as f64).collect();
+            for i in 0..3 {
+                for j in 0..3 {
+                    let d: f64 = (0..3).map(|k| m[3 * i + k] * m[3 * j + k]).sum();
+                    assert!((d - if i == j { 1.0 } else { 0.0 }).abs() < 1e-6, "row {r}: R Rᵀ [{i}][{j}] = {d}");
+                }
+            }
+            let heading = (m[3] - m[1]).atan2(m[0] + m[4]);
+            assert!((heading - row[18] as f64).abs() < 1e-6, "row {r}: heading {} vs {heading}", row[18]);
+            assert!(row[19..23].iter().all(|a| a.abs() <= 1.0), "row {r}");
+            match row[26] {
+                1.0 => with_next += 1,
+                0.0 => {
+                    assert_eq!(&row[23..26], &[0.0; 3], "row {r}: no next waypoint, its offset must be 0");
+                    without += 1;
+                }
+                h => panic!("row {r}: has_next {h}"),
+            }
+        }
+        assert!(with_next >= 1 && without >= 1, "{with_next} rows with a next waypoint, {without} without");
     }
 }

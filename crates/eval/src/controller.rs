@@ -352,8 +352,9 @@ impl Controller for ReplanningNmpc {
     }
 }
 
-/// The learned policy: observes the current target waypoint as its goal and switches to the next
-/// one when within `switch_radius_m` (the last is the task's goal, never switched away from).
+/// The learned policy: observes the current target waypoint as its goal, and the waypoint after it
+/// (observation 23..27), and switches to the next one when within `switch_radius_m` (the last is
+/// the task's goal, never switched away from).
 pub struct PolicyController {
     policy: std::sync::Arc<nn::GaussianPolicy>,
     action_map: task::ActionMap,
@@ -420,6 +421,7 @@ impl PolicyController {
                 pos_world: p,
                 goal_world: self.goals[self.index],
                 goal_yaw_rad: self.goal_yaw_rad,
+                next_world: self.goals.get(self.index + 1).copied(),
                 omega_body: state.omega_body,
                 prev_action: self.prev_action,
             },
@@ -564,7 +566,7 @@ mod policy_controller_tests {
     fn policy_controller_checks_the_width_and_switches_waypoints_within_the_radius() {
         let e = controller(26).err().expect("a 26-wide policy").to_string();
         assert!(e.contains("26 observations"), "{e}");
-        let mut c = controller(23).unwrap();
+        let mut c = controller(task::OBS_DIM).unwrap();
         let params = sim::VehicleParams::default();
         // Start 0.2 m / 0.1 m off a waypoint at the origin; the goal is 5 m away.
         let task = crate::tasks::from_waypoints("t", &[[0.2, 0.1, 0.0], [0.0; 3], [5.0, 0.0, 0.0]]).unwrap();
@@ -572,13 +574,18 @@ mod policy_controller_tests {
         c.reset(&task, &s).unwrap();
         // 5.2 m from waypoint 0: no switch; the observed position error is to waypoint 0.
         s.pos_world = [5.2, 0.1, 0.0];
-        let _ = c.control(0.0, &s);
+        let o = c.observe(0.0, &s).to_vec();
         assert_eq!(c.current_goal(), [0.0; 3]);
+        // The next waypoint (the goal) is observed relative to the current one.
+        assert_eq!(&o[23..27], &[5.0f32, 0.0, 0.0, 1.0]);
+        let _ = c.control(0.0, &s);
         // 0.2 m from waypoint 0, within its 1 m switch radius: switches to the goal and observes it.
         s.pos_world = [0.2, 0.1, 0.0];
         let o = c.observe(0.01, &s).to_vec();
         assert_eq!(c.current_goal(), [5.0, 0.0, 0.0]);
         assert_eq!(&o[12..15], &[-4.8f32, 0.1, 0.0]);
+        // The goal is the last: no next waypoint.
+        assert_eq!(&o[23..27], &[0.0f32; 4]);
         // The last waypoint is never switched away from; a reset starts at waypoint 0 again.
         let _ = c.control(0.02, &sim::State::hover_at([5.0, 0.0, 0.0], &params));
         assert_eq!(c.current_goal(), [5.0, 0.0, 0.0]);

@@ -138,6 +138,13 @@ pub struct RandomTaskConfig {
     /// A moving start's speed is uniform in [0, this] [m/s] in a direction uniform on the sphere
     /// (`task::draw_start_velocity`; `--start-speed`; 0: every start at rest).
     pub speed_max_mps: f64,
+    /// Waypoint sequences (`--waypoints-max`): 0 for single-goal tasks (the default); K ≥ 2: every
+    /// task flies through 2 to K waypoints, uniformly, the last being the goal, with the start and
+    /// every waypoint uniform in ±[`RandomTaskConfig::waypoint_box_half_extent_m`] per axis (the
+    /// goal box and the start range are then not used) [count].
+    pub waypoints_max: u32,
+    /// The box of waypoint sequences: per axis ±this around the origin [m] (`--waypoint-box`).
+    pub waypoint_box_half_extent_m: f64,
 }
 
 impl Default for RandomTaskConfig {
@@ -149,6 +156,8 @@ impl Default for RandomTaskConfig {
             goal_heading_rad: None,
             moving_share: 0.5,
             speed_max_mps: 3.0,
+            waypoints_max: 0,
+            waypoint_box_half_extent_m: 20.0,
         }
     }
 }
@@ -163,6 +172,7 @@ impl RandomTaskConfig {
             goal_heading_rad: Some(0.0),
             moving_share: 0.0,
             speed_max_mps: 0.0,
+            ..Self::default()
         }
     }
 
@@ -173,6 +183,7 @@ impl RandomTaskConfig {
             ("eval.random.goal_box_half_extent_m (--goal-box)", self.goal_box_half_extent_m),
             ("eval.random.start_range_m (--range)", self.start_range_m),
             ("eval.random.speed_max_mps (--start-speed)", self.speed_max_mps),
+            ("eval.random.waypoint_box_half_extent_m (--waypoint-box)", self.waypoint_box_half_extent_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(f, format!("must be finite and ≥ 0, got {v}"));
@@ -192,13 +203,19 @@ impl RandomTaskConfig {
                 format!("must be in [0, 1], got {}", self.moving_share),
             );
         }
+        if self.waypoints_max == 1 {
+            return bad(
+                "eval.random.waypoints_max (--waypoints-max)",
+                "must be 0 (single goals) or ≥ 2 (a waypoint and the goal), got 1".into(),
+            );
+        }
         Ok(())
     }
 
     /// `n` tasks, reproducible from `seed`; task `i` depends only on (`seed`, `i`), and each task
     /// draws its values in one order (goal position, start offset, start heading, goal heading,
     /// start velocity) whether or not a value is fixed, so restricting one dimension keeps the
-    /// others.
+    /// others. A sequence's count and points are drawn after those.
     pub fn draw(&self, n: usize, seed: u64) -> Result<Vec<FlightTask>, EvalError> {
         self.validate()?;
         let pi = std::f64::consts::PI;
@@ -211,14 +228,25 @@ impl RandomTaskConfig {
                 let start_heading = rng.random_range(-pi..=pi);
                 let goal_heading = rng.random_range(-pi..=pi);
                 let velocity = task::draw_start_velocity(&mut rng, self.moving_share, self.speed_max_mps);
+                let mut start = [0, 1, 2].map(|k| goal[k] + offset[k]);
+                let (mut goal, mut waypoints) = (goal, vec![]);
+                if self.waypoints_max >= 2 {
+                    let n = rng.random_range(2..=self.waypoints_max) as usize;
+                    let b = self.waypoint_box_half_extent_m;
+                    let mut pts: Vec<[f64; 3]> = (0..=n).map(|_| [0, 1, 2].map(|_| sym(&mut rng, b))).collect();
+                    start = pts[0];
+                    goal = pts[n];
+                    pts.truncate(n);
+                    waypoints = pts.split_off(1);
+                }
                 FlightTask {
                     id: format!("r{i:04}"),
                     start: StartSpec {
-                        position: [0, 1, 2].map(|k| goal[k] + offset[k]),
+                        position: start,
                         velocity,
                         heading: self.start_heading_rad.unwrap_or(start_heading),
                     },
-                    waypoints: vec![],
+                    waypoints,
                     goal: GoalSpec { position: goal, heading: self.goal_heading_rad.unwrap_or(goal_heading) },
                 }
             })
@@ -429,6 +457,33 @@ mod tests {
         assert_eq!(a, random_tasks(50, 20.0, 7));
         assert_ne!(a, random_tasks(50, 20.0, 8));
         assert!(a.iter().all(|t| t.start.position.iter().all(|x| x.abs() <= 20.0)));
+    }
+
+    #[test]
+    fn waypoint_sequences_have_two_to_k_points_in_their_box_and_keep_the_other_draws() {
+        let single = RandomTaskConfig::default().draw(300, 5).unwrap();
+        let cfg = RandomTaskConfig { waypoints_max: 5, ..Default::default() };
+        let seq = cfg.draw(300, 5).unwrap();
+        let mut counts = [0usize; 6];
+        for (a, b) in single.iter().zip(&seq) {
+            let n = b.waypoints.len() + 1;
+            assert!((2..=5).contains(&n), "{n} waypoints");
+            counts[n] += 1;
+            for p in b.points() {
+                assert!(p.iter().all(|x| x.abs() <= 20.0), "{p:?}");
+            }
+            // Headings and the start velocity are the single-goal task's.
+            assert_eq!(
+                (a.start.heading, a.start.velocity, a.goal.heading),
+                (b.start.heading, b.start.velocity, b.goal.heading)
+            );
+        }
+        assert!(counts[2..].iter().all(|&c| c > 40), "{counts:?}");
+        assert!(single.iter().all(|t| t.waypoints.is_empty()));
+        let e = RandomTaskConfig { waypoints_max: 1, ..Default::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("--waypoints-max"), "{e}");
+        let e = RandomTaskConfig { waypoint_box_half_extent_m: f64::NAN, ..cfg }.validate().unwrap_err().to_string();
+        assert!(e.contains("--waypoint-box"), "{e}");
     }
 
     #[test]

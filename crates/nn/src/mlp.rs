@@ -112,6 +112,21 @@ impl Mlp {
         self.offsets[l]
     }
 
+    /// The same network with `extra` more inputs, appended after the existing ones, whose weights
+    /// are zero: its outputs do not depend on them (equal up to the rounding of the longer sums).
+    pub fn with_extra_inputs(&self, extra: usize) -> Self {
+        let mut sizes = self.sizes.clone();
+        sizes[0] += extra;
+        let mut out = Self::new(&sizes, self.activation).expect("sizes stay valid");
+        let (wo, bo) = self.offsets[0];
+        let (nwo, _) = out.offsets[0];
+        // Layer 0's weights are `in × out` row-major: the old rows, then zero rows.
+        out.params[nwo..nwo + (bo - wo)].copy_from_slice(&self.params[wo..bo]);
+        let rest = out.offsets[0].1;
+        out.params[rest..].copy_from_slice(&self.params[bo..]);
+        out
+    }
+
     /// Work buffers for up to `capacity` rows.
     pub fn work(&self, capacity: usize) -> MlpWork {
         let maxw = *self.sizes.iter().max().expect("non-empty sizes");
@@ -325,6 +340,31 @@ mod tests {
                     assert!((d - want).abs() < 1e-9, "({r},{c}) [{i},{j}] = {d}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn extra_inputs_with_zero_weights_leave_the_outputs_unchanged() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let mut m = Mlp::new(&[5, 16, 3], Activation::Relu).unwrap();
+        m.init_orthogonal(2f64.sqrt(), 1.0, &mut rng);
+        for (i, b) in m.params.iter_mut().enumerate() {
+            *b += 0.01 * (i % 7) as f32;
+        }
+        let wide = m.with_extra_inputs(4);
+        assert_eq!(wide.sizes(), &[9, 16, 3]);
+        assert_eq!(&wide.weight(0)[..5 * 16], m.weight(0));
+        assert!(wide.weight(0)[5 * 16..].iter().all(|&w| w == 0.0));
+        assert_eq!(wide.bias(0), m.bias(0));
+        assert_eq!(wide.weight(1), m.weight(1));
+        let rows = 6;
+        let x: Vec<f32> = (0..rows * 5).map(|i| ((i * 13 % 11) as f32) * 0.3 - 1.5).collect();
+        let xw: Vec<f32> = x.chunks(5).flat_map(|r| r.iter().copied().chain([7.0, -3.0, 0.5, 1.0])).collect();
+        let (mut a, mut b) = (m.work(rows), wide.work(rows));
+        let ya = m.forward(&x, rows, &mut a).to_vec();
+        let yb = wide.forward(&xw, rows, &mut b).to_vec();
+        for (p, q) in ya.iter().zip(&yb) {
+            assert!((p - q).abs() <= 1e-6 * (1.0 + p.abs()), "{p} vs {q}");
         }
     }
 

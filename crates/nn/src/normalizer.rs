@@ -38,6 +38,24 @@ impl RunningNorm {
         Self { mean: vec![0.0; dim], var: vec![1.0; dim], count: 1e-4, clip, asinh_scale: Vec::new() }
     }
 
+    /// The same statistics with more dimensions appended, one `(mean, variance, compression
+    /// scale)` each (the scale in observation units, 0 for none; the statistics are of the
+    /// compressed values). The count is kept.
+    pub fn with_extra_dims(&self, extra: &[(f64, f64, f32)]) -> Self {
+        let mut out = self.clone();
+        if out.asinh_scale.is_empty() && extra.iter().any(|e| e.2 != 0.0) {
+            out.asinh_scale = vec![0.0; self.dim()];
+        }
+        for &(m, v, s) in extra {
+            out.mean.push(m);
+            out.var.push(v);
+            if !out.asinh_scale.is_empty() {
+                out.asinh_scale.push(s);
+            }
+        }
+        out
+    }
+
     /// The compression scale of dimension `j` (0: none).
     #[inline]
     fn scale(&self, j: usize) -> f32 {
@@ -121,6 +139,25 @@ pub fn normalise_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn extra_dims_are_appended_with_their_statistics_and_scales() {
+        let mut n = RunningNorm::new(2, 10.0);
+        n.update(&[1.0, 2.0, 3.0, 5.0], 2);
+        let w = n.with_extra_dims(&[(0.5, 4.0, 2.0), (0.0, 1.0, 0.0)]);
+        assert_eq!(w.mean[..2], n.mean[..]);
+        assert_eq!(w.var[..2], n.var[..]);
+        assert_eq!(&w.mean[2..], &[0.5, 0.0]);
+        assert_eq!(&w.var[2..], &[4.0, 1.0]);
+        assert_eq!(w.asinh_scale, vec![0.0, 0.0, 2.0, 0.0]);
+        assert_eq!(w.count, n.count);
+        let (mut a, mut b) = ([0f32; 2], [0f32; 4]);
+        n.normalise(&[2.0, 4.0], &mut a, 1);
+        w.normalise(&[2.0, 4.0, 0.5, 1.0], &mut b, 1);
+        assert_eq!(a[..], b[..2]);
+        assert!((b[2] - (2.0 * 0.25f32.asinh() - 0.5) / 2.0).abs() < 1e-6, "{}", b[2]);
+        assert!((b[3] - 1.0).abs() < 1e-6, "{}", b[3]);
+    }
 
     #[test]
     fn batched_update_matches_direct_statistics() {

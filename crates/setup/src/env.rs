@@ -15,9 +15,8 @@ pub fn build_env(cfg: &Config) -> Result<Box<dyn ppo::VecEnv>, SetupError> {
         "quadrotor" => {
             let mut task_cfg = cfg.task.clone();
             task_cfg.seed ^= cfg.ppo.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-            let limits = pmm::Limits::from_config(&cfg.pmm);
-            limits.validate().map_err(SetupError::Pmm)?;
-            Ok(Box::new(task::QuadEnv::new(cfg.ppo.num_envs, &task_cfg, &cfg.sim, limits).map_err(SetupError::Task)?))
+            pmm::Limits::from_config(&cfg.pmm).validate().map_err(SetupError::Pmm)?;
+            Ok(Box::new(task::QuadEnv::new(cfg.ppo.num_envs, &task_cfg, &cfg.sim, &cfg.pmm).map_err(SetupError::Task)?))
         }
         other => Err(SetupError::UnknownEnv(other.to_string())),
     }

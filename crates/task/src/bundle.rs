@@ -7,8 +7,14 @@
 //! [`PolicyBundle::load`] is the one loader every consumer (`fly`, `eval`, `imitate`, `act`,
 //! `export`, the benchmarks) uses; a file whose observation does not match this build's, or that has
 //! no spec, is refused with both descriptions, never flown with a guessed meaning.
+//!
+//! One older layout is read on purpose: a policy of the paper's 23 values (the observation without
+//! the next waypoint, [`crate::obs::OBS_DIM_SINGLE_GOAL`]) is loaded as a network of this build's
+//! width whose weights on the next-waypoint values are zero ([`PolicyBundle::load`]). It flies
+//! exactly as it was trained (it ignores the values it never saw), and it can be fine-tuned on
+//! waypoint sequences from there.
 
-use crate::obs::{ObsFrame, OBS_DIM, OBS_LAYOUT};
+use crate::obs::{ObsFrame, OBS_DIM, OBS_DIM_SINGLE_GOAL, OBS_LAYOUT};
 use crate::{ActionMap, ACT_DIM};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -194,16 +200,61 @@ pub struct PolicyBundle {
 
 impl PolicyBundle {
     /// Reads a policy file and checks its spec against this build: format and version, observation
-    /// width, frame and layout, action width, and the network's own widths.
+    /// width, frame and layout, action width, and the network's own widths. A policy of the
+    /// single-goal layout (the first [`OBS_DIM_SINGLE_GOAL`] values of this one) is widened to this
+    /// layout with zero weights on the new values ([`PolicyBundle::widened_from_single_goal`]).
     pub fn load(path: &Path) -> Result<Self, BundleError> {
         let net = |source| BundleError::Network { path: path.to_path_buf(), source };
         let reader = nn::io::TensorReader::open(path).map_err(net)?;
         let text = reader.meta(BUNDLE_KEY).map_err(|_| BundleError::MissingSpec { path: path.to_path_buf() })?;
         let policy = nn::GaussianPolicy::load(path).map_err(net)?;
         let spec = Self::parse_spec(path, &text)?;
-        let b = Self { policy, spec };
+        let mut b = Self { policy, spec };
+        if b.is_single_goal_layout() {
+            b = b.widened_from_single_goal();
+        }
         b.check(path)?;
         Ok(b)
+    }
+
+    /// Whether the spec and the network are those of the single-goal layout: the first
+    /// [`OBS_DIM_SINGLE_GOAL`] values of this build's, block for block, in the goal frame.
+    fn is_single_goal_layout(&self) -> bool {
+        let want = ObsSpec::current();
+        let o = &self.spec.observation;
+        let n = o.layout.len();
+        o.dim == OBS_DIM_SINGLE_GOAL
+            && self.policy.obs_dim() == OBS_DIM_SINGLE_GOAL
+            && o.frame == want.frame
+            && n < want.layout.len()
+            && o.layout[..] == want.layout[..n]
+            && want.layout[n].start == OBS_DIM_SINGLE_GOAL
+    }
+
+    /// A single-goal policy as one of this build's layout: zero weights on the next-waypoint
+    /// values, so that its actions do not depend on them (equal up to the rounding of the longer
+    /// first-layer sums). The normaliser of the next waypoint's offset starts with mean 0 and the
+    /// variance and compression of the position error (the same kind of value), that of the flag
+    /// with mean 0 and variance 1.
+    pub fn widened_from_single_goal(&self) -> Self {
+        let n = &self.policy.obs_norm;
+        let extra: Vec<(f64, f64, f32)> = (0..OBS_DIM - OBS_DIM_SINGLE_GOAL)
+            .map(|k| {
+                if k < 3 {
+                    (0.0, n.var[12 + k], n.asinh_scale.get(12 + k).copied().unwrap_or(0.0))
+                } else {
+                    (0.0, 1.0, 0.0)
+                }
+            })
+            .collect();
+        let policy = nn::GaussianPolicy {
+            actor: self.policy.actor.with_extra_inputs(OBS_DIM - OBS_DIM_SINGLE_GOAL),
+            log_std: self.policy.log_std.clone(),
+            obs_norm: n.with_extra_dims(&extra),
+        };
+        let mut spec = self.spec.clone();
+        spec.observation = ObsSpec::current();
+        Self { policy, spec }
     }
 
     fn parse_spec(path: &Path, text: &str) -> Result<BundleSpec, BundleError> {
@@ -318,6 +369,45 @@ mod tests {
         wide.policy.obs_norm = nn::RunningNorm::new(OBS_DIM + 3, 10.0);
         wide.save(&p).unwrap();
         let e = PolicyBundle::load(&p).unwrap_err().to_string();
-        assert!(e.contains("network widths") && e.contains("26 → 4"), "{e}");
+        assert!(e.contains("network widths") && e.contains("30 → 4"), "{e}");
+    }
+
+    #[test]
+    fn a_single_goal_policy_loads_widened_and_flies_as_before() {
+        let b = bundle();
+        let n = OBS_DIM_SINGLE_GOAL;
+        let mut actor = nn::Mlp::new(&[n, 8, ACT_DIM], nn::Activation::Relu).unwrap();
+        for (i, p) in actor.params.iter_mut().enumerate() {
+            *p = ((i * 37 % 23) as f32 - 11.0) * 0.02;
+        }
+        let mut obs_norm = nn::RunningNorm::new(n, 10.0);
+        obs_norm.asinh_scale = (0..n).map(|j| if (12..15).contains(&j) { 2.0 } else { 0.0 }).collect();
+        obs_norm.var[13] = 9.0;
+        let mut spec = b.spec.clone();
+        spec.observation.dim = n;
+        spec.observation.layout.truncate(6);
+        let old = PolicyBundle { policy: nn::GaussianPolicy { actor, log_std: vec![-1.0; 4], obs_norm }, spec };
+        let p = tmp("single_goal");
+        old.save(&p).unwrap();
+        let w = PolicyBundle::load(&p).unwrap();
+        assert_eq!(w.spec.observation, ObsSpec::current());
+        assert_eq!(w.policy.obs_dim(), OBS_DIM);
+        assert_eq!(&w.policy.obs_norm.var[23..27], &[1.0, 9.0, 1.0, 1.0]);
+        assert_eq!(&w.policy.obs_norm.asinh_scale[23..27], &[2.0, 2.0, 2.0, 0.0]);
+        let x: Vec<f32> = (0..n).map(|j| (j as f32 * 0.37).sin() * 3.0).collect();
+        let mut xw = x.clone();
+        xw.extend([12.0, -4.0, 2.0, 1.0]);
+        let (mut a, mut c) = ([0f32; ACT_DIM], [0f32; ACT_DIM]);
+        old.policy.act_deterministic(&x, &mut a);
+        w.policy.act_deterministic(&xw, &mut c);
+        for (u, v) in a.iter().zip(&c) {
+            assert!((u - v).abs() < 1e-6, "{a:?} vs {c:?}");
+        }
+        // A 23-value file of another layout is still refused.
+        let mut other = old.clone();
+        other.spec.observation.layout[2].name = "pos_world".into();
+        other.save(&p).unwrap();
+        let e = PolicyBundle::load(&p).unwrap_err().to_string();
+        assert!(e.contains("observation layout") && e.contains("pos_world"), "{e}");
     }
 }

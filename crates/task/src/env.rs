@@ -25,23 +25,24 @@ struct Slot {
     /// checkpoint is loaded, which gives the same segment bit for bit).
     start_pos_world: [f64; 3],
     start_vel_world: [f64; 3],
-    #[serde(skip, default = "default_segment")]
-    reference: pmm::Segment3,
+    #[serde(skip)]
+    reference: Reference,
     /// Control steps taken in this episode.
     steps: u32,
     prev_action: [f64; 4],
     /// Curriculum stage the episode started in.
     stage: usize,
-    /// The current goal minus `task.goal_world` (non-zero after a goal switch) [m, world].
+    /// A sequence episode's waypoints as offsets from `task.goal_world` [m, world], the last being
+    /// the goal (all zeros); empty for a single goal.
     #[serde(default)]
-    goal_offset_world: [f64; 3],
+    waypoints: Vec<[f64; 3]>,
+    /// Index of the current goal in `waypoints` (0 for a single goal).
+    #[serde(default)]
+    index: usize,
     /// Control step at which the current PMM reference starts (its start state is
     /// `start_pos_world`/`start_vel_world`: the episode's start, or the state at the last switch).
     #[serde(default)]
     ref_start_step: u32,
-    /// Goal switches left in this episode.
-    #[serde(default)]
-    switches_left: u32,
     /// This episode's goal heading minus `task.goal_yaw_rad` (drawn from
     /// `task.start.goal_heading_range_rad`; 0 when that is 0) [rad].
     #[serde(default)]
@@ -50,8 +51,35 @@ struct Slot {
     ep_return: f64,
 }
 
-fn default_segment() -> pmm::Segment3 {
-    pmm::Segment3::default()
+/// The PMM reference of an episode, in the goal frame relative to `task.goal_world`: one segment
+/// to the goal at rest, or (in a sequence) a trajectory through the remaining waypoints.
+#[derive(Debug, Clone)]
+enum Reference {
+    Segment(pmm::Segment3),
+    Trajectory(pmm::Trajectory),
+}
+
+impl Default for Reference {
+    fn default() -> Self {
+        Reference::Segment(pmm::Segment3::default())
+    }
+}
+
+impl Reference {
+    fn sample(&self, t_s: f64) -> pmm::Sample {
+        match self {
+            Reference::Segment(s) => s.sample(t_s),
+            Reference::Trajectory(t) => t.sample(t_s),
+        }
+    }
+
+    #[cfg(test)]
+    fn duration_s(&self) -> f64 {
+        match self {
+            Reference::Segment(s) => s.duration_s(),
+            Reference::Trajectory(t) => t.total_time_s(),
+        }
+    }
 }
 
 /// What one slot's step reports to the sequential part.
@@ -60,6 +88,8 @@ struct Outcome {
     terms: [f64; 9],
     done: bool,
     terminated: bool,
+    /// The episode was a waypoint sequence.
+    sequence: bool,
     final_error_m: f64,
     ep_return: f64,
     ep_steps: u32,
@@ -75,6 +105,8 @@ struct Accum {
     terminated: u64,
     final_err_sq: f64,
     final_within_1m: u64,
+    #[serde(default)]
+    sequences: u64,
 }
 
 /// The state saved into checkpoints.
@@ -93,6 +125,7 @@ pub struct QuadEnv {
     sim_cfg: sim::SimConfig,
     nominal: VehicleParams,
     limits: pmm::Limits,
+    pmm_cfg: pmm::PmmConfig,
     action_map: ActionMap,
     max_steps: u32,
     /// The vehicles, contiguous so that chunks of `sim::batch::LANES` are stepped together.
@@ -122,10 +155,13 @@ impl QuadEnv {
         num_envs: usize,
         cfg: &TaskConfig,
         sim_cfg: &sim::SimConfig,
-        limits: pmm::Limits,
+        pmm_cfg: &pmm::PmmConfig,
     ) -> Result<Self, TaskError> {
         cfg.validate()?;
         sim_cfg.validate()?;
+        pmm_cfg.validate()?;
+        let limits = pmm::Limits::from_config(pmm_cfg);
+        limits.validate()?;
         if num_envs == 0 {
             return Err(TaskError::Invalid { field: "ppo.num_envs", reason: "must be ≥ 1".into() });
         }
@@ -138,13 +174,13 @@ impl QuadEnv {
                 rng: Pcg64Mcg::seed_from_u64(slot_seed(cfg.seed, i)),
                 start_pos_world: cfg.goal_world,
                 start_vel_world: [0.0; 3],
-                reference: pmm::Segment3::default(),
+                reference: Reference::default(),
                 steps: 0,
                 prev_action: [0.0; 4],
                 stage: 0,
-                goal_offset_world: [0.0; 3],
+                waypoints: Vec::new(),
+                index: 0,
                 ref_start_step: 0,
-                switches_left: 0,
                 goal_yaw_offset_rad: 0.0,
                 ep_return: 0.0,
             })
@@ -154,6 +190,7 @@ impl QuadEnv {
             sim_cfg: sim_cfg.clone(),
             nominal,
             limits,
+            pmm_cfg: pmm_cfg.clone(),
             action_map,
             max_steps,
             quads: vec![quad; num_envs],
@@ -192,6 +229,7 @@ struct Shared<'a> {
     sim_cfg: &'a sim::SimConfig,
     nominal: &'a VehicleParams,
     limits: &'a pmm::Limits,
+    pmm_cfg: &'a pmm::PmmConfig,
     action_map: &'a ActionMap,
     max_steps: u32,
     stage: usize,
@@ -230,76 +268,113 @@ impl Slot {
         } else {
             state.quat_body_to_world = quat_from_yaw(yaw);
         }
+        // A sequence: drawn only when sequences are on, so that runs without them keep their random
+        // streams. Its waypoints are drawn back from the goal, each uniform in ±range per axis
+        // around the next; the start keeps its offset from the first waypoint (the curriculum's
+        // distance to the first goal).
+        self.waypoints.clear();
+        self.index = 0;
+        let ws = &cfg.waypoints;
+        if ws.share > 0.0 && self.rng.random_range(0.0..1.0) < ws.share {
+            let n = self.rng.random_range(2..=ws.count_max) as usize;
+            let mut w = vec![[0.0; 3]; n];
+            for i in (0..n - 1).rev() {
+                for k in 0..3 {
+                    w[i][k] = w[i + 1][k] + if r > 0.0 { self.rng.random_range(-r..=r) } else { 0.0 };
+                }
+            }
+            for k in 0..3 {
+                p[k] += w[0][k];
+            }
+            state.pos_world = p;
+            self.waypoints = w;
+        }
         state.vel_world = v;
         quad.reset(state, params);
         self.start_pos_world = p;
         self.start_vel_world = v;
-        self.goal_offset_world = [0.0; 3];
         self.ref_start_step = 0;
-        // Drawn only when switching is on, so that runs without it keep their random streams.
-        let gs = &cfg.goal_switch;
-        self.switches_left =
-            if gs.share > 0.0 && self.rng.random_range(0.0..1.0) < gs.share { gs.max_switches } else { 0 };
         // Likewise drawn only when the range is > 0.
         let gh = cfg.start.goal_heading_range_rad;
         self.goal_yaw_offset_rad = if gh > 0.0 { self.rng.random_range(-gh..=gh) } else { 0.0 };
-        self.replan(sh.limits, cfg);
+        self.replan(sh.limits, sh.pmm_cfg, cfg);
         self.steps = 0;
         self.prev_action = [0.0; 4];
         self.stage = sh.stage;
         self.ep_return = 0.0;
     }
 
-    /// Plans the PMM reference from the start state to the current goal at rest, in the goal frame
-    /// (relative to the goal, turned by its heading: docs/TASK.md, "The goal frame"), so that the
-    /// reward, like the observation, is the same for every goal heading.
-    fn replan(&mut self, limits: &pmm::Limits, cfg: &TaskConfig) {
-        let goal = self.goal(cfg);
+    /// Plans the PMM reference from the start state (the episode's, or the state at the last
+    /// switch) through the remaining waypoints to the goal at rest, in the goal frame (relative to
+    /// `task.goal_world`, turned by the goal heading: docs/TASK.md, "The goal frame"), so that the
+    /// reward, like the observation, is the same for every goal heading. One goal left: the
+    /// allocation-free `pmm::state_to_state`; more: `pmm::plan`, which optimises the velocities at
+    /// the waypoints.
+    fn replan(&mut self, limits: &pmm::Limits, pmm_cfg: &pmm::PmmConfig, cfg: &TaskConfig) {
         let yaw = self.goal_yaw_rad(cfg);
-        let rel = [0, 1, 2].map(|k| self.start_pos_world[k] - goal[k]);
+        let rel = [0, 1, 2].map(|k| self.start_pos_world[k] - cfg.goal_world[k]);
         let p0 = crate::obs::turn_to_goal(rel, yaw);
         let v0 = crate::obs::turn_to_goal(self.start_vel_world, yaw);
-        // The reference problem is always feasible for validated limits; should the planner still
-        // fail, the reference degenerates to the goal at rest (documented), never a panic.
-        self.reference = pmm::state_to_state(p0, v0, [0.0; 3], limits)
-            .or_else(|_| pmm::state_to_state([0.0; 3], [0.0; 3], [0.0; 3], limits))
-            .unwrap_or_default();
+        let remaining = self.waypoints.len().saturating_sub(self.index);
+        if remaining > 1 {
+            let mut pts = Vec::with_capacity(remaining + 1);
+            pts.push(p0);
+            pts.extend(self.waypoints[self.index..].iter().map(|w| crate::obs::turn_to_goal(*w, yaw)));
+            if let Ok(t) = pmm::plan(&pts, v0, [0.0; 3], limits, pmm_cfg) {
+                self.reference = Reference::Trajectory(t);
+                return;
+            }
+        }
+        // The current goal at rest (the goal itself for a single goal: its offset is 0). The problem
+        // is always feasible for validated limits; should the planner still fail (or, in a
+        // sequence, refuse a start faster than its per-axis speed limit), the reference degenerates
+        // to the goal at rest (documented), never a panic.
+        let g = crate::obs::turn_to_goal(self.waypoints.get(self.index).copied().unwrap_or([0.0; 3]), yaw);
+        self.reference = Reference::Segment(
+            pmm::state_to_state(p0, v0, g, limits)
+                .or_else(|_| pmm::state_to_state(g, [0.0; 3], g, limits))
+                .unwrap_or_default(),
+        );
     }
 
     /// The reference at `t_s` along it [s], in the world frame: (position [m], velocity [m/s]).
     fn reference_world(&self, cfg: &TaskConfig, t_s: f64) -> ([f64; 3], [f64; 3]) {
         let r = self.reference.sample(t_s);
         let yaw = self.goal_yaw_rad(cfg);
-        let goal = self.goal(cfg);
         let p = crate::obs::turn_to_world(r.p, yaw);
-        (std::array::from_fn(|k| goal[k] + p[k]), crate::obs::turn_to_world(r.v, yaw))
+        (std::array::from_fn(|k| cfg.goal_world[k] + p[k]), crate::obs::turn_to_world(r.v, yaw))
     }
 
     /// The current goal [m, world].
     fn goal(&self, cfg: &TaskConfig) -> [f64; 3] {
-        let o = self.goal_offset_world;
+        let o = self.waypoints.get(self.index).copied().unwrap_or([0.0; 3]);
         [cfg.goal_world[0] + o[0], cfg.goal_world[1] + o[1], cfg.goal_world[2] + o[2]]
     }
 
-    /// This episode's goal heading [rad].
+    /// The waypoint after the current goal [m, world], if any.
+    fn next_goal(&self, cfg: &TaskConfig) -> Option<[f64; 3]> {
+        self.waypoints.get(self.index + 1).map(|o| std::array::from_fn(|k| cfg.goal_world[k] + o[k]))
+    }
+
+    /// Length of the polyline through the waypoints after the current goal [m].
+    fn path_after_goal_m(&self) -> f64 {
+        let w = &self.waypoints;
+        (self.index + 1..w.len()).map(|i| norm3([0, 1, 2].map(|k| w[i][k] - w[i - 1][k]))).sum()
+    }
+
+    /// This episode's goal heading [rad] (a sequence's final goal's, for every waypoint).
     fn goal_yaw_rad(&self, cfg: &TaskConfig) -> f64 {
         cfg.goal_yaw_rad + self.goal_yaw_offset_rad
     }
 
-    /// Moves the goal on: a new goal uniform in ±`range_m` per axis around the current one, and a
-    /// new PMM reference from the present state to it, timed from this step.
+    /// Moves on to the next waypoint, with a new PMM reference from the present state through the
+    /// remaining ones, timed from this step.
     fn switch_goal(&mut self, quad: &Quadrotor, sh: &Shared) {
-        let r = sh.range_m;
-        if r > 0.0 {
-            for k in 0..3 {
-                self.goal_offset_world[k] += self.rng.random_range(-r..=r);
-            }
-        }
+        self.index += 1;
         self.start_pos_world = quad.state.pos_world;
         self.start_vel_world = quad.state.vel_world;
         self.ref_start_step = self.steps;
-        self.switches_left -= 1;
-        self.replan(sh.limits, sh.cfg);
+        self.replan(sh.limits, sh.pmm_cfg, sh.cfg);
     }
 
     fn observe(&self, quad: &Quadrotor, cfg: &TaskConfig, out: &mut [f32]) {
@@ -311,6 +386,7 @@ impl Slot {
                 pos_world: s.pos_world,
                 goal_world: self.goal(cfg),
                 goal_yaw_rad: self.goal_yaw_rad(cfg),
+                next_world: self.next_goal(cfg),
                 omega_body: s.omega_body,
                 prev_action: self.prev_action,
             },
@@ -371,6 +447,7 @@ impl Slot {
                     yaw_rad: s.heading_rad(),
                     goal_world: goal,
                     goal_yaw_rad: self.goal_yaw_rad(cfg),
+                    path_after_goal_m: self.path_after_goal_m(),
                     action,
                     prev_action: self.prev_action,
                     pmm_pos_world: ref_pos_world,
@@ -392,7 +469,8 @@ impl Slot {
         self.prev_action = action;
         let truncated = !terminated && self.steps >= sh.max_steps;
         let done = terminated || truncated;
-        let mut out = Outcome { terms, done, terminated, ..Default::default() };
+        let sequence = !self.waypoints.is_empty();
+        let mut out = Outcome { terms, done, terminated, sequence, ..Default::default() };
         if done {
             self.observe(quad, cfg, final_obs);
             out.final_error_m = if finite { norm3(rel) } else { f64::INFINITY };
@@ -400,7 +478,7 @@ impl Slot {
             out.ep_steps = self.steps;
             out.stage = self.stage;
             self.reset(quad, sh);
-        } else if self.switches_left > 0 && norm3(rel) < cfg.goal_switch.radius_m {
+        } else if self.index + 1 < self.waypoints.len() && norm3(rel) < cfg.waypoints.radius_m {
             self.switch_goal(quad, sh);
         }
         self.observe(quad, cfg, obs);
@@ -417,6 +495,7 @@ macro_rules! shared {
             sim_cfg: &$env.sim_cfg,
             nominal: &$env.nominal,
             limits: &$env.limits,
+            pmm_cfg: &$env.pmm_cfg,
             action_map: &$env.action_map,
             max_steps: $env.max_steps,
             stage: $env.curriculum.stage,
@@ -505,10 +584,16 @@ impl VecEnv for QuadEnv {
             if oc.done {
                 self.accum.episodes += 1;
                 self.accum.terminated += oc.terminated as u64;
-                let e = if oc.final_error_m.is_finite() { oc.final_error_m } else { 1e3 };
-                self.accum.final_err_sq += e * e;
-                self.accum.final_within_1m += (e < 1.0) as u64;
-                self.curriculum.record(oc.stage, oc.final_error_m, self.total_steps);
+                if oc.sequence {
+                    // Sequences are not part of the curriculum, which grows the distance to the
+                    // first goal from single-goal episodes (docs/TASK.md, "Waypoint sequences").
+                    self.accum.sequences += 1;
+                } else {
+                    let e = if oc.final_error_m.is_finite() { oc.final_error_m } else { 1e3 };
+                    self.accum.final_err_sq += e * e;
+                    self.accum.final_within_1m += (e < 1.0) as u64;
+                    self.curriculum.record(oc.stage, oc.final_error_m, self.total_steps);
+                }
             }
         }
     }
@@ -524,8 +609,11 @@ impl VecEnv for QuadEnv {
         m.push(("curriculum_rmse_m".into(), self.curriculum.rmse_m()));
         m.push(("episodes_ended".into(), a.episodes as f64));
         m.push(("terminated_frac".into(), per_ep(a.terminated as f64)));
-        m.push(("final_err_rmse_m".into(), per_ep(a.final_err_sq).sqrt()));
-        m.push(("final_within_1m_frac".into(), per_ep(a.final_within_1m as f64)));
+        let single = a.episodes - a.sequences;
+        let per_single = |x: f64| if single > 0 { x / single as f64 } else { f64::NAN };
+        m.push(("final_err_rmse_m".into(), per_single(a.final_err_sq).sqrt()));
+        m.push(("final_within_1m_frac".into(), per_single(a.final_within_1m as f64)));
+
         m
     }
 
@@ -556,7 +644,7 @@ impl VecEnv for QuadEnv {
         self.slots = saved.slots;
         let limits = self.limits;
         for s in &mut self.slots {
-            s.replan(&limits, &self.cfg);
+            s.replan(&limits, &self.pmm_cfg, &self.cfg);
         }
         self.curriculum = saved.curriculum;
         self.total_steps = saved.total_steps;
@@ -572,7 +660,7 @@ mod tests {
     fn env(n: usize, seed: u64) -> QuadEnv {
         let cfg = TaskConfig { seed, ..Default::default() };
         let sim_cfg = sim::SimConfig::default();
-        QuadEnv::new(n, &cfg, &sim_cfg, pmm::Limits::from_config(&pmm::PmmConfig::default())).unwrap()
+        QuadEnv::new(n, &cfg, &sim_cfg, &pmm::PmmConfig::default()).unwrap()
     }
 
     /// Deterministic pseudo-random actions, including extreme and NaN values.
@@ -617,7 +705,7 @@ mod tests {
         cfg.start.goal_heading_range_rad = std::f64::consts::PI;
         cfg.start.moving_share = 0.5;
         cfg.start.speed_max_mps = 3.0;
-        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let lim = &pmm::PmmConfig::default();
         let mut e = QuadEnv::new(16, &cfg, &sim::SimConfig::default(), lim).unwrap();
         let mut obs = vec![0f32; 16 * OBS_DIM];
         e.curriculum.stage = 3; // ±20 m starts
@@ -650,7 +738,7 @@ mod tests {
     #[test]
     fn a_turned_task_gives_the_same_observations_and_rewards() {
         let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
-        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let lim = &pmm::PmmConfig::default();
         let cfg = TaskConfig { seed: 8, ..Default::default() };
         let mut a = QuadEnv::new(4, &cfg, &sim_cfg, lim).unwrap();
         let mut b = QuadEnv::new(4, &cfg, &sim_cfg, lim).unwrap();
@@ -669,7 +757,7 @@ mod tests {
             st.pos_world = slot.start_pos_world;
             st.quat_body_to_world = crate::obs::quat_from_yaw(st.heading_rad() + alpha);
             quad.reset(st, quad.params);
-            slot.replan(&lim, &b.cfg);
+            slot.replan(&b.limits, lim, &b.cfg);
         }
         let (mut oa, mut ob) = (StepBuffers::new(4, OBS_DIM), StepBuffers::new(4, OBS_DIM));
         for k in 0..120 {
@@ -729,7 +817,7 @@ mod tests {
         // Nominal vehicles: with randomised mass a hover command is not a hover (the controller
         // converts the mass-normalised thrust with the nominal mass).
         let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
-        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let lim = &pmm::PmmConfig::default();
         let mut e = QuadEnv::new(4, &TaskConfig { seed: 2, ..Default::default() }, &sim_cfg, lim).unwrap();
         let mut obs = vec![0f32; 4 * OBS_DIM];
         e.reset_all(&mut obs);
@@ -791,61 +879,90 @@ mod tests {
     }
 
     #[test]
-    fn goal_switch_moves_the_goal_and_replans_from_the_present_state() {
-        // Every episode switches once, as soon as the vehicle is within 3 m of the goal: with ±1 m
-        // starts that is the first step.
+    fn sequences_switch_within_the_radius_observe_the_next_waypoint_and_replan_through_the_rest() {
+        // Every episode is a sequence of 3 waypoints 1 m apart per axis at most (stage 0) and
+        // switches within 3 m: with ±1 m starts, the first step switches.
         let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
-        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let lim = &pmm::PmmConfig::default();
         let mut cfg = TaskConfig { seed: 6, ..Default::default() };
-        cfg.goal_switch = crate::GoalSwitchConfig { share: 1.0, radius_m: 3.0, max_switches: 1 };
-        let mut e = QuadEnv::new(6, &cfg, &sim_cfg, lim).unwrap();
-        let mut obs = vec![0f32; 6 * OBS_DIM];
+        cfg.waypoints = crate::WaypointsConfig { share: 1.0, count_max: 3, radius_m: 3.0 };
+        let n = 12;
+        let mut e = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
+        let mut obs = vec![0f32; n * OBS_DIM];
         e.reset_all(&mut obs);
-        assert!(e.slots.iter().all(|s| s.switches_left == 1 && s.goal_offset_world == [0.0; 3]));
-        let mut out = StepBuffers::new(6, OBS_DIM);
-        e.step(&[0f32; 6 * ACT_DIM], &mut out);
+        let mut lengths = std::collections::BTreeSet::new();
+        for (i, s) in e.slots.iter().enumerate() {
+            lengths.insert(s.waypoints.len());
+            assert!((2..=3).contains(&s.waypoints.len()) && s.index == 0);
+            assert_eq!(*s.waypoints.last().unwrap(), [0.0; 3]);
+            // The start is within ±1 m of the first waypoint; the observation shows the next one.
+            let o = &obs[i * OBS_DIM..(i + 1) * OBS_DIM];
+            for k in 0..3 {
+                assert!((s.start_pos_world[k] - s.waypoints[0][k]).abs() <= 1.0);
+                let want = (s.waypoints[1][k] - s.waypoints[0][k]) as f32;
+                assert!((o[23 + k] - want).abs() < 1e-6, "slot {i}: {:?}", &o[23..27]);
+            }
+            assert_eq!(o[26], 1.0);
+            // The reference runs through every waypoint to the goal at rest.
+            assert!(matches!(s.reference, Reference::Trajectory(_)));
+            let end = s.reference_world(&e.cfg, 1e3);
+            assert!(end.0.iter().chain(&end.1).all(|x| x.abs() < 1e-6), "{end:?}");
+        }
+        assert_eq!(lengths.len(), 2, "both lengths drawn: {lengths:?}");
+        let mut out = StepBuffers::new(n, OBS_DIM);
+        e.step(&[0f32; 12 * ACT_DIM], &mut out);
         for (i, (s, q)) in e.slots.iter().zip(&e.quads).enumerate() {
-            assert_eq!(s.switches_left, 0, "slot {i} did not switch");
-            assert!(s.goal_offset_world.iter().any(|o| *o != 0.0));
-            assert!(s.goal_offset_world.iter().all(|o| o.abs() <= 1.0));
+            assert_eq!(s.index, 1, "slot {i} did not switch");
             assert_eq!(s.ref_start_step, 1);
-            // The new reference starts at the present state and ends at the new goal at rest.
+            // The new reference starts at the present state and ends at the goal at rest.
             let (p0, v0) = s.reference_world(&e.cfg, 0.0);
-            let goal = s.goal(&e.cfg);
             for k in 0..3 {
                 assert!((p0[k] - q.state.pos_world[k]).abs() < 1e-9);
                 assert!((v0[k] - q.state.vel_world[k]).abs() < 1e-9);
-                assert!((s.reference_world(&e.cfg, 1e3).0[k] - goal[k]).abs() < 1e-6);
+                assert!(s.reference_world(&e.cfg, 1e3).0[k].abs() < 1e-6);
             }
-            // The observation is relative to the new goal.
+            // The observation is relative to the new goal, with the next waypoint if there is one.
+            let o = &out.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
+            let goal = s.goal(&e.cfg);
             for k in 0..3 {
-                let want = (q.state.pos_world[k] - goal[k]) as f32;
-                assert!((out.obs[i * OBS_DIM + 12 + k] - want).abs() < 1e-5);
+                assert!((o[12 + k] - (q.state.pos_world[k] - goal[k]) as f32).abs() < 1e-5);
+            }
+            if s.waypoints.len() == 2 {
+                assert_eq!(&o[23..27], &[0.0; 4]);
+                assert_eq!(s.path_after_goal_m(), 0.0);
+            } else {
+                assert_eq!(o[26], 1.0);
+                assert!(s.path_after_goal_m() > 0.0);
             }
         }
-        // No second switch, and switching is off by default (no extra random draw either).
-        e.step(&[0f32; 6 * ACT_DIM], &mut out);
-        assert!(e.slots.iter().all(|s| s.ref_start_step == 1));
-        let mut plain = env(6, 6);
-        plain.reset_all(&mut obs);
-        assert!(plain.slots.iter().all(|s| s.switches_left == 0));
-        // A checkpoint carries the switched goal.
+        // A checkpoint carries the sequence and the place in it.
         let saved = e.save_state();
-        let mut b = QuadEnv::new(6, &cfg, &sim_cfg, lim).unwrap();
+        let mut b = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
         b.load_state(&saved).unwrap();
         for (x, y) in e.slots.iter().zip(&b.slots) {
-            assert_eq!(x.goal_offset_world, y.goal_offset_world);
+            assert_eq!((&x.waypoints, x.index), (&y.waypoints, y.index));
             assert_eq!(x.reference.sample(0.3).p, y.reference.sample(0.3).p);
         }
-        let mut bad = cfg.clone();
-        bad.goal_switch.share = 1.5;
-        assert!(QuadEnv::new(2, &bad, &sim_cfg, lim).err().unwrap().to_string().contains("goal_switch.share"));
+        // Sequences are off by default, with no extra random draw: single goals observe zeros.
+        let mut plain = env(6, 6);
+        plain.reset_all(&mut obs);
+        assert!(plain.slots.iter().all(|s| s.waypoints.is_empty()));
+        assert!(obs[..6 * OBS_DIM].chunks(OBS_DIM).all(|o| o[23..27] == [0.0; 4]));
+        for (field, set) in [
+            ("task.waypoints.share", (|c: &mut TaskConfig| c.waypoints.share = 1.5) as fn(&mut TaskConfig)),
+            ("task.waypoints.count_max", |c| c.waypoints.count_max = 1),
+            ("task.waypoints.radius_m", |c| c.waypoints.radius_m = f64::NAN),
+        ] {
+            let mut bad = cfg.clone();
+            set(&mut bad);
+            assert!(QuadEnv::new(2, &bad, &sim_cfg, lim).err().unwrap().to_string().contains(field), "{field}");
+        }
     }
 
     #[test]
     fn goal_heading_range_draws_a_heading_per_episode_that_observation_and_reward_use() {
         let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
-        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let lim = &pmm::PmmConfig::default();
         let mut cfg = TaskConfig { seed: 3, ..Default::default() };
         cfg.start.goal_heading_range_rad = 1.0;
         let mut e = QuadEnv::new(32, &cfg, &sim_cfg, lim).unwrap();
@@ -894,7 +1011,7 @@ mod tests {
     #[test]
     fn invalid_config_is_rejected_naming_the_field() {
         let sim_cfg = sim::SimConfig::default();
-        let lim = pmm::Limits::from_config(&pmm::PmmConfig::default());
+        let lim = &pmm::PmmConfig::default();
         let cfg = TaskConfig { bounds_half_extent_m: 10.0, ..Default::default() };
         let e = QuadEnv::new(2, &cfg, &sim_cfg, lim).err().unwrap();
         assert!(e.to_string().contains("bounds_half_extent_m"), "{e}");

@@ -108,23 +108,24 @@ pub fn draw_start_velocity<R: rand::Rng + ?Sized>(rng: &mut R, moving_share: f64
     [speed * r * phi.cos(), speed * r * phi.sin(), speed * z]
 }
 
-/// Goal switches in mid-episode (the `[task.goal_switch]` table), so that flying on from a goal
-/// at speed (a waypoint sequence) is practised. Off by default (the paper trains single goals).
+/// Waypoint sequences (the `[task.waypoints]` table): episodes that fly through several waypoints
+/// to a hover at the last, so that flying on through a waypoint at speed is practised. Off by
+/// default (the paper trains single goals). See docs/TASK.md, "Waypoint sequences".
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct GoalSwitchConfig {
-    /// Share of episodes in which the goal moves on [0, 1]; 0 = off.
+pub struct WaypointsConfig {
+    /// Share of episodes flown through a sequence [0, 1]; 0 = single goals only.
     pub share: f64,
-    /// The goal moves on when the vehicle comes within this distance of it [m] (the same rule as
-    /// `eval.waypoint_switch_radius_m`, default 1 m).
+    /// A sequence has 2 to this many waypoints, uniformly, the last being the goal [count].
+    pub count_max: u32,
+    /// The goal moves on to the next waypoint when the vehicle comes within this distance of it
+    /// [m] (the rule of `eval.waypoint_switch_radius_m`, and the same value).
     pub radius_m: f64,
-    /// At most this many switches per episode [count].
-    pub max_switches: u32,
 }
 
-impl Default for GoalSwitchConfig {
+impl Default for WaypointsConfig {
     fn default() -> Self {
-        Self { share: 0.0, radius_m: 1.0, max_switches: 1 }
+        Self { share: 0.0, count_max: 3, radius_m: 1.0 }
     }
 }
 
@@ -153,8 +154,8 @@ pub struct TaskConfig {
     pub reward: RewardConfig,
     /// Start-distance curriculum.
     pub curriculum: CurriculumConfig,
-    /// Goal switches in mid-episode.
-    pub goal_switch: GoalSwitchConfig,
+    /// Waypoint sequences.
+    pub waypoints: WaypointsConfig,
 }
 
 impl Default for TaskConfig {
@@ -170,7 +171,7 @@ impl Default for TaskConfig {
             action: ActionConfig::default(),
             reward: RewardConfig::default(),
             curriculum: CurriculumConfig::default(),
-            goal_switch: GoalSwitchConfig::default(),
+            waypoints: WaypointsConfig::default(),
         }
     }
 }
@@ -216,17 +217,23 @@ impl TaskConfig {
                 reason: format!("must be in [0, 1], got {}", s.moving_share),
             });
         }
-        let g = &self.goal_switch;
-        if !(0.0..=1.0).contains(&g.share) {
+        let w = &self.waypoints;
+        if !(0.0..=1.0).contains(&w.share) {
             return Err(Invalid {
-                field: "task.goal_switch.share",
-                reason: format!("must be in [0, 1], got {}", g.share),
+                field: "task.waypoints.share",
+                reason: format!("must be in [0, 1], got {}", w.share),
             });
         }
-        if !(g.radius_m.is_finite() && g.radius_m > 0.0) {
+        if w.count_max < 2 {
             return Err(Invalid {
-                field: "task.goal_switch.radius_m",
-                reason: format!("must be > 0, got {}", g.radius_m),
+                field: "task.waypoints.count_max",
+                reason: format!("must be ≥ 2 (a sequence has a waypoint and the goal), got {}", w.count_max),
+            });
+        }
+        if !(w.radius_m.is_finite() && w.radius_m > 0.0) {
+            return Err(Invalid {
+                field: "task.waypoints.radius_m",
+                reason: format!("must be > 0, got {}", w.radius_m),
             });
         }
         if s.tilt_range_rad >= std::f64::consts::FRAC_PI_2 {

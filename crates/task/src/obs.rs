@@ -1,4 +1,5 @@
-//! The 23-value observation (paper section 3.3) in the goal's frame, its layout and frames.
+//! The 27-value observation in the goal's frame, its layout and frames: the paper's 23 values
+//! (section 3.3) and the waypoint after the current goal.
 //!
 //! The policy observes the world turned about z by the goal heading ψ_g (the *goal frame*):
 //! with `R_g = R_z(ψ_g)ᵀ`, velocity `R_g v`, attitude `R_g R` and position error
@@ -15,6 +16,13 @@
 //! | 15..18 | body rates `ω` | body, rad/s |
 //! | 18 | heading relative to the goal's, `wrap(ψ − ψ_goal)` to [−π, π] | rad |
 //! | 19..23 | previous action (thrust, ωx, ωy, ωz) as applied (sanitised, in [−1, 1]) | normalised |
+//! | 23..26 | the next waypoint relative to the current goal `R_g (p_next − p_goal)`; 0 when the goal is the last | goal frame, m |
+//! | 26 | 1 when a next waypoint exists, else 0 | — |
+//!
+//! A single goal is the special case with no next waypoint (values 23..27 all 0), so one network
+//! flies both tasks, and a network trained on the first 23 values reads this layout with zero
+//! weights on the last four ([`crate::bundle`]). In a waypoint sequence the goal frame is the
+//! final goal's heading throughout (waypoints have no heading of their own; docs/TASK.md).
 //!
 //! The heading ψ is the twist of the attitude about world z ([`heading_rad`]):
 //! `ψ = atan2(R[1][0] − R[0][1], R[0][0] + R[1][1]) = 2·atan2(q_z, q_w)`, defined at every attitude
@@ -29,36 +37,43 @@
 //! as they compute it.
 
 /// Number of observation values.
-pub const OBS_DIM: usize = 23;
+pub const OBS_DIM: usize = 27;
+/// Number of values of the paper's observation (the first blocks of [`OBS_LAYOUT`]), the layout of
+/// policies trained without the next waypoint.
+pub const OBS_DIM_SINGLE_GOAL: usize = 23;
 /// Number of action values.
 pub const ACT_DIM: usize = 4;
 
 /// (name, first index, length, frame and unit) of each block of the policy's observation, in order.
-pub const OBS_LAYOUT: [(&str, usize, usize, &str); 6] = [
+pub const OBS_LAYOUT: [(&str, usize, usize, &str); 8] = [
     ("vel_goal", 0, 3, "goal frame (world turned by the goal heading), m/s"),
     ("rot_body_to_goal", 3, 9, "rotation matrix body→goal frame, row-major"),
     ("pos_rel_goal_goal", 12, 3, "p − p_goal, goal frame, m"),
     ("omega_body", 15, 3, "body rates, body frame, rad/s"),
     ("heading_rel_goal", 18, 1, "wrap(heading − goal heading), heading = twist about world z, rad in [−π, π]"),
     ("prev_action", 19, 4, "previous action (thrust, ωx, ωy, ωz), normalised [−1, 1]"),
+    ("next_rel_goal_goal", 23, 3, "p_next − p_goal, goal frame, m (0 when the goal is the last)"),
+    ("has_next", 26, 1, "1 when a next waypoint exists, else 0"),
 ];
 
 /// (name, first index, length, frame and unit) of each block of the world-frame observation
 /// ([`observe_world`]): the input of the exported graph and of the `policy` crate, with the goal
 /// heading beside it.
-pub const OBS_WORLD_LAYOUT: [(&str, usize, usize, &str); 6] = [
+pub const OBS_WORLD_LAYOUT: [(&str, usize, usize, &str); 8] = [
     ("vel_world", 0, 3, "world frame, m/s"),
     ("rot_body_to_world", 3, 9, "rotation matrix body→world, row-major"),
     ("pos_rel_goal_world", 12, 3, "p − p_goal, world frame, m"),
     ("omega_body", 15, 3, "body rates, body frame, rad/s"),
     ("heading_world", 18, 1, "heading = twist about world z, atan2(R10 − R01, R00 + R11), rad in [−π, π]"),
     ("prev_action", 19, 4, "previous action (thrust, ωx, ωy, ωz), normalised [−1, 1]"),
+    ("next_rel_goal_world", 23, 3, "p_next − p_goal, world frame, m (0 when the goal is the last)"),
+    ("has_next", 26, 1, "1 when a next waypoint exists, else 0"),
 ];
 
 /// (x index, y index) of the values the goal-frame turn rotates by `R_z(ψ_g)ᵀ`
 /// (`x' = c x + s y`, `y' = c y − s x`): the velocity, the three columns of the attitude matrix
-/// (rows 0 and 1 of `R`) and the position error.
-pub const GOAL_TURN_PAIRS: [(usize, usize); 5] = [(0, 1), (3, 6), (4, 7), (5, 8), (12, 13)];
+/// (rows 0 and 1 of `R`), the position error and the next waypoint.
+pub const GOAL_TURN_PAIRS: [(usize, usize); 6] = [(0, 1), (3, 6), (4, 7), (5, 8), (12, 13), (23, 24)];
 
 /// A world-frame vector in the goal frame: `R_z(ψ_g)ᵀ v` (unchanged, bit for bit, at ψ_g = 0).
 pub fn turn_to_goal(v: [f64; 3], goal_yaw_rad: f64) -> [f64; 3] {
@@ -127,8 +142,10 @@ pub struct ObsInputs {
     pub pos_world: [f64; 3],
     /// Goal position [m, world frame].
     pub goal_world: [f64; 3],
-    /// Goal heading [rad].
+    /// Goal heading [rad] (in a waypoint sequence, the final goal's).
     pub goal_yaw_rad: f64,
+    /// The waypoint after the current goal [m, world], if any.
+    pub next_world: Option<[f64; 3]>,
     /// Body rates [rad/s, body frame].
     pub omega_body: [f64; 3],
     /// Previous action as applied (thrust, ωx, ωy, ωz) [normalised, in [−1, 1]].
@@ -154,6 +171,15 @@ pub fn observe_world(s: &ObsInputs, out: &mut [f32]) {
     out[18] = heading_rad(s.quat_body_to_world) as f32;
     for k in 0..4 {
         out[19 + k] = s.prev_action[k] as f32;
+    }
+    match s.next_world {
+        Some(n) => {
+            for k in 0..3 {
+                out[23 + k] = (n[k] - s.goal_world[k]) as f32;
+            }
+            out[26] = 1.0;
+        }
+        None => out[23..27].fill(0.0),
     }
 }
 
@@ -189,7 +215,7 @@ pub fn to_goal_frame(obs_world: &[f32], goal_yaw_rad: f32, out: &mut [f32]) {
     out[18] = wrap_pi_f32(obs_world[18] - goal_yaw_rad);
 }
 
-/// Writes the policy's 23 values ([`OBS_LAYOUT`], goal frame) into `out[..OBS_DIM]`:
+/// Writes the policy's 27 values ([`OBS_LAYOUT`], goal frame) into `out[..OBS_DIM]`:
 /// [`observe_world`] then [`to_goal_frame`]. Non-finite inputs give non-finite values; the
 /// environment terminates such episodes before observing (see `env`).
 pub fn observe(s: &ObsInputs, out: &mut [f32]) {
@@ -222,6 +248,7 @@ mod tests {
             pos_world: [5.0, -1.0, 2.0],
             goal_world: [1.0, 1.0, 1.0],
             goal_yaw_rad: -std::f64::consts::FRAC_PI_2,
+            next_world: Some([2.0, 3.0, 0.0]),
             omega_body: [0.1, 0.2, 0.3],
             prev_action: [0.5, -0.5, 0.25, -0.25],
         };
@@ -254,6 +281,11 @@ mod tests {
         assert_eq!(&g[15..18], &o[15..18]);
         assert_eq!(&g[19..23], &o[19..23]);
         assert_eq!(&o[19..23], &[0.5, -0.5, 0.25, -0.25]);
+        assert_eq!(&o[23..27], &[1.0, 2.0, -1.0, 1.0]);
+        assert!(near(&g[23..27], &[-2.0, 1.0, -1.0, 1.0]), "{:?}", &g[23..27]);
+        // The last waypoint: no next one, four zeros.
+        observe(&ObsInputs { next_world: None, ..s }, &mut g);
+        assert_eq!(&g[23..27], &[0.0; 4]);
     }
 
     #[test]
@@ -316,6 +348,7 @@ mod tests {
             pos_world: [40.0 * u(7) - 20.0, 40.0 * u(8) - 20.0, 40.0 * u(9) - 20.0],
             goal_world: [6.0 * u(10) - 3.0, 2.0 * u(11), -1.0],
             goal_yaw_rad: 0.0,
+            next_world: if k % 3 == 0 { None } else { Some([30.0 * u(17) - 15.0, 30.0 * u(18) - 15.0, 4.0 * u(19)]) },
             omega_body: [u(12) - 0.5, 2.0 * u(13), -u(14)],
             prev_action: [u(15), -u(16), 0.5, -0.25],
         }
@@ -343,6 +376,7 @@ mod tests {
             pos_world: t(s.pos_world),
             goal_world: t(s.goal_world),
             goal_yaw_rad: s.goal_yaw_rad + alpha,
+            next_world: s.next_world.map(t),
             ..*s
         }
     }

@@ -151,9 +151,19 @@ pub fn wrap_pi(a: f64) -> f64 {
     x
 }
 
-/// Distance to goal, `r_g = K_g (1 − ‖p_t − p^g‖ / G)`.
-pub fn distance_to_goal(k_g: f64, g_radius_m: f64, pos_world: [f64; 3], goal_world: [f64; 3]) -> f64 {
-    k_g * (1.0 - norm3(sub3(pos_world, goal_world)) / g_radius_m)
+/// Distance to goal, `r_g = K_g (1 − (‖p_t − p^g‖ + L) / G)`, with `L` [m] the length of the
+/// polyline through the waypoints after the current goal (0 for a single goal, the paper's term).
+/// With `L`, the distance measured is the one left to fly along the sequence, so that moving on to
+/// the next waypoint never lowers the term (by the triangle inequality), where the distance to the
+/// new goal alone would jump up at every switch.
+pub fn distance_to_goal(
+    k_g: f64,
+    g_radius_m: f64,
+    pos_world: [f64; 3],
+    goal_world: [f64; 3],
+    path_after_m: f64,
+) -> f64 {
+    k_g * (1.0 - (norm3(sub3(pos_world, goal_world)) + path_after_m) / g_radius_m)
 }
 
 /// Heading, `r_φ = K_φ |φ_t − φ_g|` with the difference wrapped to [−π, π]; a penalty (−|K_φ|).
@@ -225,6 +235,9 @@ pub struct StepInputs {
     pub goal_world: [f64; 3],
     /// Goal heading [rad].
     pub goal_yaw_rad: f64,
+    /// Length of the polyline through the waypoints after the current goal [m] (0 for a single
+    /// goal or the last waypoint).
+    pub path_after_goal_m: f64,
     /// This step's normalised action [thrust, ωx, ωy, ωz] in [−1, 1].
     pub action: [f64; 4],
     /// The previous step's normalised action [thrust, ωx, ωy, ωz] in [−1, 1].
@@ -243,7 +256,7 @@ impl RewardConfig {
     /// Every term for one step.
     pub fn terms(&self, s: &StepInputs) -> RewardTerms {
         RewardTerms {
-            goal: distance_to_goal(self.k_goal, self.goal_radius_m, s.pos_world, s.goal_world),
+            goal: distance_to_goal(self.k_goal, self.goal_radius_m, s.pos_world, s.goal_world, s.path_after_goal_m),
             heading: heading(self.k_heading, s.yaw_rad, s.goal_yaw_rad),
             stay: stay_at_goal(self.k_stay, s.pos_world, s.prev_pos_world, s.goal_world),
             acc: acceleration(self.k_acc, s.acc_world),
@@ -323,6 +336,7 @@ mod tests {
             yaw_rad: 0.0,
             goal_world: [0.0; 3],
             goal_yaw_rad: 0.0,
+            path_after_goal_m: 0.0,
             action: [0.0; 4],
             prev_action: [0.0; 4],
             pmm_pos_world: [0.0; 3],
@@ -334,10 +348,17 @@ mod tests {
 
     #[test]
     fn distance_term_hand_values() {
-        assert!((distance_to_goal(0.2, 40.0, [0.0; 3], [0.0; 3]) - 0.2).abs() < EPS);
+        assert!((distance_to_goal(0.2, 40.0, [0.0; 3], [0.0; 3], 0.0) - 0.2).abs() < EPS);
         // 3-4-0 triangle: d = 5, 0.2 (1 - 5/40) = 0.175
-        assert!((distance_to_goal(0.2, 40.0, [3.0, 4.0, 0.0], [0.0; 3]) - 0.175).abs() < EPS);
-        assert!((distance_to_goal(0.2, 10.0, [0.0, 0.0, 20.0], [0.0; 3]) + 0.2).abs() < EPS);
+        assert!((distance_to_goal(0.2, 40.0, [3.0, 4.0, 0.0], [0.0; 3], 0.0) - 0.175).abs() < EPS);
+        // With 5 m of path after the goal: 10 m left to fly.
+        assert!((distance_to_goal(0.2, 40.0, [3.0, 4.0, 0.0], [0.0; 3], 5.0) - 0.15).abs() < EPS);
+        // Moving on at 1 m from a waypoint never lowers the term: 1 + |w1 − w0| + L ≥ |p − w1| + L.
+        let (p, w0, w1) = ([1.0, 0.0, 0.0], [0.0; 3], [-6.0, 8.0, 0.0]);
+        let before = distance_to_goal(0.2, 40.0, p, w0, 10.0 + 7.0);
+        let after = distance_to_goal(0.2, 40.0, p, w1, 7.0);
+        assert!(after >= before, "{after} < {before}");
+        assert!((distance_to_goal(0.2, 10.0, [0.0, 0.0, 20.0], [0.0; 3], 0.0) + 0.2).abs() < EPS);
     }
 
     #[test]

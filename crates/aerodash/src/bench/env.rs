@@ -10,8 +10,7 @@ use std::time::Instant;
 fn measure(cfg: &Config, threads: usize, quick: bool) -> Result<f64> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let n = 500;
-    let limits = pmm::Limits::from_config(&cfg.pmm);
-    let mut env = task::QuadEnv::new(n, &cfg.task, &cfg.sim, limits)?;
+    let mut env = task::QuadEnv::new(n, &cfg.task, &cfg.sim, &cfg.pmm)?;
     let mut obs = vec![0f32; n * task::OBS_DIM];
     let mut out = StepBuffers::new(n, task::OBS_DIM);
     // Random actions from a fixed LCG (uniform in [-0.3, 0.3]: flights that mostly stay in bounds).

@@ -37,6 +37,14 @@ pub struct EvalArgs {
     /// Share of moving starts [0, 1] (eval.random.moving_share).
     #[arg(long, value_name = "SHARE")]
     pub moving_share: Option<f64>,
+    /// Waypoint sequences: every task flies through 2 to K waypoints, the last being the goal, with
+    /// the start and the waypoints uniform in the `--waypoint-box` (eval.random.waypoints_max; 0:
+    /// single goals).
+    #[arg(long, value_name = "K")]
+    pub waypoints_max: Option<u32>,
+    /// Per-axis half extent of the waypoint sequences' box [m] (eval.random.waypoint_box_half_extent_m).
+    #[arg(long, value_name = "M")]
+    pub waypoint_box: Option<f64>,
     /// Sample each task's vehicle from sim.randomization.
     #[arg(long)]
     pub randomize_dynamics: bool,
@@ -75,6 +83,12 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
     }
     if let Some(v) = args.moving_share {
         r.moving_share = v;
+    }
+    if let Some(v) = args.waypoints_max {
+        r.waypoints_max = v;
+    }
+    if let Some(v) = args.waypoint_box {
+        r.waypoint_box_half_extent_m = v;
     }
     cfg.eval.random.validate()?;
     let limits = pmm::Limits::from_config(&cfg.pmm);

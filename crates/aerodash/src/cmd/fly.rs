@@ -43,6 +43,10 @@ pub struct FlyArgs {
     /// Plot of the flight (.png or .svg): path against the reference, speed over time.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    /// Also fly the same task with the NMPC tracking the PMM trajectory (same vehicle), print its
+    /// arrival time and the ratio of the two, and draw both flights on `--plot`.
+    #[arg(long)]
+    pub compare_nmpc: bool,
 }
 
 /// "a,b,c" as three numbers: `Err` if a part is not a number, `Ok(None)` if there are not three
@@ -118,6 +122,15 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     let mut controller = make()?;
     let setup = eval::FlightSetup { vehicle, sim_cfg: &cfg.sim, eval_cfg: &cfg.eval, substeps, pmm_time_s };
     let (res, log) = eval::fly(&task, controller.as_mut(), &setup, args.out.is_some() || args.plot.is_some());
+    let nmpc = if args.compare_nmpc {
+        let ctl = ControllerArgs { controller: super::common::ControllerFlag::Nmpc, policy: None, pmm_max_vel: None };
+        let (substeps, make) = factory(&cfg, &ctl)?;
+        let mut c = make()?;
+        let setup = eval::FlightSetup { substeps, ..setup };
+        Some(eval::fly(&task, c.as_mut(), &setup, args.plot.is_some()))
+    } else {
+        None
+    };
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into());
     println!("controller            {}", controller.name());
     println!("pmm time              {:.3} s", res.pmm_time_s);
@@ -145,6 +158,11 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     if let Some(e) = &res.error {
         println!("error                 {e}");
     }
+    if let Some((n, _)) = &nmpc {
+        println!("nmpc arrival time     {} s", fmt(n.arrival_time_s));
+        let ratio = res.arrival_time_s.zip(n.arrival_time_s).map(|(a, b)| a / b);
+        println!("arrival / nmpc        {}", fmt(ratio));
+    }
     if let Some(path) = &args.out {
         eval::flight::write_log_csv(path, &log).with_context(|| format!("cannot write {}", path.display()))?;
         cfg.write_resolved_beside(path)?;
@@ -162,18 +180,46 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
         let speed =
             plot::Series::new(controller.name(), log.iter().map(|l| (l.t_s, norm(l.state.vel_world))).collect());
         let mut series = vec![speed];
+        if let Some((_, nlog)) = &nmpc {
+            paths.insert(
+                1,
+                plot::Path3 { name: "nmpc (flown)".into(), points: nlog.iter().map(|l| l.state.pos_world).collect() },
+            );
+            series.push(plot::Series::new("nmpc", nlog.iter().map(|l| (l.t_s, norm(l.state.vel_world))).collect()));
+            // The reference drawn is the NMPC's (the PMM trajectory), where the policy has none.
+            if refs_empty(&log) {
+                let refs: Vec<[f64; 3]> = nlog.iter().map(|l| l.ref_pos_world).filter(|p| p[0].is_finite()).collect();
+                paths.push(plot::Path3 { name: "PMM reference".into(), points: refs });
+            }
+        }
+        let ref_log = match &nmpc {
+            Some((_, nlog)) if refs_empty(&log) => nlog,
+            _ => &log,
+        };
         let ref_speed: Vec<(f64, f64)> =
-            log.iter().filter(|l| l.ref_vel_world[0].is_finite()).map(|l| (l.t_s, norm(l.ref_vel_world))).collect();
+            ref_log.iter().filter(|l| l.ref_vel_world[0].is_finite()).map(|l| (l.t_s, norm(l.ref_vel_world))).collect();
         if !ref_speed.is_empty() {
             series.push(plot::Series::new("PMM reference", ref_speed));
         }
         plot::paths_and_chart(
             path,
-            &plot::PathPlot { title: format!("{}: {}", task.id, controller.name()), paths, markers: task.points() },
+            &plot::PathPlot {
+                title: if nmpc.is_some() {
+                    format!("{}: {} and nmpc", task.id, controller.name())
+                } else {
+                    format!("{}: {}", task.id, controller.name())
+                },
+                paths,
+                markers: task.points(),
+            },
             &plot::LineChart { title: "speed".into(), x_label: "t [s]".into(), y_label: "speed [m/s]".into(), series },
         )?;
     }
     Ok(())
+}
+
+fn refs_empty(log: &[eval::flight::LogRow]) -> bool {
+    !log.iter().any(|l| l.ref_pos_world[0].is_finite())
 }
 
 fn norm(v: [f64; 3]) -> f64 {
