@@ -122,6 +122,25 @@ fn bad_flags_are_refused_naming_the_flag() {
             "--goal-heading",
         ),
         (vec!["eval", "--controller", "nmpc", "--random", "2", "--start-speed", "50", "--out", out_s], "--start-speed"),
+        (
+            vec!["eval", "--controller", "nmpc", "--random", "2", "--waypoints-max", "1", "--out", out_s],
+            "--waypoints-max",
+        ),
+        (
+            vec![
+                "eval",
+                "--controller",
+                "nmpc",
+                "--random",
+                "2",
+                "--waypoints-max",
+                "3",
+                "--waypoint-box=-1",
+                "--out",
+                out_s,
+            ],
+            "--waypoint-box",
+        ),
         (vec!["fly", "--controller", "nmpc"], "--waypoints"),
         (
             vec!["--set", "eval.arrival_radius_m=-1", "fly", "--controller", "nmpc", "--waypoints", "0,0,0;3,0,0"],
@@ -190,6 +209,33 @@ fn fly_out_into_the_policy_directory_keeps_its_config() {
     assert_eq!(std::fs::read(dir.join("config.resolved.toml")).unwrap(), before, "the policy's config changed");
     let flown = std::fs::read_to_string(dir.join("flight.config.resolved.toml")).unwrap();
     assert!(flown.contains("time_margin_s = 0.5"), "the flight's config lacks its override");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--waypoints-max` draws waypoint sequences, flown by the policy with the time ratio against
+/// the PMM time through the same waypoints.
+#[test]
+fn eval_random_waypoint_sequences() {
+    let dir = temp_dir("eval_seq");
+    let out_json = dir.join("seq.json");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let out = aerodash()
+        .args(["eval", "--controller", "policy", "--policy"])
+        .arg(root.join("policies/s2s"))
+        .args(["--random", "6", "--waypoints-max", "4", "--seed", "2", "--out"])
+        .arg(&out_json)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out_json).unwrap()).unwrap();
+    let tasks = v["tasks"].as_array().unwrap();
+    assert_eq!(tasks.len(), 6);
+    for (t, r) in tasks.iter().zip(v["results"].as_array().unwrap()) {
+        let n = t["waypoints"].as_array().unwrap().len();
+        assert!((1..=3).contains(&n), "{t}");
+        assert!(r["pmm_time_s"].as_f64().unwrap() > 0.0);
+        assert!(r["arrival_time_s"].is_number(), "{r}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -286,6 +332,27 @@ fn readme_flights_run_from_an_empty_directory() {
     assert!(std::fs::metadata(dir.join("zigzag.png")).unwrap().len() > 10_000);
     let nmpc = fly(&["fly", "--controller", "nmpc", "--scenario", "zigzag", "--plot", "zigzag_nmpc.png"]);
     assert!(nmpc.lines().any(|l| l.starts_with("success") && l.trim_end().ends_with("true")), "{nmpc}");
+    let both = fly(&[
+        "fly",
+        "--controller",
+        "policy",
+        "--policy",
+        "policies/s2s",
+        "--scenario",
+        "line",
+        "--compare-nmpc",
+        "--plot",
+        "line.png",
+    ]);
+    // The NMPC's arrival and the ratio of the two arrivals are printed, and both flights drawn.
+    let value = |key: &str| -> f64 {
+        let line = both.lines().find(|l| l.starts_with(key)).unwrap_or_else(|| panic!("no `{key}` in {both}"));
+        line[key.len()..].trim().trim_end_matches(" s").parse().unwrap_or_else(|_| panic!("{line}"))
+    };
+    let (policy_s, nmpc_s, ratio) = (value("arrival time"), value("nmpc arrival time"), value("arrival / nmpc"));
+    assert!(nmpc_s > 1.0 && nmpc_s < policy_s, "{both}");
+    assert!((ratio - policy_s / nmpc_s).abs() < 2e-3, "{both}");
+    assert!(std::fs::metadata(dir.join("line.png")).unwrap().len() > 10_000);
     let free = fly(&["fly", "--controller", "policy", "--policy", "policies/s2s", "--waypoints", "0,0,0;12,-4,3"]);
     assert!(free.lines().any(|l| l.starts_with("success") && l.trim_end().ends_with("true")), "{free}");
     let out =
