@@ -237,10 +237,11 @@ impl Controller for NmpcController {
 }
 
 /// NMPC tracking a PMM reference that is **re-planned from the measured state at every control
-/// call**: `pmm::state_to_state` from the present position and velocity to the current waypoint at
-/// rest (the same planner call as the training environment's reference), timed from now, with a
-/// heading profile ([`HeadingProfile`]) from the present heading to the goal heading over the new
-/// plan. Waypoints are switched as the policy switches them (within `switch_radius_m`).
+/// call**: from the present position and velocity through the remaining waypoints to the goal at
+/// rest (the training environment's reference: `pmm::state_to_state` when one waypoint is left,
+/// `pmm::plan` through several), timed from now, with a heading profile ([`HeadingProfile`]) from
+/// the present heading to the goal heading over the new plan. Waypoints are switched as the policy
+/// switches them (within `switch_radius_m`).
 ///
 /// Why: [`NmpcController`] tracks one plan timed from the start, so its command depends on the
 /// elapsed time as well as the state; this one's command depends on the state (and its warm
@@ -250,32 +251,60 @@ impl Controller for NmpcController {
 pub struct ReplanningNmpc {
     nmpc: mpc::Nmpc,
     limits: pmm::Limits,
+    pmm_cfg: pmm::PmmConfig,
     switch_radius_m: f64,
     goals: Vec<[f64; 3]>,
     goal_yaw_rad: f64,
     index: usize,
     /// The latest plan, its start time [s] and heading profile.
-    plan: pmm::Segment3,
+    plan: Plan,
     plan_t0_s: f64,
     heading: HeadingProfile,
 }
 
+/// A re-made plan: one segment to the current waypoint at rest, or a trajectory through the
+/// remaining waypoints.
+#[derive(Debug, Clone)]
+enum Plan {
+    Segment(pmm::Segment3),
+    Trajectory(pmm::Trajectory),
+}
+
+impl Plan {
+    fn sample(&self, t_s: f64) -> pmm::Sample {
+        match self {
+            Plan::Segment(s) => s.sample(t_s),
+            Plan::Trajectory(t) => t.sample(t_s),
+        }
+    }
+
+    fn duration_s(&self) -> f64 {
+        match self {
+            Plan::Segment(s) => s.duration_s(),
+            Plan::Trajectory(t) => t.total_time_s(),
+        }
+    }
+}
+
 impl ReplanningNmpc {
-    /// `model`: what the NMPC believes (see [`mpc_model_for`]); `limits`: those of the plans.
+    /// `model`: what the NMPC believes (see [`mpc_model_for`]); `limits` and `pmm_cfg`: those of
+    /// the plans.
     pub fn new(
         cfg: &mpc::MpcConfig,
         model: mpc::MpcModel,
         limits: pmm::Limits,
+        pmm_cfg: &pmm::PmmConfig,
         switch_radius_m: f64,
     ) -> Result<Self, EvalError> {
         Ok(Self {
             nmpc: mpc::Nmpc::new(cfg, model)?,
             limits,
+            pmm_cfg: pmm_cfg.clone(),
             switch_radius_m,
             goals: vec![],
             goal_yaw_rad: 0.0,
             index: 0,
-            plan: pmm::Segment3::default(),
+            plan: Plan::Segment(pmm::Segment3::default()),
             plan_t0_s: 0.0,
             heading: HeadingProfile::constant(0.0),
         })
@@ -288,10 +317,22 @@ impl ReplanningNmpc {
 
     fn replan(&mut self, t_s: f64, state: &State) {
         let g = self.goals[self.index];
+        // Through the remaining waypoints; `pmm::plan` refuses a start faster than its per-axis
+        // speed limit, and then (as with one waypoint left) the plan goes to the current waypoint.
+        let through = (self.index + 1 < self.goals.len())
+            .then(|| {
+                let mut pts = Vec::with_capacity(self.goals.len() - self.index + 1);
+                pts.push(state.pos_world);
+                pts.extend_from_slice(&self.goals[self.index..]);
+                pmm::plan(&pts, state.vel_world, [0.0; 3], &self.limits, &self.pmm_cfg).ok()
+            })
+            .flatten()
+            .map(Plan::Trajectory);
         // The planner accepts every finite state for validated limits; should it still fail, the
         // previous plan is kept (a diverged state makes the NMPC report `ok = false` anyway).
-        if let Ok(seg) = pmm::state_to_state(state.pos_world, state.vel_world, g, &self.limits) {
-            self.plan = seg;
+        let plan = through
+            .or_else(|| pmm::state_to_state(state.pos_world, state.vel_world, g, &self.limits).ok().map(Plan::Segment));
+        if let Some(seg) = plan {
             self.plan_t0_s = t_s;
             let yaw_rate_max = self.nmpc.model().rate_max_body_rad_s[2];
             self.heading = HeadingProfile::new(
@@ -300,6 +341,7 @@ impl ReplanningNmpc {
                 seg.duration_s(),
                 yaw_rate_max,
             );
+            self.plan = seg;
         }
     }
 }
@@ -314,7 +356,7 @@ impl Controller for ReplanningNmpc {
         self.goal_yaw_rad = task.goal.heading;
         self.index = 0;
         self.nmpc.reset();
-        self.plan = pmm::Segment3::default();
+        self.plan = Plan::Segment(pmm::Segment3::default());
         self.replan(0.0, state);
         Ok(())
     }
@@ -333,7 +375,7 @@ impl Controller for ReplanningNmpc {
             vel_world: state.vel_world,
             omega_body_rad_s: state.omega_body,
         };
-        let (plan, t0, heading) = (self.plan, self.plan_t0_s, self.heading);
+        let (plan, t0, heading) = (&self.plan, self.plan_t0_s, self.heading);
         let f = |t: f64| {
             let s = plan.sample(t - t0);
             mpc::RefPoint { pos_world: s.p, vel_world: s.v, acc_world: s.a, yaw_rad: heading.at(t - t0) }

@@ -174,7 +174,8 @@ fn replanning_factory<'a>(
     move || {
         let mcfg = mpc::MpcConfig::default();
         let model = mpc_model_for(&sim_cfg.resolve_vehicle()?, &mcfg.model, sim_cfg.gravity_mps2);
-        Ok(Box::new(ReplanningNmpc::new(&mcfg, model, limits, radius_m)?) as Box<dyn Controller>)
+        Ok(Box::new(ReplanningNmpc::new(&mcfg, model, limits, &pmm::PmmConfig::default(), radius_m)?)
+            as Box<dyn Controller>)
     }
 }
 

@@ -91,6 +91,12 @@ pub struct ImitateConfig {
     pub range_m: f64,
     /// Draw each flight's vehicle from `sim.randomization` (±30 % mass and inertia by default).
     pub randomize_dynamics: bool,
+    /// Share of each round's flights (and of the measuring flights) that fly a waypoint sequence
+    /// [0, 1]: 2 to `sequence_waypoints_max` waypoints in `eval.random`'s waypoint box, the expert
+    /// re-planning through the remaining ones (docs/IMITATION.md); 0 = single goals only.
+    pub sequence_share: f64,
+    /// A sequence flight has 2 to this many waypoints, the last being the goal [count].
+    pub sequence_waypoints_max: u32,
     /// Tasks flown by the network alone after each round to measure it (0 = none).
     pub eval_flights: usize,
     /// Seed of the tasks, vehicles, mixing draws, noise and minibatch order.
@@ -111,6 +117,8 @@ impl Default for ImitateConfig {
             lr_end: 1e-4,
             range_m: 20.0,
             randomize_dynamics: true,
+            sequence_share: 0.0,
+            sequence_waypoints_max: 5,
             eval_flights: 200,
             seed: 1,
         }
@@ -147,7 +155,34 @@ impl ImitateConfig {
         if !(self.range_m.is_finite() && self.range_m >= 0.0) {
             return bad("imitate.range_m", format!("must be a finite distance ≥ 0 in metres, got {}", self.range_m));
         }
+        if !(0.0..=1.0).contains(&self.sequence_share) {
+            return bad("imitate.sequence_share", format!("must be in [0, 1], got {}", self.sequence_share));
+        }
+        if self.sequence_waypoints_max < 2 {
+            return bad(
+                "imitate.sequence_waypoints_max",
+                format!("must be ≥ 2 (a waypoint and the goal), got {}", self.sequence_waypoints_max),
+            );
+        }
         Ok(())
+    }
+
+    /// `n` tasks of `base` (the random task distribution, `[eval.random]`) with this config's
+    /// start range, of which a share [`ImitateConfig::sequence_share`] (rounded) are waypoint
+    /// sequences (ids `s0000`, ...) after the single-goal ones (`r0000`, ...); reproducible from
+    /// `seed`.
+    pub fn tasks(&self, base: &eval::RandomTaskConfig, n: usize, seed: u64) -> Result<Vec<FlightTask>, ImitateError> {
+        let single = eval::RandomTaskConfig { start_range_m: self.range_m, waypoints_max: 0, ..base.clone() };
+        let n_seq = ((self.sequence_share * n as f64).round() as usize).min(n);
+        let mut tasks = single.draw(n - n_seq, seed)?;
+        if n_seq > 0 {
+            let seq = eval::RandomTaskConfig { waypoints_max: self.sequence_waypoints_max, ..single };
+            for (i, mut t) in seq.draw(n_seq, seed ^ 0x5E9_0E5C)?.into_iter().enumerate() {
+                t.id = format!("s{i:04}");
+                tasks.push(t);
+            }
+        }
+        Ok(tasks)
     }
 
     /// The expert's share of control steps in round `i`.
@@ -313,6 +348,7 @@ pub fn collect(
                 setup.mpc_cfg,
                 setup.mpc_model.clone(),
                 setup.pmm_limits,
+                setup.pmm_cfg,
                 setup.eval_cfg.waypoint_switch_radius_m,
             )?;
             let learner =
@@ -437,6 +473,27 @@ mod tests {
         assert!(e.contains("imitate.beta_first"), "{e}");
         let e = ImitateConfig { lr_end: f64::NAN, ..c.clone() }.validate().unwrap_err().to_string();
         assert!(e.contains("imitate.lr_end"), "{e}");
+        let e = ImitateConfig { sequence_share: -0.1, ..c.clone() }.validate().unwrap_err().to_string();
+        assert!(e.contains("imitate.sequence_share"), "{e}");
+        let e = ImitateConfig { sequence_waypoints_max: 1, ..c.clone() }.validate().unwrap_err().to_string();
+        assert!(e.contains("imitate.sequence_waypoints_max"), "{e}");
+    }
+
+    #[test]
+    fn a_share_of_the_tasks_are_sequences() {
+        let base = eval::RandomTaskConfig::default();
+        let c = ImitateConfig { sequence_share: 0.3, sequence_waypoints_max: 4, range_m: 5.0, ..Default::default() };
+        let t = c.tasks(&base, 20, 9).unwrap();
+        assert_eq!(t.len(), 20);
+        let (single, seq): (Vec<_>, Vec<_>) = t.iter().partition(|t| t.waypoints.is_empty());
+        assert_eq!((single.len(), seq.len()), (14, 6));
+        assert!(seq.iter().all(|t| t.id.starts_with('s') && (1..=3).contains(&t.waypoints.len())));
+        // The single goals use the imitation's start range.
+        assert!(single.iter().all(|t| (0..3).all(|k| (t.start.position[k] - t.goal.position[k]).abs() <= 5.0)));
+        assert_eq!(t, c.tasks(&base, 20, 9).unwrap());
+        let none = ImitateConfig { range_m: 5.0, ..Default::default() }.tasks(&base, 20, 9).unwrap();
+        assert_eq!(none[..14], t[..14]);
+        assert!(none[14..].iter().all(|t| t.waypoints.is_empty()));
     }
 
     /// A network whose mean action is 0 (hover thrust, no rates) and a default setup.

@@ -217,8 +217,9 @@ pub fn controller_factory(
                 })
             } else {
                 let radius = cfg.eval.waypoint_switch_radius_m;
+                let pcfg = cfg.pmm.clone();
                 Box::new(move || {
-                    Ok(Box::new(eval::ReplanningNmpc::new(&mcfg, model.clone(), limits, radius)?)
+                    Ok(Box::new(eval::ReplanningNmpc::new(&mcfg, model.clone(), limits, &pcfg, radius)?)
                         as Box<dyn Controller>)
                 })
             };

@@ -84,14 +84,13 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
         csv,
         "round,beta,lr,samples,loss,mixture_success,mixture_arrived,success,arrived,time_ratio_median,time_ratio_p90,final_error_median_m,wall_s"
     )?;
-    let distribution = eval::RandomTaskConfig { start_range_m: ic.range_m, ..cfg.eval.random.clone() };
-    let measure_tasks = distribution.draw(ic.eval_flights, MEASURE_SEED)?;
+    let measure_tasks = ic.tasks(&cfg.eval.random, ic.eval_flights, MEASURE_SEED)?;
     let mut data = imitate::Dataset { obs_dim: od, ..Default::default() };
     let mut adam = nn::Adam::new(policy.actor.params.len());
     let t0 = std::time::Instant::now();
     for r in 0..ic.rounds {
         let beta = ic.beta(r);
-        let tasks = distribution.draw(ic.flights_per_round, round_seed(ic.seed, r))?;
+        let tasks = ic.tasks(&cfg.eval.random, ic.flights_per_round, round_seed(ic.seed, r))?;
         let shared = Arc::new(policy.clone());
         let (d, flown) = imitate::collect(&tasks, &shared, &setup, beta, ic.action_noise_std, round_seed(ic.seed, r))?;
         let mix = eval::summarize(&flown);
