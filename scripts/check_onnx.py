@@ -6,9 +6,11 @@
 
 Exports each policy directory (`--policy`, and every subdirectory of `--policies-in`, e.g. the test
 policies that `cargo test` writes to $AERODASH_ONNX_VARIANTS) to ONNX, draws random but
-physically shaped world-frame observations (velocity, a proper rotation matrix, position relative
-to the goal, body rates, the heading of that matrix, previous action) and goal headings (0, 0.7,
--2.5, pi and uniform in [-4, 4]), runs them through onnxruntime (inputs obs_world and goal_yaw_rad)
+physically shaped world-frame observations of 27 values (velocity, a proper rotation matrix,
+position relative to the goal, body rates, the heading of that matrix, previous action, and the
+next waypoint relative to the goal with has_next = 1 on two rows in three, all four 0 on the
+third) and goal headings (0, 0.7, -2.5, pi and uniform in [-4, 4]), runs them through onnxruntime
+(inputs obs_world and goal_yaw_rad)
 and through `aerodash act --policy DIR` (the nn forward pass: task::obs::to_goal_frame, then the
 network) and, when the binary was built with the `tract` feature, `aerodash act --policy FILE.onnx`
 (tract), and fails unless every pair agrees within 1e-5 (1e-4 for a policy with observation
@@ -31,11 +33,17 @@ import onnxruntime as ort
 TOLERANCE = 1e-5
 TOLERANCE_COMPRESSED = 1e-4
 HEADINGS = [0.0, 0.7, -2.5, np.pi]
-GOAL_TURN_PAIRS = [(0, 1), (3, 6), (4, 7), (5, 8), (12, 13)]
-ONNX_FORMAT = "aerodash-policy-onnx/2"
+GOAL_TURN_PAIRS = [(0, 1), (3, 6), (4, 7), (5, 8), (12, 13), (23, 24)]
+ONNX_FORMAT = "aerodash-policy-onnx/3"
+OBS_DIM = 27
 
 
-def random_observations(rows: int, seed: int, width: int = 23) -> tuple:
+def has_next(rows: int) -> np.ndarray:
+    """Which of `rows` rows have a next waypoint: two in three."""
+    return np.arange(rows) % 3 != 2
+
+
+def random_observations(rows: int, seed: int, width: int = OBS_DIM) -> tuple:
     """`rows` plausible world-frame observations of `width` values (task::obs::observe_world, the
     layout of docs/DEPLOYMENT.md) and goal headings: HEADINGS on the first four of every eight rows,
     uniform in [-4, 4] rad on the others."""
@@ -55,6 +63,10 @@ def random_observations(rows: int, seed: int, width: int = 23) -> tuple:
     obs[:, 15:18] = rng.uniform(-6, 6, (rows, 3))  # omega_body, rad/s
     obs[:, 18] = np.arctan2(r[:, 3] - r[:, 1], r[:, 0] + r[:, 4])  # heading_world, rad
     obs[:, 19:23] = rng.uniform(-1, 1, (rows, 4))  # prev_action
+    nxt = has_next(rows)
+    obs[:, 23:25] = rng.uniform(-20, 20, (rows, 2)) * nxt[:, None]  # next_rel_goal_world = p_next - p_goal, m
+    obs[:, 25] = rng.uniform(-5, 5, rows) * nxt
+    obs[:, 26] = nxt  # has_next
     yaw = rng.uniform(-4, 4, rows).astype(np.float32)
     for i in range(rows):
         if i % 8 < len(HEADINGS):
@@ -103,7 +115,7 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
         model = tmp / "policy.onnx"
         run([aerodash, "export", "--policy", policy, "--format", "onnx", "--out", model])
         sess = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
-        width = 23  # a wrong width is reported below
+        width = OBS_DIM  # a wrong width is reported below
         obs, yaw = random_observations(rows, seed, width)
         csv = tmp / "obs.csv"
         np.savetxt(csv, np.column_stack([obs, yaw]), delimiter=",", fmt="%.9g",
@@ -119,10 +131,11 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
         inputs = [(i.name, i.shape) for i in sess.get_inputs()]
         outputs = [o.name for o in sess.get_outputs()]
         failures = []
-        if ([n for n, _ in inputs] != ["obs_world", "goal_yaw_rad"] or inputs[0][1][1] != 23
+        if ([n for n, _ in inputs] != ["obs_world", "goal_yaw_rad"] or inputs[0][1][1] != OBS_DIM
                 or inputs[1][1][1] != 1 or isinstance(inputs[0][1][0], int)):
-            failures.append(f"inputs {inputs}: expected obs_world [batch, 23] and goal_yaw_rad [batch, 1] "
+            failures.append(f"inputs {inputs}: expected obs_world [batch, {OBS_DIM}] and goal_yaw_rad [batch, 1] "
                             "with a symbolic batch")
+            return report(policy, failures)
         if outputs != ["action", "action_normalised"]:
             failures.append(f"outputs {outputs}: expected action, action_normalised")
         meta = sess.get_modelmeta().custom_metadata_map
@@ -135,8 +148,12 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
             else:
                 json.loads(meta[key])
         if "aerodash.obs_layout" in meta and "aerodash.goal_frame_turn" in meta:
-            if json.loads(meta["aerodash.obs_layout"])[0]["name"] != "vel_world":
+            layout = json.loads(meta["aerodash.obs_layout"])
+            if layout[0]["name"] != "vel_world":
                 failures.append("aerodash.obs_layout does not start with vel_world")
+            blocks = {b["name"]: (b["start"], b["len"]) for b in layout}
+            if blocks.get("next_rel_goal_world") != (23, 3) or blocks.get("has_next") != (26, 1):
+                failures.append("aerodash.obs_layout lacks next_rel_goal_world at 23..26 or has_next at 26")
             if [tuple(p) for p in json.loads(meta["aerodash.goal_frame_turn"])["pairs"]] != GOAL_TURN_PAIRS:
                 failures.append("aerodash.goal_frame_turn pairs differ from the documented ones")
         if not meta.get("aerodash.obs_frame", "").startswith("world"):
@@ -153,6 +170,14 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
         diffs["turn"] = float(np.abs(turned.astype(np.float64) - action.astype(np.float64)).max())
         if not diffs["turn"] <= tol:
             failures.append(f"(obs_world, heading) vs (documented turn, 0): max |diff| {diffs['turn']:.3e} > {tol}")
+        # How much the next waypoint's turn matters to this network: the documented turn with
+        # (23, 24) left in the world frame, on the rows with a next waypoint and a heading other
+        # than 0 (a network with zero weights on those inputs is not moved).
+        partial = to_goal_frame(obs, yaw)
+        partial[:, 23:25] = obs[:, 23:25]
+        unturned, _ = sess.run(None, {"obs_world": partial, "goal_yaw_rad": np.zeros((len(obs), 1), np.float32)})
+        eligible = has_next(len(obs)) & (yaw != 0)
+        moved = int((np.abs(unturned - action).max(axis=1)[eligible] > 1e-4).sum())
         by_heading = {}
         for name in ["nn", "tract"] if has_tract else ["nn"]:
             theirs = read_actions(tmp / f"{name}.csv")
@@ -167,11 +192,16 @@ def check(aerodash: str, policy: str, rows: int, seed: int) -> int:
             f"check_onnx: {policy}: onnxruntime {ort.__version__}, {len(obs)} observations of {width} and goal "
             f"headings: max |diff| vs nn forward pass {diffs['nn']:.2e} (by goal heading {by_heading['nn']}), vs tract "
             + (f"{diffs['tract']:.2e}" if has_tract else "(not built in)")
-            + f", vs the documented turn {diffs['turn']:.2e} (tolerance {tol})"
+            + f", vs the documented turn {diffs['turn']:.2e} (tolerance {tol}); the next waypoint's turn moves "
+            f"{moved} of {int(eligible.sum())} commands"
         )
-        for f in failures:
-            print(f"check_onnx: FAIL {policy}: {f}")
-        return len(failures)
+        return report(policy, failures)
+
+
+def report(policy: str, failures: list) -> int:
+    for f in failures:
+        print(f"check_onnx: FAIL {policy}: {f}")
+    return len(failures)
 
 
 def main() -> int:

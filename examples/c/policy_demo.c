@@ -3,17 +3,25 @@
  *
  *   policy_demo POLICY.safetensors OBS.csv
  *
- * POLICY.safetensors comes from `aerodash export --format safetensors`; OBS.csv holds 24
- * comma-separated numbers per row, the 23 values of the world-frame observation and the goal
- * heading goal_yaw_rad (a first line starting with a letter is a header). Prints a
- * header and one command per row, "thrust_mps2,omega_x,omega_y,omega_z" (m/s^2, rad/s), in the
- * format of `aerodash act`, so the two can be compared.
+ * POLICY.safetensors comes from `aerodash export --format safetensors`; OBS.csv holds 28
+ * comma-separated numbers per row, the 27 values of the world-frame observation and the goal
+ * heading goal_yaw_rad, the columns of data/examples/obs.csv (a first line starting with a letter
+ * is a header; goal_yaw_rad is the last column). Prints a header and one command per row,
+ * "thrust_mps2,omega_x,omega_y,omega_z" (m/s^2, rad/s), in the format of `aerodash act`, so the
+ * two can be compared.
  *
- * In a flight loop (100 Hz in the paper) the pattern is: build the world-frame obs[23] from the
- * state estimate (layout in aerodash_policy.h), with obs[19..23] = the previous call's
- * action_normalised, call aerodash_policy_act with the goal heading beside it, send action[0] as collective thrust and action[1..4] as body rates.
+ * In a flight loop (100 Hz in the paper) the pattern is: build the world-frame obs[27] from the
+ * state estimate and the waypoints (layout in aerodash_policy.h), with obs[19..23] = the previous
+ * call's action_normalised, obs[23..26] = p_next - p_goal and obs[26] = 1 while a waypoint follows
+ * the current goal (all four 0 at the last goal), call aerodash_policy_act with the goal heading
+ * beside it, send action[0] as collective thrust and action[1..4] as body rates.
  */
 #include "aerodash_policy.h"
+
+/* This program reads rows of the layout of ABI version 3 (27 observation values). */
+#if AERODASH_POLICY_ABI_VERSION != 3 || AERODASH_POLICY_OBS_DIM != 27
+#error "policy_demo.c is written for AERODASH_POLICY_ABI_VERSION 3 (obs_world[27])"
+#endif
 
 #include <ctype.h>
 #include <errno.h>
@@ -50,8 +58,8 @@ static uint8_t *read_file(const char *path, size_t *len) {
     return buf;
 }
 
-/* Parses the 23 world-frame observation values and the goal heading (24 comma-separated floats,
-   the columns of data/examples/obs.csv); returns 0 on success. */
+/* Parses the AERODASH_POLICY_OBS_DIM (27) world-frame observation values and the goal heading
+   (28 comma-separated floats, the columns of data/examples/obs.csv); returns 0 on success. */
 static int parse_row(char *line, float obs[AERODASH_POLICY_OBS_DIM], float *goal_yaw_rad) {
     char *p = line;
     for (int i = 0; i <= AERODASH_POLICY_OBS_DIM; i++) {

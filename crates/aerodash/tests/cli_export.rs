@@ -19,6 +19,12 @@ use rand::{RngExt, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// Width of the world-frame observation (`task::obs::OBS_WORLD_LAYOUT`): the paper's 23 values,
+/// the next waypoint relative to the goal (23..26) and `has_next` (26).
+const N: usize = task::OBS_DIM;
+/// The goal-turn pairs as docs/DEPLOYMENT.md lists them, the next waypoint's (23, 24) last.
+const TURNED: [(usize, usize); 6] = [(0, 1), (3, 6), (4, 7), (5, 8), (12, 13), (23, 24)];
+
 fn aerodash() -> Command {
     Command::new(env!("CARGO_BIN_EXE_aerodash"))
 }
@@ -58,7 +64,7 @@ fn action_map(high_floor: bool) -> task::ActionMap {
     task::ActionMap::new(&action_config(high_floor), 4.0 * f_max / v.mass_kg, sim.gravity_mps2).unwrap()
 }
 
-/// A random 23 → h → h → 4 policy with a non-trivial normaliser, saved as a policy directory.
+/// A random 27 → h → h → 4 policy with a non-trivial normaliser, saved as a policy directory.
 /// Output weights are scaled so that actions fall both inside (−1, 1) and beyond the clamp.
 fn make_policy(
     dir: &Path,
@@ -68,14 +74,14 @@ fn make_policy(
     seed: u64,
 ) -> nn::GaussianPolicy {
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
-    let mut actor = nn::Mlp::new(&[23, hidden, hidden, 4], activation).unwrap();
+    let mut actor = nn::Mlp::new(&[N, hidden, hidden, 4], activation).unwrap();
     actor.init_orthogonal(2f64.sqrt(), 1.0, &mut rng);
     for p in actor.params.iter_mut() {
         *p += rng.random_range(-0.02f32..0.02); // non-zero biases too
     }
-    let mut obs_norm = nn::RunningNorm::new(23, 5.0);
+    let mut obs_norm = nn::RunningNorm::new(N, 5.0);
     let data: Vec<f32> =
-        (0..23 * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % 23) as f32) + (i % 7) as f32).collect();
+        (0..N * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % N) as f32) + (i % 7) as f32).collect();
     obs_norm.update(&data, 200);
     let policy = nn::GaussianPolicy { actor, log_std: vec![-0.5; 4], obs_norm };
     let c = action_config(high_floor);
@@ -106,7 +112,8 @@ const HEADINGS: [f32; 8] = [0.0, 0.7, -2.5, std::f32::consts::PI, -std::f32::con
 
 /// World-frame observations and their goal headings, `rows` of each: goal-frame values (what the
 /// network sees) most within ±3σ of the normaliser's mean, every 8th far outside (so the
-/// observation clip is exercised), prev_action in [−1, 1], turned back into the world frame by the
+/// observation clip is exercised), prev_action in [−1, 1], a next waypoint (`has_next` 1) on two
+/// rows in three and none (the four values 0) on the third, turned back into the world frame by the
 /// row's goal heading (see [`HEADINGS`]).
 fn observations(policy: &nn::GaussianPolicy, rows: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
@@ -114,16 +121,21 @@ fn observations(policy: &nn::GaussianPolicy, rows: usize, seed: u64) -> (Vec<f32
     let (mut v, mut yaw) = (Vec::new(), Vec::new());
     for r in 0..rows {
         let k = if r % 8 == 7 { 12.0 } else { 3.0 };
-        let g: Vec<f32> = (0..23)
+        let mut g: Vec<f32> = (0..N)
             .map(|j| {
                 let x = mean[j] + rng.random_range(-k..k) / inv_std[j];
-                if j >= 19 {
+                if (19..23).contains(&j) {
                     x.clamp(-1.0, 1.0)
                 } else {
                     x
                 }
             })
             .collect();
+        if has_next(r) {
+            g[26] = 1.0;
+        } else {
+            g[23..27].fill(0.0);
+        }
         let psi = if r % 10 < 8 { HEADINGS[r % 8] } else { rng.random_range(-4.0f32..4.0) };
         v.extend(to_world(&g, psi));
         yaw.push(psi);
@@ -131,12 +143,18 @@ fn observations(policy: &nn::GaussianPolicy, rows: usize, seed: u64) -> (Vec<f32
     (v, yaw)
 }
 
+/// Whether row `r` of [`observations`] has a next waypoint.
+fn has_next(r: usize) -> bool {
+    r % 3 != 2
+}
+
 /// A goal-frame observation turned back into the world frame (`R_z(ψ)` on each pair, the heading
 /// made absolute), in f64.
 fn to_world(g: &[f32], psi: f32) -> Vec<f32> {
     let mut w = g.to_vec();
     let (s, c) = (psi as f64).sin_cos();
-    for (x, y) in task::obs::GOAL_TURN_PAIRS {
+    assert_eq!(task::obs::GOAL_TURN_PAIRS, TURNED);
+    for (x, y) in TURNED {
         let (gx, gy) = (g[x] as f64, g[y] as f64);
         w[x] = (c * gx - s * gy) as f32;
         w[y] = (s * gx + c * gy) as f32;
@@ -148,10 +166,29 @@ fn to_world(g: &[f32], psi: f32) -> Vec<f32> {
 /// The goal-frame observations the network takes: `task::obs::to_goal_frame` row by row.
 fn goal_frame(obs_world: &[f32], yaw: &[f32]) -> Vec<f32> {
     let mut out = vec![0.0f32; obs_world.len()];
-    for ((w, g), &psi) in obs_world.chunks_exact(23).zip(out.chunks_exact_mut(23)).zip(yaw) {
+    for ((w, g), &psi) in obs_world.chunks_exact(N).zip(out.chunks_exact_mut(N)).zip(yaw) {
         task::obs::to_goal_frame(w, psi, g);
     }
     out
+}
+
+/// [`goal_frame`], but with the next waypoint's (23, 24) left in the world frame: what a runtime
+/// that did not turn the next waypoint would feed the network.
+fn goal_frame_but_next_unturned(obs_world: &[f32], yaw: &[f32]) -> Vec<f32> {
+    let mut out = goal_frame(obs_world, yaw);
+    for (w, g) in obs_world.chunks_exact(N).zip(out.chunks_exact_mut(N)) {
+        g[23] = w[23];
+        g[24] = w[24];
+    }
+    out
+}
+
+/// The number of rows whose command in `a` differs from that in `b`, and the number of rows they
+/// could differ on (a next waypoint and a goal heading other than 0).
+fn rows_moved_by_the_next_waypoint_turn(a: &[f32], b: &[f32], yaw: &[f32]) -> (usize, usize) {
+    let eligible: Vec<usize> = (0..yaw.len()).filter(|&r| has_next(r) && yaw[r] != 0.0).collect();
+    let moved = eligible.iter().filter(|&&r| max_abs_diff(&a[4 * r..4 * r + 4], &b[4 * r..4 * r + 4]) > 1e-4).count();
+    (moved, eligible.len())
 }
 
 /// Our own forward pass: `task::obs::to_goal_frame`, nn actor, task::ActionMap; rows × 4
@@ -200,12 +237,13 @@ fn max_abs_diff_by_heading(what: &str, a: &[f32], b: &[f32], yaw: &[f32]) -> Vec
     groups
 }
 
-/// An observations CSV: the 23 world-frame values, then the goal_yaw_rad column.
+/// An observations CSV: the 27 world-frame values, then the goal_yaw_rad column.
 fn write_obs_csv(path: &Path, obs: &[f32], yaw: &[f32]) {
     let mut text = String::from(
-        "vel_x,vel_y,vel_z,r00,r01,r02,r10,r11,r12,r20,r21,r22,px,py,pz,wx,wy,wz,heading,a0,a1,a2,a3,goal_yaw_rad\n",
+        "vel_x,vel_y,vel_z,r00,r01,r02,r10,r11,r12,r20,r21,r22,px,py,pz,wx,wy,wz,heading,a0,a1,a2,a3,nx,ny,nz,has_next,\
+         goal_yaw_rad\n",
     );
-    for (row, psi) in obs.chunks_exact(23).zip(yaw) {
+    for (row, psi) in obs.chunks_exact(N).zip(yaw) {
         text.push_str(&row.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(","));
         text.push_str(&format!(",{psi}\n"));
     }
@@ -242,7 +280,7 @@ fn run_tract(model: &Path, obs: &[f32], yaw: &[f32], rows: usize) -> (Vec<f32>, 
     let plan = tract_onnx::onnx().model_for_path(model).unwrap().into_optimized().unwrap().into_runnable().unwrap();
     let out = plan
         .run(tvec!(
-            Tensor::from_shape(&[rows, 23], obs).unwrap().into(),
+            Tensor::from_shape(&[rows, N], obs).unwrap().into(),
             Tensor::from_shape(&[rows, 1], yaw).unwrap().into()
         ))
         .unwrap();
@@ -269,29 +307,35 @@ fn keep_for_onnxruntime(dir: &Path, name: &str) {
 
 #[cfg(not(feature = "tract"))]
 fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high_floor: bool) {
+    // The pairs as `aerodash.goal_frame_turn` writes them (compact JSON).
+    const PAIRS_JSON: &str = "\"pairs\":[[0,1],[3,6],[4,7],[5,8],[12,13],[23,24]]";
     let dir = temp_dir(name);
     make_policy(&dir, hidden, activation, high_floor, 17);
     let model = dir.join("policy.onnx");
     let out = export(&dir, "onnx", &model);
     assert!(stderr(&out).contains("not run back"), "{}", stderr(&out));
     let bytes = std::fs::read(&model).unwrap();
-    // Weights of 23·h + h·h + 4·h floats at least, and the metadata keys in the file.
-    assert!(bytes.len() > 4 * (23 * hidden + hidden * hidden + 4 * hidden), "{} bytes", bytes.len());
+    // Weights of 27·h + h·h + 4·h floats at least, and the metadata keys in the file.
+    assert!(bytes.len() > 4 * (N * hidden + hidden * hidden + 4 * hidden), "{} bytes", bytes.len());
     for key in [
         "aerodash.obs_layout",
         "aerodash.obs_frame",
         "aerodash.network_obs_layout",
         "aerodash.goal_frame_turn",
         "aerodash.action_map",
-        "aerodash-policy-onnx/2",
+        "aerodash-policy-onnx/3",
         "goal_yaw_rad",
         "obs_world",
+        "next_rel_goal_world",
+        "next_rel_goal_goal",
+        "has_next",
+        PAIRS_JSON,
     ] {
         assert!(bytes.windows(key.len()).any(|w| w == key.as_bytes()), "{key} missing");
     }
     // An ONNX file is refused by `act` with a message naming the missing feature.
     let csv = dir.join("obs.csv");
-    write_obs_csv(&csv, &[0.0; 23], &[0.7]);
+    write_obs_csv(&csv, &[0.0; N], &[0.7]);
     let out = aerodash().arg("act").arg("--policy").arg(&model).arg("--obs").arg(&csv).output().unwrap();
     assert!(!out.status.success() && stderr(&out).contains("--features tract"), "{}", stderr(&out));
     keep_for_onnxruntime(&dir, name);
@@ -335,17 +379,24 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high
             serde_json::from_str(meta.get(key).unwrap_or_else(|| panic!("metadata {key} missing"))).unwrap();
         assert!(!v.is_null(), "{key}");
     }
-    assert_eq!(meta["aerodash.format"], "aerodash-policy-onnx/2");
+    assert_eq!(meta["aerodash.format"], "aerodash-policy-onnx/3");
     assert!(meta["aerodash.inputs"].contains("obs_world") && meta["aerodash.inputs"].contains("goal_yaw_rad"));
+    assert!(meta["aerodash.inputs"].contains("[batch, 27]"), "{}", meta["aerodash.inputs"]);
     assert!(meta["aerodash.obs_frame"].starts_with("world:"), "{}", meta["aerodash.obs_frame"]);
     let layout: serde_json::Value = serde_json::from_str(&meta["aerodash.obs_layout"]).unwrap();
     assert_eq!(layout[0]["name"], "vel_world");
     assert_eq!(layout[4]["name"], "heading_world");
     assert_eq!(layout[5]["start"], 19);
+    assert_eq!(
+        layout[6],
+        serde_json::json!({"name": "next_rel_goal_world", "start": 23, "len": 3, "unit": layout[6]["unit"]})
+    );
+    assert_eq!(layout[7], serde_json::json!({"name": "has_next", "start": 26, "len": 1, "unit": layout[7]["unit"]}));
     let network: serde_json::Value = serde_json::from_str(&meta["aerodash.network_obs_layout"]).unwrap();
     assert_eq!(network[0]["name"], "vel_goal");
+    assert_eq!(network[6]["name"], "next_rel_goal_goal");
     let turn: serde_json::Value = serde_json::from_str(&meta["aerodash.goal_frame_turn"]).unwrap();
-    assert_eq!(turn["pairs"], serde_json::json!([[0, 1], [3, 6], [4, 7], [5, 8], [12, 13]]));
+    assert_eq!(turn["pairs"], serde_json::json!(TURNED));
     assert_eq!(turn["heading_index"], 18);
     let vehicle: serde_json::Value = serde_json::from_str(&meta["aerodash.vehicle"]).unwrap();
     assert_eq!(vehicle["name"], sim::SimConfig::default().vehicle);
@@ -372,6 +423,10 @@ fn check_onnx_export(name: &str, hidden: usize, activation: nn::Activation, high
     // And the heading is not ignored.
     let (phys_0, _) = run_tract(&model, &obs, &vec![0.0; rows], rows);
     assert!(max_abs_diff(&phys, &phys_0) > 1e-2, "{name}: the goal heading changes nothing");
+    // The graph turns the next waypoint too: leaving it in the world frame changes the commands.
+    let (phys_n, _) = run_tract(&model, &goal_frame_but_next_unturned(&obs, &yaw), &vec![0.0; rows], rows);
+    let (moved, eligible) = rows_moved_by_the_next_waypoint_turn(&phys, &phys_n, &yaw);
+    assert!(moved * 2 > eligible, "{name}: the next waypoint's turn moved {moved} of {eligible} commands");
     // The data cover the clamped and the interior part of the action range on every output.
     for j in 0..4 {
         let col: Vec<f32> = want_norm.iter().skip(j).step_by(4).copied().collect();
@@ -431,6 +486,25 @@ fn act_gives_the_same_commands_through_every_runtime() {
     let csv_zero = dir.join("obs_zero.csv");
     write_obs_csv(&csv_zero, &obs, &vec![0.0; rows]);
     assert!(max_abs_diff(&act(&deploy, &csv_zero, &dir.join("a_zero.csv")), &by_crate) > 1e-2);
+    // Nor is the next waypoint's turn: the goal-frame rows with (23, 24) left in the world frame
+    // give other commands on the rows that have a next waypoint.
+    let csv_unturned = dir.join("obs_next_unturned.csv");
+    write_obs_csv(&csv_unturned, &goal_frame_but_next_unturned(&obs, &yaw), &vec![0.0; rows]);
+    let unturned = act(&deploy, &csv_unturned, &dir.join("a_next_unturned.csv"));
+    let (moved, eligible) = rows_moved_by_the_next_waypoint_turn(&by_crate, &unturned, &yaw);
+    assert!(eligible > 80 && moved * 2 > eligible, "the next waypoint's turn moved {moved} of {eligible} commands");
+    // And rows without a next waypoint are the paper's observation with four zeros after it.
+    assert!(
+        (0..rows).any(|r| !has_next(r)) && obs.chunks_exact(N).enumerate().all(|(r, o)| has_next(r) == (o[26] == 1.0))
+    );
+    // The deployment file names its format, the C ABI version and the turn with the next
+    // waypoint's pair.
+    let p = aerodash_policy::Policy::from_bytes(&std::fs::read(&deploy).unwrap()).unwrap();
+    assert_eq!(p.metadata("aerodash.format"), Some("aerodash-policy-deploy/3"));
+    assert!(p.metadata("aerodash.inputs").unwrap().contains("C ABI version 3"));
+    let turn: serde_json::Value = serde_json::from_str(p.metadata("aerodash.goal_frame_turn").unwrap()).unwrap();
+    assert_eq!(turn["pairs"], serde_json::json!(TURNED));
+    assert_eq!(p.sizes()[0], N);
     // Standard output when --out is left out.
     let out = run_ok(aerodash().arg("act").arg("--policy").arg(&deploy).arg("--obs").arg(&csv));
     assert_eq!(read_actions(&String::from_utf8_lossy(&out.stdout)), by_crate);
@@ -441,24 +515,30 @@ fn act_gives_the_same_commands_through_every_runtime() {
 fn bad_input_is_refused_naming_the_row_column_or_field() {
     let dir = temp_dir("bad_input");
     make_policy(&dir, 8, nn::Activation::Relu, false, 1);
-    let row = vec!["0.5"; 24].join(",");
-    let header = format!("{},goal_yaw_rad", vec!["h"; 23].join(","));
+    let row = vec!["0.5"; N + 1].join(",");
+    let header = format!("{},goal_yaw_rad", vec!["h"; N].join(","));
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
         (
             "columns",
-            format!("{header}\n{row}\n{}\n", vec!["1"; 22].join(",")),
-            vec!["line 3", "22 columns, expected 24", "goal_yaw_rad"],
+            format!("{header}\n{row}\n{}\n", vec!["1"; 26].join(",")),
+            vec!["line 3", "26 columns, expected 28", "goal_yaw_rad"],
         ),
         // The observation alone, without the goal heading: refused naming the column.
         (
             "no_goal_heading",
-            format!("{}\n{}\n", vec!["h"; 23].join(","), vec!["1"; 23].join(",")),
+            format!("{}\n{}\n", vec!["h"; N].join(","), vec!["1"; N].join(",")),
             vec!["no `goal_yaw_rad` column"],
         ),
         (
             "no_goal_heading_no_header",
-            format!("{}\n", vec!["1"; 23].join(",")),
-            vec!["line 1: 23 columns, expected 24", "goal_yaw_rad"],
+            format!("{}\n", vec!["1"; N].join(",")),
+            vec!["line 1: 27 columns, expected 28", "goal_yaw_rad"],
+        ),
+        // Rows of the 23 values without the next waypoint, with the goal heading.
+        (
+            "no_next_waypoint",
+            format!("{}\n", vec!["1"; 24].join(",")),
+            vec!["line 1: 24 columns, expected 28", "27 world-frame observation values"],
         ),
         (
             "number",
@@ -512,7 +592,7 @@ fn bad_input_is_refused_naming_the_row_column_or_field() {
     narrow.save(&small.join("policy.safetensors")).unwrap();
     let out = export_small();
     assert!(!out.status.success() && stderr(&out).contains("no `aerodash_bundle`"), "{}", stderr(&out));
-    // A bundle whose network does not take the 23 observations it describes: refused.
+    // A bundle whose network does not take the 27 observations it describes: refused.
     save_bundle(&small, &narrow);
     let out = export_small();
     assert!(
@@ -616,18 +696,21 @@ fn bench_policy_reports_its_figures() {
 
 #[test]
 fn compressed_observations_give_the_same_commands_through_every_runtime() {
-    // nn.obs_asinh_scale on velocity (1 m/s) and position (1 m): nn, tract (Asinh node) and the
-    // no_std policy crate (its own asinh) must agree, also on raw values far out (±30 m).
+    // nn.obs_asinh_scale on velocity (1 m/s), position and the next waypoint (1 m): nn, tract
+    // (Asinh node) and the no_std policy crate (its own asinh) must agree, also on raw values far
+    // out (±30 m).
     let dir = temp_dir("act_compressed");
     let mut policy = make_policy(&dir, 70, nn::Activation::Relu, false, 29);
-    let mut scale = vec![0.0f32; 23];
-    for j in (0..3).chain(12..15) {
+    let mut scale = vec![0.0f32; N];
+    for j in (0..3).chain(12..15).chain(23..26) {
         scale[j] = 1.0;
     }
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(30);
-    let mut norm = nn::RunningNorm::new(23, 5.0);
+    let mut norm = nn::RunningNorm::new(N, 5.0);
     norm.asinh_scale = scale;
-    let data: Vec<f32> = (0..23 * 200).map(|i| rng.random_range(-1.0f32..1.0) * (1.0 + (i % 23) as f32)).collect();
+    // The next waypoint's offset spread like the position error (±13..15 m).
+    let spread = |j: usize| 1.0 + if (23..26).contains(&j) { j - 11 } else { j } as f32;
+    let data: Vec<f32> = (0..N * 200).map(|i| rng.random_range(-1.0f32..1.0) * spread(i % N)).collect();
     norm.update(&data, 200);
     policy.obs_norm = norm;
     save_bundle(&dir, &policy);
@@ -637,8 +720,9 @@ fn compressed_observations_give_the_same_commands_through_every_runtime() {
     let rows = 200;
     let (mut obs, yaw) = observations(&policy, rows, 31);
     for r in 0..rows {
-        for j in (0..3).chain(12..15) {
-            obs[r * 23 + j] = rng.random_range(-30.0f32..30.0) * if r % 2 == 0 { 1.0 } else { 0.01 };
+        let next = if has_next(r) { 23..26 } else { 0..0 };
+        for j in (0..3).chain(12..15).chain(next) {
+            obs[r * N + j] = rng.random_range(-30.0f32..30.0) * if r % 2 == 0 { 1.0 } else { 0.01 };
         }
     }
     let csv = dir.join("obs.csv");

@@ -1,17 +1,18 @@
 //! The export formats: a trained policy as a self-contained file for flight software
 //! (`aerodash export --policy DIR --format onnx|safetensors --out FILE`).
 //!
-//! Both formats carry the same computation, (23-value world-frame observation `obs_world` of
+//! Both formats carry the same computation, (27-value world-frame observation `obs_world` of
 //! `task::obs::observe_world`, goal heading `goal_yaw_rad`) → 4 commands in physical units
 //! (docs/DEPLOYMENT.md): first the goal frame `obs = to_goal_frame(obs_world, ψ_g)` (each pair of
-//! `task::obs::GOAL_TURN_PAIRS` rotated by `R_z(ψ_g)ᵀ`, `(c·x + s·y, c·y − s·x)` with `c = cos ψ_g`,
+//! `task::obs::GOAL_TURN_PAIRS` — velocity, attitude columns, position error and the next waypoint
+//! relative to the goal — rotated by `R_z(ψ_g)ᵀ`, `(c·x + s·y, c·y − s·x)` with `c = cos ψ_g`,
 //! `s = sin ψ_g`, and index 18 `wrap(obs_world[18] − ψ_g)`), then
 //! `x = clip((comp(obs) − mean)·inv_std, ±c)` (`comp`: the optional per-observation compression
 //! `s·asinh(obs/s)`, `nn.obs_asinh_scale`), hidden `h = relu(h·W + b)` (or tanh), `y = h·W + b`,
 //! `a = finite(y) ? clip(y, −1, 1) : 0` (`action_normalised`), and
 //! `action = clamp(max(a,0)·scale_pos + min(a,0)·scale_neg + offset, action_min, action_max)`,
 //! the action map of `task::action` (collective mass-normalised thrust m/s², body rates rad/s).
-//! - `onnx`: an ONNX model (opset [`ONNX_OPSET`]) with inputs `obs_world` `[batch, 23]` and
+//! - `onnx`: an ONNX model (opset [`ONNX_OPSET`]) with inputs `obs_world` `[batch, 27]` and
 //!   `goal_yaw_rad` `[batch, 1]` and outputs `action` and `action_normalised` `[batch, 4]`, written
 //!   by the hand-made encoder in [`crate::onnx`]; the turn is made of standard operators (`Cos`,
 //!   `Sin`, `Gather`, `Mul`, `Add`, and `Sub`, `Div`, `Round` for the wrap); the observation
@@ -34,11 +35,18 @@ type Result<T> = std::result::Result<T, DeployError>;
 pub const ONNX_OPSET: i64 = 17;
 /// ONNX IR version matching opset 17.
 pub const ONNX_IR_VERSION: i64 = 8;
-/// `aerodash.format` of an exported ONNX model: version 2 takes `obs_world` and `goal_yaw_rad`
-/// (version 1 took the goal-frame observation `obs`).
-pub const ONNX_FORMAT: &str = "aerodash-policy-onnx/2";
+/// `aerodash.format` of an exported ONNX model: version 3 takes `obs_world` `[batch, 27]` (with the
+/// next waypoint) and `goal_yaw_rad` (version 1 took the goal-frame observation `obs`, version 2 the
+/// 23-value world-frame observation).
+pub const ONNX_FORMAT: &str = "aerodash-policy-onnx/3";
 /// Index of the heading in the observation (world heading in, relative heading to the network).
 pub const HEADING_INDEX: usize = 18;
+/// First index of the previous action (4 values, in [−1, 1]).
+const PREV_ACTION_START: usize = 19;
+/// First index of the next waypoint relative to the goal (3 values, m).
+const NEXT_START: usize = 23;
+/// Index of `has_next` (1 when a next waypoint exists, else 0).
+const HAS_NEXT_INDEX: usize = 26;
 /// Names and units of the four outputs, in order.
 pub const ACTION_LAYOUT: [(&str, &str); 4] = [
     ("thrust_mps2", "collective mass-normalised thrust, m/s²"),
@@ -50,7 +58,7 @@ pub const ACTION_LAYOUT: [(&str, &str); 4] = [
 /// A policy in the form both export formats carry (f32, as evaluated).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Deployment {
-    /// Layer sizes [23, hidden…, 4].
+    /// Layer sizes [27, hidden…, 4].
     pub sizes: Vec<usize>,
     /// Activation of the hidden layers (the output layer is linear).
     pub activation: nn::Activation,
@@ -149,7 +157,9 @@ impl Deployment {
                 "aerodash.obs_frame",
                 "world: obs_world holds the state estimate in the ENU world frame (z up): velocity, the rotation \
                  matrix body→world and p − p_goal in the world frame, body rates in the body frame, the heading \
-                 atan2(R10 − R01, R00 + R11) of that matrix, as in aerodash.obs_layout; the policy turns it into \
+                 atan2(R10 − R01, R00 + R11) of that matrix, the previous action, p_next − p_goal of the waypoint \
+                 after the goal in the world frame (0 when the goal is the last) and has_next (1 or 0), as in \
+                 aerodash.obs_layout; the policy turns it into \
                  the goal frame with goal_yaw_rad (aerodash.goal_frame_turn) and the network never sees \
                  world-frame values"
                     .to_string(),
@@ -158,8 +168,8 @@ impl Deployment {
             (
                 "aerodash.network_obs_frame",
                 format!(
-                    "{}: the world turned about z by the goal heading; velocity, rotation and position blocks in that \
-                     frame, heading relative to the goal's, as in aerodash.network_obs_layout",
+                    "{}: the world turned about z by the goal heading; velocity, rotation, position and next-waypoint \
+                     blocks in that frame, heading relative to the goal's, as in aerodash.network_obs_layout",
                     spec.observation.frame
                 ),
             ),
@@ -427,9 +437,10 @@ impl Graph {
     }
 }
 
-/// The goal-frame turn as graph nodes: `obs_world` `[batch, 23]` and `goal_yaw_rad` `[batch, 1]`
-/// → `obs` `[batch, 23]`, value for value `task::obs::to_goal_frame` (up to the runtime's f32
-/// `Cos`/`Sin`):
+/// The goal-frame turn as graph nodes: `obs_world` `[batch, 27]` and `goal_yaw_rad` `[batch, 1]`
+/// → `obs` `[batch, 27]`, value for value `task::obs::to_goal_frame` (up to the runtime's f32
+/// `Cos`/`Sin`), on every pair of `task::obs::GOAL_TURN_PAIRS` (the next waypoint's (23, 24)
+/// included):
 ///
 /// - `obs_turned = obs_world·(keep + c·pair) + s·(Gather(obs_world, swap)·sign)`, `keep` 1 on the
 ///   values not turned and 0 on the pairs and the heading, `pair` 1 on the pairs, `swap` exchanging
@@ -537,7 +548,7 @@ pub fn apply_map(c: &Coefficients, a: [f32; 4]) -> [f32; 4] {
 }
 
 /// The goal-frame observations (`task::obs::to_goal_frame`, what the network takes) of
-/// `rows × 23` world-frame observations, row `r` turned by `goal_yaw_rad[r]`.
+/// `rows × 27` world-frame observations, row `r` turned by `goal_yaw_rad[r]`.
 pub fn goal_frame_observations(obs_world: &[f32], goal_yaw_rad: &[f32]) -> Vec<f32> {
     let n = task::OBS_DIM;
     debug_assert_eq!(obs_world.len(), goal_yaw_rad.len() * n);
@@ -549,7 +560,7 @@ pub fn goal_frame_observations(obs_world: &[f32], goal_yaw_rad: &[f32]) -> Vec<f
 }
 
 /// Our own forward pass: `task::obs::to_goal_frame`, the `nn` actor and `task::ActionMap` (f64);
-/// `rows × 4` commands for `rows × 23` world-frame observations and `rows` goal headings [rad]
+/// `rows × 4` commands for `rows × 27` world-frame observations and `rows` goal headings [rad]
 /// (the reference every exported runtime is compared with).
 pub fn reference_actions(
     policy: &nn::GaussianPolicy,
@@ -571,8 +582,9 @@ pub fn reference_actions(
 
 /// `rows` world-frame observations and their goal headings (seeded): goal-frame observations drawn
 /// uniformly within ±3σ of the normaliser's mean (the values a policy sees in flight; prev_action
-/// kept in [−1, 1]), turned back into the world frame by a goal heading that is 0 on every fourth
-/// row and uniform in [−π, π] on the others. Returns (`rows × 23` observations, `rows` headings).
+/// kept in [−1, 1]; a next waypoint on every other row, `has_next` 1, and none on the others, the
+/// four values 0), turned back into the world frame by a goal heading that is 0 on every fourth
+/// row and uniform in [−π, π] on the others. Returns (`rows × 27` observations, `rows` headings).
 pub fn sample_world_observations(policy: &nn::GaussianPolicy, rows: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let (mean, inv_std) = policy.obs_norm.coefficients();
@@ -586,7 +598,19 @@ pub fn sample_world_observations(policy: &nn::GaussianPolicy, rows: usize, seed:
             if let Some(&c) = policy.obs_norm.asinh_scale.get(j).filter(|&&c| c > 0.0) {
                 v = c * (v / c).sinh();
             }
-            g.push(if j >= 19 { v.clamp(-1.0, 1.0) } else { v });
+            g.push(if (PREV_ACTION_START..PREV_ACTION_START + task::ACT_DIM).contains(&j) {
+                v.clamp(-1.0, 1.0)
+            } else {
+                v
+            });
+        }
+        // The next waypoint: present (has_next 1) on the odd rows, absent (all four 0) on the even.
+        if g.len() == task::OBS_DIM {
+            if r % 2 == 1 {
+                g[HAS_NEXT_INDEX] = 1.0;
+            } else {
+                g[NEXT_START..=HAS_NEXT_INDEX].fill(0.0);
+            }
         }
         // A relative heading is an angle in [−π, π].
         g[HEADING_INDEX] = task::obs::wrap_pi_f32(g[HEADING_INDEX]);
@@ -618,17 +642,17 @@ pub fn to_world_frame(obs_goal: &[f32], goal_yaw_rad: f32) -> Vec<f32> {
 pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (*x as f64 - *y as f64).abs()).fold(0.0, f64::max)
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// World-frame observations from `task::obs::observe_world` on varied states (tilted attitudes,
-    /// every heading), deterministic.
+    /// every heading), deterministic; every third row has no next waypoint, the others one within
+    /// ±20 m of the goal.
     fn world_observations(rows: usize) -> Vec<f32> {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
         let mut out = vec![0.0f32; rows * task::OBS_DIM];
-        for row in out.chunks_exact_mut(task::OBS_DIM) {
+        for (r, row) in out.chunks_exact_mut(task::OBS_DIM).enumerate() {
             let mut q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
             let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
             q.iter_mut().for_each(|v| *v /= n);
@@ -639,6 +663,7 @@ mod tests {
                 pos_world: v3(30.0),
                 goal_world: v3(5.0),
                 goal_yaw_rad: 0.0,
+                next_world: if r % 3 == 0 { None } else { Some(v3(20.0)) },
                 omega_body: v3(6.0),
                 prev_action: [0.3, -0.7, 1.0, -1.0],
             };
@@ -649,11 +674,61 @@ mod tests {
 
     const HEADINGS: [f32; 8] = [0.0, -0.0, 0.7, -2.5, std::f32::consts::PI, -std::f32::consts::PI, 1e-3, 40.0];
 
-    /// The policy crate's turn (its own no_std sin/cos and round) is task's, bit for bit.
+    /// The pairs the turn must rotate, written out: velocity, the attitude's columns, the position
+    /// error and the next waypoint relative to the goal.
+    const TURNED: [(usize, usize); 6] = [(0, 1), (3, 6), (4, 7), (5, 8), (12, 13), (23, 24)];
+
+    /// A small deployment (27 → 8 → 4) with a non-trivial normaliser and network.
+    pub(super) fn deployment() -> Deployment {
+        let n = task::OBS_DIM;
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(2);
+        let mut v = |k: usize, s: f32| (0..k).map(|_| rng.random_range(-s..s)).collect::<Vec<f32>>();
+        Deployment {
+            sizes: vec![n, 8, 4],
+            activation: nn::Activation::Relu,
+            obs_asinh_scale: Vec::new(),
+            obs_mean: v(n, 1.0),
+            obs_inv_std: v(n, 1.0).iter().map(|x| 0.5 + x.abs()).collect(),
+            obs_clip: 5.0,
+            weights: vec![v(n * 8, 0.5), v(8 * 4, 0.5)],
+            biases: vec![v(8, 0.1), v(4, 0.1)],
+            scale_pos: [1.0; 4],
+            scale_neg: [1.0; 4],
+            offset: [0.0; 4],
+            action_min: [-10.0; 4],
+            action_max: [10.0; 4],
+            metadata: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_layout_indices_are_tasks() {
+        let start = |name: &str| {
+            task::obs::OBS_WORLD_LAYOUT.iter().find(|b| b.0 == name).map(|b| b.1).unwrap_or_else(|| panic!("{name}"))
+        };
+        assert_eq!(start("heading_world"), HEADING_INDEX);
+        assert_eq!(start("prev_action"), PREV_ACTION_START);
+        assert_eq!(start("next_rel_goal_world"), NEXT_START);
+        assert_eq!(start("has_next"), HAS_NEXT_INDEX);
+        assert_eq!((task::OBS_DIM, aerodash_policy::OBS_DIM), (27, 27));
+        assert_eq!(task::obs::GOAL_TURN_PAIRS, TURNED);
+        // The CSV columns name the layout's values in order, then the goal heading.
+        let cols = crate::runtime::OBS_CSV_COLUMNS;
+        assert_eq!(cols.len(), task::OBS_DIM + 1);
+        assert_eq!(
+            &cols[NEXT_START..],
+            ["next_rel_goal_x", "next_rel_goal_y", "next_rel_goal_z", "has_next", "goal_yaw_rad"]
+        );
+    }
+
+    /// The policy crate's turn (its own no_std sin/cos and round) is task's, bit for bit, on rows
+    /// with and without a next waypoint.
     #[test]
     fn the_policy_crates_goal_frame_turn_is_tasks_bit_for_bit() {
         let rows = 2000;
         let obs = world_observations(rows);
+        let with_next = obs.chunks_exact(task::OBS_DIM).filter(|r| r[HAS_NEXT_INDEX] == 1.0).count();
+        assert_eq!(with_next, rows - rows.div_ceil(3));
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(8);
         let mut headings: Vec<f32> = HEADINGS.to_vec();
         headings.extend((0..200).map(|_| rng.random_range(-7.0f32..7.0)));
@@ -668,6 +743,65 @@ mod tests {
         }
         assert_eq!(aerodash_policy::GOAL_TURN_PAIRS, task::obs::GOAL_TURN_PAIRS);
         assert_eq!(aerodash_policy::HEADING_INDEX, HEADING_INDEX);
+    }
+
+    fn floats<'m>(model: &'m onnx::Model, name: &str) -> &'m [f32] {
+        match &model.initializers.iter().find(|t| t.name == name).unwrap_or_else(|| panic!("{name}")).data {
+            onnx::TensorData::Float(v) => v,
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+
+    fn ints<'m>(model: &'m onnx::Model, name: &str) -> &'m [i64] {
+        match &model.initializers.iter().find(|t| t.name == name).unwrap_or_else(|| panic!("{name}")).data {
+            onnx::TensorData::Int64(v) => v,
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+
+    /// The turn's constants in the ONNX graph, evaluated here in the graph's order of operations
+    /// (with the f64 `cos`/`sin` rounded, where a runtime uses its f32 ones), give
+    /// `task::obs::to_goal_frame`: every pair turned, the next waypoint's included.
+    #[test]
+    fn the_onnx_turn_constants_turn_every_pair() {
+        let model = deployment().to_onnx();
+        let n = task::OBS_DIM;
+        assert_eq!(model.inputs[0].dims[1], onnx::Dim::Fixed(n as i64));
+        let (keep, pair, sign, onehot) = (
+            floats(&model, "goal_turn_keep"),
+            floats(&model, "goal_turn_pair"),
+            floats(&model, "goal_turn_sign"),
+            floats(&model, "goal_heading_onehot"),
+        );
+        let swap = ints(&model, "goal_turn_swap");
+        assert_eq!((keep.len(), pair.len(), sign.len(), onehot.len(), swap.len()), (n, n, n, n, n));
+        for (x, y) in TURNED {
+            assert_eq!((swap[x], swap[y]), (y as i64, x as i64), "pair ({x}, {y})");
+            assert_eq!((pair[x], pair[y], sign[x], sign[y], keep[x], keep[y]), (1.0, 1.0, 1.0, -1.0, 0.0, 0.0));
+        }
+        // The next waypoint's z and has_next are kept as they are.
+        for j in [2, 14, 25, 26] {
+            assert_eq!((keep[j], pair[j], sign[j], swap[j]), (1.0, 0.0, 0.0, j as i64), "index {j}");
+        }
+        let obs = world_observations(300);
+        for psi in HEADINGS {
+            let (c, s) = task::obs::goal_turn(psi);
+            for row in obs.chunks_exact(n) {
+                let mut want = vec![0f32; n];
+                task::obs::to_goal_frame(row, psi, &mut want);
+                let d = row[HEADING_INDEX] - psi;
+                let heading = if psi == 0.0 {
+                    row[HEADING_INDEX]
+                } else {
+                    d - (d / std::f32::consts::TAU).round_ties_even() * std::f32::consts::TAU
+                };
+                for j in 0..n {
+                    let turned = row[j] * (keep[j] + c * pair[j]) + row[swap[j] as usize] * sign[j] * s;
+                    let got = turned + heading * onehot[j];
+                    assert!(got == want[j], "ψ {psi}, index {j}: {got} vs {}", want[j]);
+                }
+            }
+        }
     }
 
     #[test]
@@ -690,29 +824,45 @@ mod tests {
     }
 
     /// The export's check data: world-frame rows whose goal-frame turn lands back near the
-    /// normaliser's statistics, a quarter of them at goal heading 0.
+    /// normaliser's statistics, a quarter of them at goal heading 0, half of them with a next
+    /// waypoint.
     #[test]
     fn sampled_world_observations_turn_into_the_sampled_goal_frame_ones() {
-        let actor = nn::Mlp::new(&[23, 8, 4], nn::Activation::Relu).unwrap();
-        let mut obs_norm = nn::RunningNorm::new(23, 5.0);
-        for j in 0..23 {
+        let n = task::OBS_DIM;
+        let actor = nn::Mlp::new(&[n, 8, 4], nn::Activation::Relu).unwrap();
+        let mut obs_norm = nn::RunningNorm::new(n, 5.0);
+        for j in 0..n {
             obs_norm.mean[j] = 0.3 * j as f64 - 2.0;
             obs_norm.var[j] = 1.0 + j as f64;
         }
         let policy = nn::GaussianPolicy { actor, log_std: vec![0.0; 4], obs_norm };
         let (obs, yaw) = sample_world_observations(&policy, 64, 1);
-        assert_eq!((obs.len(), yaw.len()), (64 * 23, 64));
+        assert_eq!((obs.len(), yaw.len()), (64 * n, 64));
         assert_eq!(yaw.iter().filter(|&&p| p == 0.0).count(), 16);
         assert!(yaw.iter().all(|p| p.abs() <= std::f32::consts::PI));
         let g = goal_frame_observations(&obs, &yaw);
         let (mean, inv_std) = policy.obs_norm.coefficients();
-        for row in g.chunks_exact(23) {
-            for j in 0..23 {
+        for (r, row) in g.chunks_exact(n).enumerate() {
+            assert!(row[PREV_ACTION_START..NEXT_START].iter().all(|a| a.abs() <= 1.0), "{row:?}");
+            let has_next = r % 2 == 1;
+            assert_eq!(row[HAS_NEXT_INDEX], if has_next { 1.0 } else { 0.0 }, "row {r}");
+            if !has_next {
+                assert!(row[NEXT_START..HAS_NEXT_INDEX].iter().all(|&v| v == 0.0), "row {r}: {row:?}");
+            }
+            for j in (0..NEXT_START).chain(if has_next { NEXT_START..HAS_NEXT_INDEX } else { 0..0 }) {
                 let z = (row[j] - mean[j]) * inv_std[j];
-                // ±3σ, up to the wrap of the heading and f32 rounding.
-                assert!(z.abs() <= 3.001 || j == HEADING_INDEX || j >= 19, "index {j}: {z}σ");
+                // ±3σ, up to the wrap of the heading and f32 rounding; prev_action is clamped.
+                assert!(
+                    z.abs() <= 3.001 || j == HEADING_INDEX || (PREV_ACTION_START..NEXT_START).contains(&j),
+                    "row {r}, index {j}: {z}σ"
+                );
             }
         }
+        // The next waypoint's offset is in the world frame in `obs`: turned with the heading.
+        let turned = (0..64)
+            .filter(|&r| r % 2 == 1 && yaw[r] != 0.0)
+            .filter(|&r| obs[r * n + NEXT_START] != g[r * n + NEXT_START]);
+        assert!(turned.count() >= 20);
     }
 }
 
@@ -720,29 +870,6 @@ mod tests {
 mod tract_tests {
     use super::*;
     use tract_onnx::prelude::*;
-
-    /// A small deployment (23 → 8 → 4) with a non-trivial normaliser and network.
-    fn deployment() -> Deployment {
-        let n = task::OBS_DIM;
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(2);
-        let mut v = |k: usize, s: f32| (0..k).map(|_| rng.random_range(-s..s)).collect::<Vec<f32>>();
-        Deployment {
-            sizes: vec![n, 8, 4],
-            activation: nn::Activation::Relu,
-            obs_asinh_scale: Vec::new(),
-            obs_mean: v(n, 1.0),
-            obs_inv_std: v(n, 1.0).iter().map(|x| 0.5 + x.abs()).collect(),
-            obs_clip: 5.0,
-            weights: vec![v(n * 8, 0.5), v(8 * 4, 0.5)],
-            biases: vec![v(8, 0.1), v(4, 0.1)],
-            scale_pos: [1.0; 4],
-            scale_neg: [1.0; 4],
-            offset: [0.0; 4],
-            action_min: [-10.0; 4],
-            action_max: [10.0; 4],
-            metadata: Vec::new(),
-        }
-    }
 
     fn run(model: &onnx::Model, obs: &[f32], yaw: &[f32]) -> TVec<TValue> {
         let bytes = model.encode();
@@ -755,7 +882,7 @@ mod tract_tests {
             .unwrap();
         let rows = yaw.len();
         plan.run(tvec!(
-            Tensor::from_shape(&[rows, 23], obs).unwrap().into(),
+            Tensor::from_shape(&[rows, task::OBS_DIM], obs).unwrap().into(),
             Tensor::from_shape(&[rows, 1], yaw).unwrap().into()
         ))
         .unwrap()
@@ -770,13 +897,21 @@ mod tract_tests {
     /// (obs_world, ψ) are those for (the goal-frame observation, 0).
     #[test]
     fn the_onnx_turn_is_to_goal_frame_in_tract() {
-        let d = deployment();
+        let n = task::OBS_DIM;
+        let d = super::tests::deployment();
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(4);
         let rows = 64;
         // Headings out to ±9 rad: at ψ_g = 0 the graph passes one outside [−π, π] on unchanged, as
-        // the reference does.
-        let obs: Vec<f32> =
-            (0..rows * 23).map(|i| rng.random_range(-3.0f32..3.0) * if i % 23 == 18 { 3.0 } else { 1.0 }).collect();
+        // the reference does. Odd rows have a next waypoint (has_next 1), even rows none (all four 0).
+        let mut obs: Vec<f32> =
+            (0..rows * n).map(|i| rng.random_range(-3.0f32..3.0) * if i % n == 18 { 3.0 } else { 1.0 }).collect();
+        for (r, row) in obs.chunks_exact_mut(n).enumerate() {
+            if r % 2 == 1 {
+                row[HAS_NEXT_INDEX] = 1.0;
+            } else {
+                row[NEXT_START..=HAS_NEXT_INDEX].fill(0.0);
+            }
+        }
         let yaw: Vec<f32> = (0..rows).map(|r| [0.0, 0.7, -2.5, std::f32::consts::PI][r % 4]).collect();
         let want = goal_frame_observations(&obs, &yaw);
         let plain = d.to_onnx();
@@ -785,15 +920,15 @@ mod tract_tests {
         let mut probe = plain.clone();
         probe.outputs.push(onnx::ValueInfo {
             name: "obs".into(),
-            dims: vec![onnx::Dim::Symbolic("batch".into()), onnx::Dim::Fixed(23)],
+            dims: vec![onnx::Dim::Symbolic("batch".into()), onnx::Dim::Fixed(n as i64)],
             doc: String::new(),
         });
         let out = run(&probe, &obs, &yaw);
         let got = values(&out[2]);
         let c = values(&out[0]);
         for r in 0..rows {
-            for j in 0..23 {
-                let (g, w) = (got[r * 23 + j], want[r * 23 + j]);
+            for j in 0..n {
+                let (g, w) = (got[r * n + j], want[r * n + j]);
                 assert!((g - w).abs() <= 1e-6 * (1.0 + w.abs()), "row {r} (ψ {}), index {j}: {g} vs {w}", yaw[r]);
             }
         }

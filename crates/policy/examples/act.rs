@@ -7,7 +7,8 @@
 //! ```
 //! The vehicle hovers 5 m above and 3 m east of the goal, level, at rest, facing east (heading 0,
 //! index 18), and the goal heading is 0.7 rad; the example then feeds the normalised action back
-//! into `prev_action` (indices 19..23) as a flight loop must. The observation is in the world frame
+//! into `prev_action` (indices 19..23) as a flight loop must. The goal is the last waypoint, so the
+//! next-waypoint block (23..26) and `has_next` (26) are 0. The observation is in the world frame
 //! (ENU, z up); `act` turns it into the goal frame the network takes.
 use aerodash_policy::{Policy, ACT_DIM, OBS_DIM};
 
@@ -39,6 +40,7 @@ fn main() {
     // Position relative to the goal, p − p_goal (world, m) at 12..15.
     obs[12] = 3.0;
     obs[14] = 5.0;
+    // No waypoint after this goal: obs[23..27] (next − goal, has_next) stay 0.
     let (mut action, mut normalised) = ([0.0f32; ACT_DIM], [0.0f32; ACT_DIM]);
     for step in 0..3 {
         if let Err(e) = policy.act_full(&obs, goal_yaw_rad, &mut action, &mut normalised) {

@@ -1,7 +1,8 @@
 //! The C ABI, declared in `include/aerodash_policy.h` (kept in step by a test that compares every
 //! `extern "C"` name here with the header), version [`ABI_VERSION`] (`AERODASH_POLICY_ABI_VERSION`):
-//! `aerodash_policy_act` takes the world-frame observation and the goal heading and turns the
-//! observation into the goal frame itself. Version 1 took the goal-frame observation alone.
+//! `aerodash_policy_act` takes the 27-value world-frame observation and the goal heading and turns
+//! the observation into the goal frame itself. Version 1 took the goal-frame observation alone,
+//! version 2 the 23-value world-frame observation without the next waypoint.
 //!
 //! Ownership: `aerodash_policy_new` returns a heap handle the caller releases with
 //! `aerodash_policy_free`. A handle is not thread-safe (it owns its work buffers); use one per
@@ -15,10 +16,10 @@ use core::ffi::c_char;
 use core::fmt::Write;
 use core::sync::atomic::{AtomicBool, Ordering};
 
-/// Version of the C ABI (`AERODASH_POLICY_ABI_VERSION` in the header): 2 =
-/// `aerodash_policy_act(policy, obs_world, goal_yaw_rad, action, action_normalised)` on deployment
-/// files of format [`crate::FORMAT`].
-pub const ABI_VERSION: u32 = 2;
+/// Version of the C ABI (`AERODASH_POLICY_ABI_VERSION` in the header): 3 =
+/// `aerodash_policy_act(policy, obs_world, goal_yaw_rad, action, action_normalised)` with
+/// `obs_world[27]` ([`OBS_DIM`]) on deployment files of format [`crate::FORMAT`].
+pub const ABI_VERSION: u32 = 3;
 
 /// Opaque handle of the C ABI (a boxed [`Policy`]).
 pub struct AerodashPolicy {
@@ -83,7 +84,7 @@ fn set_error(msg: core::fmt::Arguments<'_>) {
 
 /// Loads a deployment file from `len` bytes at `bytes` (the caller keeps ownership of them).
 /// Returns NULL on failure (see `aerodash_policy_last_error`), including a policy whose
-/// observation/action sizes are not 23/4.
+/// observation/action sizes are not 27/4.
 ///
 /// # Safety
 /// `bytes` must point to `len` readable bytes (or be NULL, which is refused).
@@ -114,7 +115,7 @@ pub unsafe extern "C" fn aerodash_policy_new(bytes: *const u8, len: usize) -> *m
     }
 }
 
-/// One world-frame observation (`obs_world[23]`, the layout of docs/DEPLOYMENT.md) and the goal
+/// One world-frame observation (`obs_world[27]`, the layout of docs/DEPLOYMENT.md) and the goal
 /// heading `goal_yaw_rad` [rad] to the command `action[4]` = (collective mass-normalised thrust
 /// m/s², body rates x, y, z rad/s); the observation is turned into the goal frame inside
 /// ([`crate::to_goal_frame`]). If `action_normalised` is not NULL it receives the sanitised network
@@ -122,7 +123,7 @@ pub unsafe extern "C" fn aerodash_policy_new(bytes: *const u8, len: usize) -> *m
 /// argument or a goal heading that is not finite or exceeds ±1e6 rad.
 ///
 /// # Safety
-/// `policy` must come from `aerodash_policy_new` and not be freed; `obs_world` must point to 23 readable
+/// `policy` must come from `aerodash_policy_new` and not be freed; `obs_world` must point to 27 readable
 /// floats, `action` (and `action_normalised` unless NULL) to 4 writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aerodash_policy_act(
@@ -230,7 +231,7 @@ mod tests {
             unsafe {
                 aerodash_policy_act(
                     core::ptr::null_mut(),
-                    [0.0; 23].as_ptr(),
+                    [0.0; OBS_DIM].as_ptr(),
                     0.0,
                     [0.0f32; 4].as_mut_ptr(),
                     core::ptr::null_mut(),

@@ -3,7 +3,7 @@
 //!
 //! With `(c, s)` = [`goal_turn`]`(ψ_g)`, every pair `(x, y)` of [`GOAL_TURN_PAIRS`] becomes
 //! `(c·x + s·y, c·y − s·x)` (the rotation `R_z(ψ_g)ᵀ`: velocity, the three columns of the attitude
-//! matrix, position error) and the heading at [`HEADING_INDEX`] becomes `wrap(ψ − ψ_g)`
+//! matrix, position error, next waypoint relative to the goal) and the heading at [`HEADING_INDEX`] becomes `wrap(ψ − ψ_g)`
 //! ([`wrap_pi_f32`]). At ψ_g = 0 the observation is copied unchanged, bit for bit.
 //!
 //! [`Policy::act`]: crate::Policy::act
@@ -12,9 +12,11 @@ use crate::math;
 use crate::OBS_DIM;
 
 /// (x index, y index) of the world-frame observation's values that the turn rotates: velocity
-/// (0, 1), the columns of the attitude matrix (rows 0 and 1 of `R`: (3, 6), (4, 7), (5, 8)) and
-/// the position error (12, 13).
-pub const GOAL_TURN_PAIRS: [(usize, usize); 5] = [(0, 1), (3, 6), (4, 7), (5, 8), (12, 13)];
+/// (0, 1), the columns of the attitude matrix (rows 0 and 1 of `R`: (3, 6), (4, 7), (5, 8)), the
+/// position error (12, 13) and the next waypoint relative to the goal (23, 24). The z values
+/// (2, 14, 25), the third row of `R`, the body rates, the previous action and the `has_next` flag
+/// (26) are not turned.
+pub const GOAL_TURN_PAIRS: [(usize, usize); 6] = [(0, 1), (3, 6), (4, 7), (5, 8), (12, 13), (23, 24)];
 
 /// Index of the heading: the world heading in the input, the heading relative to the goal's in
 /// what the network sees.
@@ -41,8 +43,8 @@ pub fn wrap_pi_f32(d: f32) -> f32 {
 }
 
 /// Writes the goal-frame observation (what the network takes) for the world-frame observation
-/// `obs_world` (23 values) and the goal heading `goal_yaw_rad` [rad] into `out[..23]`; see the
-/// module docs. Both slices must hold at least 23 values.
+/// `obs_world` ([`OBS_DIM`] = 27 values) and the goal heading `goal_yaw_rad` [rad] into
+/// `out[..27]`; see the module docs. Both slices must hold at least 27 values.
 pub fn to_goal_frame(obs_world: &[f32], goal_yaw_rad: f32, out: &mut [f32]) {
     out[..OBS_DIM].copy_from_slice(&obs_world[..OBS_DIM]);
     if goal_yaw_rad == 0.0 {

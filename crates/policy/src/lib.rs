@@ -5,11 +5,13 @@
 //! world-frame observation and the goal heading to the 4-value command in physical units.
 //!
 //! # What the caller passes
-//! - `obs_world[23]`, the world-frame observation (`task::obs::observe_world`, docs/DEPLOYMENT.md),
+//! - `obs_world[27]`, the world-frame observation (`task::obs::observe_world`, docs/DEPLOYMENT.md),
 //!   built from the state estimate in the ENU world frame (z up): velocity (0..3, m/s), the
 //!   rotation matrix body→world row-major (3..12), the position relative to the goal `p − p_goal`
 //!   (12..15, m), body rates (15..18, rad/s, body frame), the heading from the attitude matrix
-//!   `atan2(R10 − R01, R00 + R11)` (18, rad) and the previous call's `action_normalised` (19..23);
+//!   `atan2(R10 − R01, R00 + R11)` (18, rad), the previous call's `action_normalised` (19..23),
+//!   the next waypoint relative to the current goal `p_next − p_goal` (23..26, m; 0 when the goal
+//!   is the last) and `has_next` (26: 1 when a next waypoint exists, else 0);
 //! - `goal_yaw_rad`, the goal heading ψ_g [rad] (finite, |ψ_g| ≤ [`GOAL_YAW_MAX_RAD`]).
 //!
 //! The network never sees world-frame values: [`Policy::act`] first turns the observation into the
@@ -18,7 +20,8 @@
 //! # The computation, in f32
 //! 0. goal frame ([`to_goal_frame`]): with `c = cos ψ_g`, `s = sin ψ_g` (computed in f64 by this
 //!    crate's own `sin`/`cos`, within an f64 ulp of std's, and rounded to f32), each pair `(x, y)`
-//!    of [`GOAL_TURN_PAIRS`] becomes `(c·x + s·y, c·y − s·x)` and index 18 becomes
+//!    of [`GOAL_TURN_PAIRS`] (velocity, attitude columns, position error, next waypoint) becomes
+//!    `(c·x + s·y, c·y − s·x)` and index 18 becomes
 //!    `d − 2π·round_half_even(d/2π)`, `d = obs_world[18] − ψ_g`; at ψ_g = 0 the observation is
 //!    used unchanged;
 //! 1. normalise: `x = clamp((c(obs) − mean) · inv_std, ±obs_clip)` (the training normaliser's
@@ -46,9 +49,10 @@
 //! | `action_scale_pos`, `action_scale_neg`, `action_offset` | `[act_dim]` | the action map above |
 //! | `action_min`, `action_max` | `[act_dim]` | its clamp (physical units) |
 //!
-//! The first layer takes [`OBS_DIM`] = 23 inputs. Metadata (`__metadata__`, strings):
-//! `aerodash.format` = [`FORMAT`] (a file of another format, such as `aerodash-policy-deploy/1`
-//! whose input was the goal-frame observation, is refused naming both), `aerodash.activation` =
+//! The first layer takes [`OBS_DIM`] = 27 inputs. Metadata (`__metadata__`, strings):
+//! `aerodash.format` = [`FORMAT`] (a file of another format is refused naming both:
+//! `aerodash-policy-deploy/1` took the goal-frame observation, `aerodash-policy-deploy/2` the
+//! 23-value world-frame observation without the next waypoint), `aerodash.activation` =
 //! `relu` | `tanh`; the exporter adds the inputs (`aerodash.inputs`), the world-frame layout of
 //! `obs_world` (`aerodash.obs_layout`), the goal-frame layout the network takes
 //! (`aerodash.network_obs_layout`), the turn (`aerodash.goal_frame_turn`), units and vehicle (see
@@ -89,16 +93,17 @@ use alloc::vec::Vec;
 use core::fmt;
 use json::Json;
 
-/// Value of the `aerodash.format` metadata entry of a deployment file this crate reads: version 2
-/// takes the world-frame observation and the goal heading (version 1 took the goal-frame
-/// observation and is refused).
-pub const FORMAT: &str = "aerodash-policy-deploy/2";
+/// Value of the `aerodash.format` metadata entry of a deployment file this crate reads: version 3
+/// takes the 27-value world-frame observation (with the next waypoint) and the goal heading.
+/// Version 1 (the goal-frame observation) and version 2 (the 23-value world-frame observation)
+/// are refused.
+pub const FORMAT: &str = "aerodash-policy-deploy/3";
 /// Metadata key of the format entry.
 pub const FORMAT_KEY: &str = "aerodash.format";
 /// Metadata key of the hidden-layer activation (`relu` or `tanh`).
 pub const ACTIVATION_KEY: &str = "aerodash.activation";
-/// Observation length of the Aerodash task (the C ABI's `obs_world[23]`, the first layer's inputs).
-pub const OBS_DIM: usize = 23;
+/// Observation length of the Aerodash task (the C ABI's `obs_world[27]`, the first layer's inputs).
+pub const OBS_DIM: usize = 27;
 /// Action length of the Aerodash task (the C ABI's `action[4]`).
 pub const ACT_DIM: usize = 4;
 /// Outputs computed together in the dense kernel: 64 f32 = 8 AVX2 (or 4 AVX-512) registers of
@@ -313,11 +318,17 @@ impl Policy {
         match meta(FORMAT_KEY) {
             Some(FORMAT) => {}
             Some(other) => {
-                let why = if other == "aerodash-policy-deploy/1" {
-                    "; its input was the goal-frame observation, this crate takes the world-frame observation \
-                     and the goal heading: export the policy again with `aerodash export --format safetensors`"
-                } else {
-                    ""
+                let why = match other {
+                    "aerodash-policy-deploy/1" => {
+                        "; its input was the goal-frame observation, this crate takes the world-frame observation \
+                         and the goal heading: export the policy again with `aerodash export --format safetensors`"
+                    }
+                    "aerodash-policy-deploy/2" => {
+                        "; its input was the 23-value world-frame observation, this crate takes 27 values (the \
+                         next waypoint relative to the goal and has_next after the previous action): export the \
+                         policy again with `aerodash export --format safetensors`"
+                    }
+                    _ => "",
                 };
                 return Err(PolicyError::Metadata {
                     key: FORMAT_KEY,
@@ -456,7 +467,7 @@ impl Policy {
         self.metadata.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
 
-    /// The command for one world-frame observation `obs_world` (23 values, see the crate docs) and
+    /// The command for one world-frame observation `obs_world` (27 values, see the crate docs) and
     /// the goal heading `goal_yaw_rad` [rad]: `action` = (collective mass-normalised thrust m/s²,
     /// body rates x, y, z rad/s).
     pub fn act(&mut self, obs_world: &[f32], goal_yaw_rad: f32, action: &mut [f32]) -> Result<(), PolicyError> {
