@@ -348,7 +348,11 @@ mod tests {
             pos_world: [40.0 * u(7) - 20.0, 40.0 * u(8) - 20.0, 40.0 * u(9) - 20.0],
             goal_world: [6.0 * u(10) - 3.0, 2.0 * u(11), -1.0],
             goal_yaw_rad: 0.0,
-            next_world: if k % 3 == 0 { None } else { Some([30.0 * u(17) - 15.0, 30.0 * u(18) - 15.0, 4.0 * u(19)]) },
+            next_world: if k.is_multiple_of(3) {
+                None
+            } else {
+                Some([30.0 * u(17) - 15.0, 30.0 * u(18) - 15.0, 4.0 * u(19)])
+            },
             omega_body: [u(12) - 0.5, 2.0 * u(13), -u(14)],
             prev_action: [u(15), -u(16), 0.5, -0.25],
         }
