@@ -196,7 +196,7 @@ fn init_actor_gives_a_resumed_or_fresh_run_the_imitated_network() {
         .unwrap();
     assert!(!out.status.success());
     let err = stderr(&out);
-    assert!(err.contains("layer sizes") && err.contains("16") && err.contains("[23, 8, 4]"), "{err}");
+    assert!(err.contains("layer sizes") && err.contains("16") && err.contains("[27, 8, 4]"), "{err}");
     // A network whose actions mean other commands (another rate limit) is refused too.
     let out = train(&[&tiny[..], &["task.action.rate_max_body_rad_s=[5.0, 5.0, 2.0]"]].concat())
         .arg("--init-actor")

@@ -214,8 +214,7 @@ fn bench_ppo_json_has_the_keys() {
     }
 }
 
-/// A shipped policy (here `policies/s2s-ppo`, whose committed checkpoint is of format version 1)
-/// is resumed only into a copy: without `--out` it is refused, with `--out` the copy trains one
+/// A shipped policy (here `policies/s2s-ppo`) is resumed only into a copy: without `--out` it is refused, with `--out` the copy trains one
 /// more iteration and the policy directory stays as it was.
 #[test]
 fn a_shipped_policy_resumes_only_into_a_copy() {
@@ -225,7 +224,7 @@ fn a_shipped_policy_resumes_only_into_a_copy() {
         .map(|f| std::fs::read(shipped.join(f)).unwrap())
         .collect();
     let ck = ppo::Checkpoint::load(&shipped.join("checkpoint.safetensors")).unwrap();
-    assert_eq!((ck.version, ck.env_steps, ck.iteration), (1, 120_000_000, 2400));
+    assert_eq!((ck.version, ck.env_steps, ck.iteration), (ppo::checkpoint::CHECKPOINT_VERSION, 120_000_000, 2400));
     let out = bin().args(["train", "--quiet", "--resume"]).arg(&shipped).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("add --out"), "{}", String::from_utf8_lossy(&out.stderr));

@@ -22,14 +22,15 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
-/// A random 23 → 16 → 16 → 4 tanh policy (small output gain: near-hover commands) saved as a
+/// A random 27 → 16 → 16 → 4 tanh policy (small output gain: near-hover commands) saved as a
 /// policy directory with a minimal config.resolved.toml and a two-row metrics.csv.
 fn make_policy(dir: &Path) {
     std::fs::create_dir_all(dir).unwrap();
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
-    let mut actor = nn::Mlp::new(&[23, 16, 16, 4], nn::Activation::Tanh).unwrap();
+    let mut actor = nn::Mlp::new(&[task::OBS_DIM, 16, 16, 4], nn::Activation::Tanh).unwrap();
     actor.init_orthogonal(2f64.sqrt(), 0.01, &mut rng);
-    let policy = nn::GaussianPolicy { actor, log_std: vec![-0.5; 4], obs_norm: nn::RunningNorm::new(23, 5.0) };
+    let policy =
+        nn::GaussianPolicy { actor, log_std: vec![-0.5; 4], obs_norm: nn::RunningNorm::new(task::OBS_DIM, 5.0) };
     std::fs::write(dir.join("config.resolved.toml"), "[nn]\nactivation = \"tanh\"\n").unwrap();
     save_bundle(dir, &policy);
     write_metrics(dir, &[(100.0, -5.0, 80.0, 0.0), (200.0, -3.0, 120.0, 1.0)]);
