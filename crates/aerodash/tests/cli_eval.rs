@@ -360,3 +360,35 @@ fn readme_flights_run_from_an_empty_directory() {
     assert!(!out.status.success() && stderr(&out).contains("zigzag"), "{}", stderr(&out));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `inspect` prints the shipped policy's rest point, the same at every goal heading (the goal
+/// frame), close to the goal; bad values are refused naming the flag.
+#[test]
+fn inspect_prints_the_rest_point_at_every_goal_heading() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let out = aerodash()
+        .args(["inspect", "--policy"])
+        .arg(root.join("policies/s2s"))
+        .args(["--goal-heading", "0,2.5,-1", "--duration", "6", "--json"])
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let pts = v.as_array().unwrap();
+    assert_eq!(pts.len(), 3);
+    let first: Vec<f64> = pts[0]["offset_goal_m"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    for p in pts {
+        let o: Vec<f64> = p["offset_goal_m"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        assert!(o.iter().zip(&first).all(|(a, b)| (a - b).abs() < 1e-3), "{v}");
+        assert!(p["offset_m"].as_f64().unwrap() < 0.1, "{v}");
+        assert!(p["speed_mps"].as_f64().unwrap() < 0.05, "{v}");
+    }
+    for (args, flag) in [
+        (vec!["--window", "0"], "--window"),
+        (vec!["--duration", "1", "--window", "2"], "--window"),
+        (vec!["--goal-heading", "nan"], "--goal-heading"),
+    ] {
+        let out = aerodash().args(["inspect", "--policy"]).arg(root.join("policies/s2s")).args(&args).output().unwrap();
+        assert!(!out.status.success() && stderr(&out).contains(flag), "{args:?}: {}", stderr(&out));
+    }
+}

@@ -23,12 +23,14 @@ pub mod controller;
 pub mod flight;
 pub mod perturb;
 pub mod report;
+pub mod rest;
 pub mod tasks;
 
 pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController, ReplanningNmpc};
 pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
+pub use rest::{rest_point, RestPoint};
 pub use tasks::{
     check_stoppable, from_waypoints, load_scenarios, paper_shapes, parse_scenarios, parse_tasks, random_tasks,
     FlightTask, RandomTaskConfig, PAPER_SHAPES_JSON,
@@ -74,6 +76,14 @@ pub enum EvalError {
     /// The policy does not fit the task (observation or action width).
     #[error("policy: {0}")]
     Policy(String),
+    /// A flight stopped with a simulator error.
+    #[error("flight `{id}`: {reason}")]
+    Flight {
+        /// The flight's id.
+        id: String,
+        /// The simulator's message.
+        reason: String,
+    },
     /// The PMM planner failed.
     #[error(transparent)]
     Pmm(#[from] pmm::PmmError),

@@ -5,6 +5,7 @@ pub mod eval;
 pub mod export;
 pub mod fly;
 pub mod imitate;
+pub mod inspect;
 pub mod plan;
 pub mod report;
 pub mod sim;
