@@ -70,12 +70,61 @@ pub struct TrainProgress {
     plot_every_iters: u64,
     total_env_steps: u64,
     bar: Option<ProgressBar>,
+    rest_point: Option<RestPointLog>,
+}
+
+/// The rest point of every snapshot of a quadrotor run, appended to `rest_point.csv`.
+struct RestPointLog {
+    cfg: setup::Config,
+    snapshot_every_iters: u64,
+}
+
+/// Header of `rest_point.csv`.
+pub const REST_POINT_CSV_HEADER: &str =
+    "env_steps,offset_x_goal_m,offset_y_goal_m,offset_z_goal_m,offset_m,heading_offset_rad,speed_mps";
+
+impl RestPointLog {
+    /// Appends the rest point of the snapshot written at `env_steps`, if there is one.
+    fn record(&self, run_dir: &Path, iteration: u64, env_steps: u64) -> anyhow::Result<()> {
+        use std::io::Write;
+        if self.snapshot_every_iters == 0 || !iteration.is_multiple_of(self.snapshot_every_iters) {
+            return Ok(());
+        }
+        let snap = run_dir.join("snapshots").join(format!("policy_{env_steps:012}.safetensors"));
+        if !snap.is_file() {
+            return Ok(());
+        }
+        let r = setup::rest_point(&self.cfg, &snap)?;
+        let path = run_dir.join("rest_point.csv");
+        let mut text = String::new();
+        if !path.exists() {
+            text.push_str(REST_POINT_CSV_HEADER);
+            text.push('\n');
+        }
+        let o = r.offset_goal_m;
+        text.push_str(&format!(
+            "{env_steps},{},{},{},{},{},{}\n",
+            o[0], o[1], o[2], r.offset_m, r.heading_offset_rad, r.speed_mps
+        ));
+        std::fs::OpenOptions::new().create(true).append(true).open(&path)?.write_all(text.as_bytes())?;
+        Ok(())
+    }
 }
 
 impl TrainProgress {
     /// Shows progress unless `quiet` (a bar on a terminal, else a line per iteration on stderr).
     pub fn new(quiet: bool, plot_every_iters: u64) -> Self {
-        Self { quiet, plot_every_iters, total_env_steps: 0, bar: None }
+        Self { quiet, plot_every_iters, total_env_steps: 0, bar: None, rest_point: None }
+    }
+
+    /// Also logs the rest point of every snapshot (`setup::rest_point`, the policy's hover at
+    /// the goal) to `rest_point.csv` in the run directory: for quadrotor runs with snapshots.
+    pub fn with_rest_point(mut self, cfg: &setup::Config) -> Self {
+        if cfg.train.env == "quadrotor" && cfg.ppo.snapshot_every_iters > 0 {
+            self.rest_point =
+                Some(RestPointLog { cfg: cfg.clone(), snapshot_every_iters: cfg.ppo.snapshot_every_iters as u64 });
+        }
+        self
     }
 }
 
@@ -105,6 +154,12 @@ impl TrainObserver for TrainProgress {
         }
         if self.plot_every_iters > 0 && rec.iteration.is_multiple_of(self.plot_every_iters) {
             plot_curves(run_dir);
+        }
+        if let Some(log) = &self.rest_point {
+            // A failed measurement is reported and training goes on.
+            if let Err(e) = log.record(run_dir, rec.iteration, rec.env_steps) {
+                eprintln!("warning: rest point of the snapshot at {} steps: {e:#}", rec.env_steps);
+            }
         }
     }
 

@@ -163,8 +163,19 @@ fn snapshots_are_kept_and_evaluate_with_the_run_config() {
         .collect();
     names.sort();
     assert_eq!(names, vec!["policy_000000000256.safetensors".to_string()]);
-    // The snapshot flies with the run's config (found one directory up).
+    // The snapshot's rest point is logged, and it is the one `inspect` gives for that file.
+    let csv = std::fs::read_to_string(dir.join("rest_point.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 2, "{csv}");
+    assert!(lines[0].starts_with("env_steps,offset_x_goal_m"), "{csv}");
+    let row: Vec<f64> = lines[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(row[0], 256.0);
     let snap = dir.join("snapshots").join(&names[0]);
+    let out = bin().args(["inspect", "--goal-heading", "0", "--json", "--policy"]).arg(&snap).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v[0]["offset_m"].as_f64().unwrap(), row[4], "{v} against {csv}");
+    // The snapshot flies with the run's config (found one directory up).
     let json = dir.join("eval.json");
     let out = bin()
         .args(["eval", "--controller", "policy", "--random", "2", "--range", "1", "--policy"])

@@ -13,8 +13,8 @@ mod flight;
 pub use config::{apply_override, Config, TrainSection, RESOLVED_FILE};
 pub use env::{build_env, policy_metadata};
 pub use flight::{
-    controller_factory, load_policy, policy_config, policy_file, training_config_of, ControllerChoice, ControllerKind,
-    Factory, LoadedPolicy,
+    controller_factory, load_policy, policy_config, policy_file, rest_point, training_config_of, ControllerChoice,
+    ControllerKind, Factory, LoadedPolicy, REST_POINT_FLIGHT_S,
 };
 
 use std::path::PathBuf;

@@ -203,7 +203,7 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
     let init_line = |p: &Path| {
         format!("--init-actor {} (actor, log_std and observation normaliser; actor Adam state reset)", p.display())
     };
-    let (mut trainer, plot_every_iters) = if let Some(src) = &args.resume {
+    let (mut trainer, run_cfg) = if let Some(src) = &args.resume {
         if global.config.is_some() {
             bail!("--resume uses the configuration stored in the run's checkpoint; drop --config (--set amends it)");
         }
@@ -248,7 +248,7 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
         }
         record_amendment(&dir, t.iteration(), t.env_steps(), &log)?;
         eprintln!("resuming {} at iteration {} ({} env steps)", dir.display(), t.iteration(), t.env_steps());
-        (t, cfg.ppo.plot_every_iters)
+        (t, cfg)
     } else {
         let cfg = global.config()?;
         let out = args.out.clone().unwrap_or_else(|| {
@@ -282,11 +282,11 @@ pub fn run(args: TrainArgs, global: &Global) -> Result<()> {
             record_amendment(&out, 0, 0, &[init_line(path)])?;
         }
         eprintln!("training `{}` into {}", cfg.train.env, out.display());
-        (t, cfg.ppo.plot_every_iters)
+        (t, cfg)
     };
     trainer.set_pause_at(args.until_steps);
     trainer.set_stop_flag(stop);
-    let mut progress = TrainProgress::new(args.quiet, plot_every_iters);
+    let mut progress = TrainProgress::new(args.quiet, run_cfg.ppo.plot_every_iters).with_rest_point(&run_cfg);
     let s = trainer.run(&mut progress).context("training failed")?;
     let ret = s.last.as_ref().map(|r| r.ep_return_mean).unwrap_or(f64::NAN);
     println!(
