@@ -244,6 +244,24 @@ pub fn controller_factory(
     }
 }
 
+/// Length [s] of the flight of [`rest_point`], and the window at its end that is averaged [s].
+pub const REST_POINT_FLIGHT_S: (f64, f64) = (10.0, 2.0);
+
+/// The rest point ([`eval::rest_point`]) of the policy file `path` read with `cfg` (its training
+/// config): on the nominal vehicle, at goal heading 0, over the last 2 s of a 10 s hover
+/// ([`REST_POINT_FLIGHT_S`]). What `aerodash train` logs at every snapshot (`rest_point.csv`).
+pub fn rest_point(cfg: &Config, path: &std::path::Path) -> Result<eval::RestPoint, SetupError> {
+    let lp = LoadedPolicy::with_config(path, cfg.clone())?;
+    let choice =
+        ControllerChoice { kind: ControllerKind::Policy, policy: Some(path.to_path_buf()), pmm_max_vel_mps: None };
+    let (substeps, make) = controller_factory(cfg, &choice, Some(&lp))?;
+    let mut c = make().map_err(SetupError::Eval)?;
+    let vehicle = cfg.sim.resolve_vehicle().map_err(SetupError::Sim)?;
+    let setup = eval::FlightSetup { vehicle, sim_cfg: &cfg.sim, eval_cfg: &cfg.eval, substeps, pmm_time_s: 0.0 };
+    let (duration_s, window_s) = REST_POINT_FLIGHT_S;
+    eval::rest_point(c.as_mut(), &setup, 0.0, duration_s, window_s).map_err(SetupError::Eval)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -306,22 +324,4 @@ mod tests {
         let e = load_policy(Path::new("/no/such/policy"), None, &[]).unwrap_err().to_string();
         assert!(e.contains("/no/such/policy"), "{e}");
     }
-}
-
-/// Length [s] of the flight of [`rest_point`], and the window at its end that is averaged [s].
-pub const REST_POINT_FLIGHT_S: (f64, f64) = (10.0, 2.0);
-
-/// The rest point ([`eval::rest_point`]) of the policy file `path` read with `cfg` (its training
-/// config): on the nominal vehicle, at goal heading 0, over the last 2 s of a 10 s hover
-/// ([`REST_POINT_FLIGHT_S`]). What `aerodash train` logs at every snapshot (`rest_point.csv`).
-pub fn rest_point(cfg: &Config, path: &std::path::Path) -> Result<eval::RestPoint, SetupError> {
-    let lp = LoadedPolicy::with_config(path, cfg.clone())?;
-    let choice =
-        ControllerChoice { kind: ControllerKind::Policy, policy: Some(path.to_path_buf()), pmm_max_vel_mps: None };
-    let (substeps, make) = controller_factory(cfg, &choice, Some(&lp))?;
-    let mut c = make().map_err(SetupError::Eval)?;
-    let vehicle = cfg.sim.resolve_vehicle().map_err(SetupError::Sim)?;
-    let setup = eval::FlightSetup { vehicle, sim_cfg: &cfg.sim, eval_cfg: &cfg.eval, substeps, pmm_time_s: 0.0 };
-    let (duration_s, window_s) = REST_POINT_FLIGHT_S;
-    eval::rest_point(c.as_mut(), &setup, 0.0, duration_s, window_s).map_err(SetupError::Eval)
 }
