@@ -122,7 +122,7 @@ impl TrainProgress {
     pub fn with_rest_point(mut self, cfg: &setup::Config) -> Self {
         if cfg.train.env == "quadrotor" && cfg.ppo.snapshot_every_iters > 0 {
             self.rest_point =
-                Some(RestPointLog { cfg: cfg.clone(), snapshot_every_iters: cfg.ppo.snapshot_every_iters as u64 });
+                Some(RestPointLog { cfg: cfg.clone(), snapshot_every_iters: cfg.ppo.snapshot_every_iters });
         }
         self
     }
