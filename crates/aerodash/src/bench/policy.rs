@@ -112,7 +112,7 @@ fn tract_figure(
     };
     let t_tract = time_per_call(samples, reps / 10, |i| {
         use tract_onnx::prelude::*;
-        let input = Tensor::from_shape(&[1, task::OBS_DIM], row(i)).expect("23 values");
+        let input = Tensor::from_shape(&[1, task::OBS_DIM], row(i)).expect("the observation values");
         let goal = Tensor::from_shape(&[1, 1], &yaw[i % N_OBS..i % N_OBS + 1]).expect("1 value");
         black_box(plan.run(tvec!(input.into(), goal.into())).expect("runs"));
     });
