@@ -101,3 +101,16 @@ pub fn load_policy(global: &Global, path: &Path) -> Result<LoadedPolicy> {
 pub fn scenarios(file: Option<&Path>) -> Result<(Vec<eval::FlightTask>, String)> {
     eval::load_scenarios(file).context("--scenarios")
 }
+
+/// The vehicle of a flight: the config's nominal one, or (`randomize`) one drawn from
+/// `sim.randomization` with `seed`.
+pub fn flight_vehicle(cfg: &Config, randomize: bool, seed: u64) -> Result<sim::VehicleParams> {
+    let nominal = cfg.sim.resolve_vehicle()?;
+    Ok(if randomize {
+        use rand::SeedableRng;
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        cfg.sim.randomization.sample(&nominal, &mut rng)
+    } else {
+        nominal
+    })
+}

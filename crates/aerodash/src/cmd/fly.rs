@@ -109,14 +109,7 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
         cfg.eval.bounds_margin_m,
     )?;
     let (substeps, make) = factory(&cfg, &args.ctl)?;
-    let nominal = cfg.sim.resolve_vehicle()?;
-    let vehicle = if args.randomize_dynamics {
-        use rand::SeedableRng;
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
-        cfg.sim.randomization.sample(&nominal, &mut rng)
-    } else {
-        nominal
-    };
+    let vehicle = super::common::flight_vehicle(&cfg, args.randomize_dynamics, args.seed)?;
     let limits = pmm::Limits::from_config(&cfg.pmm);
     let pmm_time_s = eval::pmm_time(&task, &limits, &cfg.pmm)?;
     let mut controller = make()?;

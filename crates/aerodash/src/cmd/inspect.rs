@@ -37,14 +37,7 @@ pub fn run(args: InspectArgs, global: &Global) -> Result<()> {
         ControllerArgs { controller: ControllerFlag::Policy, policy: Some(args.policy.clone()), pmm_max_vel: None };
     let cfg = resolve_config(global, &ctl)?;
     let (substeps, make) = factory(&cfg, &ctl)?;
-    let nominal = cfg.sim.resolve_vehicle()?;
-    let vehicle = if args.randomize_dynamics {
-        use rand::SeedableRng;
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(args.seed);
-        cfg.sim.randomization.sample(&nominal, &mut rng)
-    } else {
-        nominal
-    };
+    let vehicle = super::common::flight_vehicle(&cfg, args.randomize_dynamics, args.seed)?;
     let pi = std::f64::consts::PI;
     let headings = if args.goal_heading.is_empty() { vec![0.0, 0.5 * pi, pi, -0.5 * pi] } else { args.goal_heading };
     if let Some(h) = headings.iter().find(|h| !h.is_finite()) {
