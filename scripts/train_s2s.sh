@@ -2,8 +2,8 @@
 # The training recipe of policies/s2s-ppo (three PPO legs in RUN_DIR; its weights are leg 3's
 # 112 M-step snapshot, RUN_DIR/snapshots/policy_000112000000.safetensors, chosen on 1000 eval tasks
 # of seed 2 and confirmed on seeds 1 and 3, policies/s2s-ppo/README.md) and then of policies/s2s
-# (the steps after leg 3 below: DAgger from the re-planning NMPC, then PPO again in RUN_DIR-imitated;
-# policies/s2s/README.md).
+# (the steps after leg 3 below: DAgger from the re-planning NMPC, then PPO again in RUN_DIR-imitated,
+# then PPO with gae_lambda 0.99 in RUN_DIR-l99; policies/s2s/README.md).
 #   scripts/train_s2s.sh [RUN_DIR]        (default runs/s2s; AERODASH=path/to/aerodash to choose the binary)
 # About 2 h 05 min on a 2-core AMD EPYC VM: an estimate, 120 M steps at the 16.0-16.3 k steps/s
 # measured there on two threads (legs 2 and 3 took 1 284 s and 1 305 s); a 2-core Intel VM with
@@ -50,3 +50,14 @@ cp "$run/config.resolved.toml" "$init/config.resolved.toml"
 "$bin" --set ppo.total_env_steps=150000000 --set ppo.lr_start=3e-5 --set ppo.log_std_min=-3.5 \
   --set ppo.log_std_max=-2.8 train --resume "$run" --out "$run-imitated" \
   --init-actor "$run-imitation/policy.safetensors"
+
+# Stage 4: the 144 M snapshot continues a copy of the 150 M run with gae_lambda 0.99 (it holds the
+# hover point, docs/PPO.md "What moves the hover point") and half the starts moving, to 160 M; the
+# shipped weights are its 160 M snapshot (chosen on 1000 tasks of seed 3, policies/s2s/README.md).
+init="$run-imitated-144M"
+mkdir -p "$init"
+cp "$run-imitated/snapshots/policy_000144000000.safetensors" "$init/policy.safetensors"
+"$bin" --set ppo.total_env_steps=160000000 --set ppo.lr_start=3e-5 --set ppo.gae_lambda=0.99 \
+  --set ppo.log_std_min=-3.5 --set ppo.log_std_max=-2.8 --set ppo.snapshot_every_iters=40 \
+  --set task.start.moving_share=0.5 --set task.start.speed_max_mps=3.0 \
+  train --resume "$run-imitated" --out "$run-l99" --init-actor "$init/policy.safetensors"
