@@ -2,9 +2,9 @@
 //!
 //! - [`tasks`]: flight tasks (the tasks file of `aerodash eval`, the paper shapes, random tasks).
 //! - [`controller`]: the [`Controller`] interface with the NMPC tracking a PMM plan
-//!   ([`NmpcController`]), the NMPC re-planning its PMM reference from the measured state at every
-//!   call ([`ReplanningNmpc`], the expert of the `imitate` crate) and the learned policy flying
-//!   waypoint to waypoint ([`PolicyController`]).
+//!   ([`NmpcController`]), the NMPC re-planning its PMM reference from the measured state through
+//!   the remaining waypoints at every call ([`ReplanningNmpc`], the expert of the `imitate` crate)
+//!   and the learned policy flying waypoint to waypoint, seeing the next one ([`PolicyController`]).
 //! - [`flight`]: flying one task in the full simulator (1 ms RK4, motors, rate controller) and
 //!   judging it: arrival time, approach times (first within 5 / 2 / 1 m), top speed, RMSE to the
 //!   reference, success.
@@ -12,6 +12,8 @@
 //!   count, with optional per-task domain randomisation, and the summary.
 //! - [`perturb`]: robustness — the flown vehicle differs from the nominal one (motor time constant,
 //!   command delay through the [`CommandDelay`] wrapper, rate-controller gains, mass).
+//! - [`rest`]: a controller's rest point, where it holds the vehicle hovering at the goal
+//!   (`aerodash inspect`, and `rest_point.csv` of a training run).
 //! - [`report`]: reading a training run's `metrics.csv` (the training curves `aerodash report` draws).
 //!
 //! Definitions (arrival, duration, success, `pmm_time`) are in docs/EVALUATION.md, their constants

@@ -1,7 +1,7 @@
 //! `setup`: the one configuration tree of Aerodash ([`Config`]) and the wiring from a resolved
 //! config to the objects it describes: the training environment ([`build_env`]) that `ppo`'s
-//! trainer runs, the controllers that fly evaluations ([`controller_factory`]) and a policy with
-//! the config it flies under ([`load_policy`]). The command-line tool and the end-to-end tests go through these functions, so a
+//! trainer runs, the controllers that fly evaluations ([`controller_factory`]), a policy with
+//! the config it flies under ([`load_policy`]) and its rest point at the goal ([`rest_point`]). The command-line tool and the end-to-end tests go through these functions, so a
 //! run in a test is built exactly as `aerodash train` builds it.
 
 #![forbid(unsafe_code)]

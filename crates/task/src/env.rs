@@ -426,7 +426,7 @@ impl Slot {
         let crashed = stepped.is_err();
         let dt = sh.sim_cfg.dt_s;
         self.steps += 1;
-        // Time along the current PMM reference (from the episode start or the last goal switch).
+        // Time along the current PMM reference (from the episode start or the last waypoint switch).
         let t = (self.steps - self.ref_start_step) as f64 * dt * cfg.substeps as f64;
         let goal = self.goal(cfg);
         let s = &quad.state;

@@ -3,10 +3,12 @@
 //! A vectorised environment ([`QuadEnv`], implementing [`ppo::VecEnv`]) of many quadrotors in the
 //! `sim` simulator. Each control step (100 Hz by default: 10 simulator steps of 1 ms) the policy's
 //! action in [−1, 1]⁴ is mapped to a collective-thrust-and-body-rates command ([`action`]) for the
-//! simulator's rate controller. The observation is the paper's 23 values in the goal frame ([`obs`]). The reward is
-//! the sum of the paper's terms ([`reward`]), including the PMM proxy: at every episode reset a
-//! minimum-time point-mass trajectory from the start state to the goal at rest is planned
-//! (`pmm::state_to_state`, allocation-free) and sampled at the elapsed time. Start positions come
+//! simulator's rate controller. The observation is the paper's 23 values and the next waypoint, in
+//! the goal frame ([`obs`]). The reward is the sum of the paper's terms ([`reward`]), including the
+//! PMM proxy: at every episode reset a minimum-time point-mass trajectory from the start state to
+//! the goal at rest is planned (`pmm::state_to_state`, allocation-free; in a waypoint sequence,
+//! `[task.waypoints]`, `pmm::plan` through the remaining waypoints, re-planned at every switch)
+//! and sampled at the elapsed time. Start positions come
 //! from a curriculum over the start distance ([`curriculum`]). Episodes last 5 s (truncated) and
 //! terminate when the vehicle leaves a box around the goal or its state stops being finite.
 //!
