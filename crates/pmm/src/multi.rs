@@ -231,6 +231,18 @@ fn initial_velocities(
                 let s = (acc[i] * din.abs()).sqrt().min((acc[i] * dout.abs()).sqrt()).min(limits.max_vel_mps);
                 vel[j][i] = din.signum() * s;
             }
+            // No slower than braking from the previous waypoint's velocity allows: a fast start
+            // (a plan re-made in flight) cannot stop at the first waypoint, and the descent below
+            // does not climb out of the overshoot-and-return profile that such a guess starts in
+            // (5.3 m to a waypoint at 21.7 m/s: 2.95 s through the remaining waypoints of the line
+            // instead of 1.5 s).
+            let prev = vel[j - 1][i];
+            if prev * din > 0.0 {
+                let floor = (prev * prev - 2.0 * acc[i] * din.abs()).max(0.0).sqrt().min(limits.max_vel_mps);
+                if vel[j][i].abs() < floor {
+                    vel[j][i] = din.signum() * floor;
+                }
+            }
         }
     }
     vel

@@ -169,3 +169,19 @@ fn every_rejected_input_names_its_field() {
         assert!(e.contains(field), "`{e}` should name {field}");
     }
 }
+
+#[test]
+fn a_fast_start_through_waypoints_on_its_way_loses_no_time() {
+    // A plan re-made in flight: 8 m along the line at 21.7 m/s, waypoints ahead on the same line.
+    // Passing through them costs nothing over flying straight to the last one; a first guess that
+    // stops at the first waypoint left the descent in an overshoot-and-return plan (2.95 s).
+    let l = Limits::default();
+    let cfg = PmmConfig::default();
+    let start = [7.99, 0.0, 0.0];
+    let v0 = [21.7, 0.0, 0.0];
+    let through = plan(&[start, [13.33, 0.0, 0.0], [26.67, 0.0, 0.0], [40.0, 0.0, 0.0]], v0, [0.0; 3], &l, &cfg).unwrap();
+    let direct = plan(&[start, [40.0, 0.0, 0.0]], v0, [0.0; 3], &l, &cfg).unwrap();
+    let (t, d) = (through.total_time_s(), direct.total_time_s());
+    assert!(t < 1.01 * d, "through the waypoints {t:.3} s, straight {d:.3} s");
+    check(&through, &[start, [13.33, 0.0, 0.0], [26.67, 0.0, 0.0], [40.0, 0.0, 0.0]], &[0.0; 3], &l).unwrap();
+}
