@@ -237,17 +237,27 @@ impl Controller for NmpcController {
 }
 
 /// NMPC tracking a PMM reference that is **re-planned from the measured state at every control
-/// call**: from the present position and velocity through the remaining waypoints to the goal at
-/// rest (the training environment's reference: `pmm::state_to_state` when one waypoint is left,
-/// `pmm::plan` through several), timed from now, with a heading profile ([`HeadingProfile`]) from
-/// the present heading to the goal heading over the new plan. Waypoints are switched as the policy
-/// switches them (within `switch_radius_m`).
+/// call** to the goal at rest (the training environment's reference, `pmm::state_to_state`),
+/// timed from now, with a heading profile ([`HeadingProfile`]) from the present heading to the goal
+/// heading over the new plan. Waypoints are switched as the policy switches them (within
+/// `switch_radius_m`).
+///
+/// **Through waypoints** (more than one left) it follows a plan made at the start or at the last
+/// switch, from the vehicle's state then through the remaining waypoints (`pmm::plan`, as the
+/// training environment re-plans at a switch): at every call the reference starts at the point of
+/// that plan nearest to the vehicle, searched forward from the previous one over
+/// [`PATH_SEARCH_S`]. A plan re-made at every call must pass exactly through the next waypoint from
+/// wherever the vehicle is, and a few centimetres of lateral miss at speed make the planner slow
+/// down: that expert flew the paper's shapes in 2.14 / 5.02 / 3.12 s (line, zigzag, semicircle),
+/// where this one takes 2.14 / 4.10 / 2.47 s and the plan-once [`NmpcController`] 2.04 / 3.93 /
+/// 2.28 s.
 ///
 /// Why: [`NmpcController`] tracks one plan timed from the start, so its command depends on the
 /// elapsed time as well as the state; this one's command depends on the state (and its warm
-/// start) only, like a policy's. That makes it the expert of `aerodash imitate` (its labels are a
-/// function of what the policy observes), and a baseline of its own. The upright time scaling of
-/// [`NmpcController`] is not applied (a plan from a moving state is not at rest at its start).
+/// start, and through waypoints on the state at the last switch) only, like a policy's. That makes
+/// it the expert of `aerodash imitate` (its labels are a function of what the policy observes),
+/// and a baseline of its own. The upright time scaling of [`NmpcController`] is not applied (a plan
+/// from a moving state is not at rest at its start).
 pub struct ReplanningNmpc {
     nmpc: mpc::Nmpc,
     limits: pmm::Limits,
@@ -260,7 +270,15 @@ pub struct ReplanningNmpc {
     plan: Plan,
     plan_t0_s: f64,
     heading: HeadingProfile,
+    /// Through waypoints: the index of the waypoint the followed plan was made for, and the time
+    /// on that plan of the point nearest to the vehicle at the last call [s].
+    path: Option<(usize, f64)>,
 }
+
+/// How far ahead along the followed plan [`ReplanningNmpc`] looks for the point nearest to the
+/// vehicle at each call (s of plan time; 2 ms steps). A call covers 10 ms of flight; 0.1 s lets the
+/// projection run ahead of the clock where the vehicle is ahead of the plan.
+pub const PATH_SEARCH_S: f64 = 0.1;
 
 /// A re-made plan: one segment to the current waypoint at rest, or a trajectory through the
 /// remaining waypoints.
@@ -307,6 +325,7 @@ impl ReplanningNmpc {
             plan: Plan::Segment(pmm::Segment3::default()),
             plan_t0_s: 0.0,
             heading: HeadingProfile::constant(0.0),
+            path: None,
         })
     }
 
@@ -315,34 +334,63 @@ impl ReplanningNmpc {
         self.goals[self.index]
     }
 
+    /// A plan from the present state to the current waypoint at rest, timed from `t_s`.
     fn replan(&mut self, t_s: f64, state: &State) {
         let g = self.goals[self.index];
-        // Through the remaining waypoints; `pmm::plan` refuses a start faster than its per-axis
-        // speed limit, and then (as with one waypoint left) the plan goes to the current waypoint.
-        let through = (self.index + 1 < self.goals.len())
-            .then(|| {
-                let mut pts = Vec::with_capacity(self.goals.len() - self.index + 1);
-                pts.push(state.pos_world);
-                pts.extend_from_slice(&self.goals[self.index..]);
-                pmm::plan(&pts, state.vel_world, [0.0; 3], &self.limits, &self.pmm_cfg).ok()
-            })
-            .flatten()
-            .map(Plan::Trajectory);
         // The planner accepts every finite state for validated limits; should it still fail, the
         // previous plan is kept (a diverged state makes the NMPC report `ok = false` anyway).
-        let plan = through
-            .or_else(|| pmm::state_to_state(state.pos_world, state.vel_world, g, &self.limits).ok().map(Plan::Segment));
-        if let Some(seg) = plan {
-            self.plan_t0_s = t_s;
-            let yaw_rate_max = self.nmpc.model().rate_max_body_rad_s[2];
-            self.heading = HeadingProfile::new(
-                yaw_of(&state.quat_body_to_world),
-                self.goal_yaw_rad,
-                seg.duration_s(),
-                yaw_rate_max,
-            );
-            self.plan = seg;
+        if let Ok(seg) = pmm::state_to_state(state.pos_world, state.vel_world, g, &self.limits) {
+            self.set_plan(t_s, state, Plan::Segment(seg));
         }
+    }
+
+    /// Through waypoints: a plan from the present state through the remaining ones when the
+    /// current waypoint is new, else the followed plan's time moved to the point nearest to the
+    /// vehicle. False where the planner refuses the state (a start faster than its per-axis speed
+    /// limit); the caller then re-plans to the current waypoint.
+    fn follow(&mut self, t_s: f64, state: &State) -> bool {
+        let p = state.pos_world;
+        match self.path {
+            Some((index, tau)) if index == self.index => {
+                let dist2 = |t: f64| {
+                    let q = self.plan.sample(t).p;
+                    (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)
+                };
+                let steps = (PATH_SEARCH_S / 0.002).round() as usize;
+                let mut best = (dist2(tau), tau);
+                for k in 1..=steps {
+                    let t = tau + k as f64 * 0.002;
+                    let d = dist2(t);
+                    if d < best.0 {
+                        best = (d, t);
+                    }
+                }
+                self.path = Some((index, best.1));
+                self.plan_t0_s = t_s - best.1;
+                true
+            }
+            _ => {
+                let mut pts = Vec::with_capacity(self.goals.len() - self.index + 1);
+                pts.push(p);
+                pts.extend_from_slice(&self.goals[self.index..]);
+                match pmm::plan(&pts, state.vel_world, [0.0; 3], &self.limits, &self.pmm_cfg) {
+                    Ok(tr) => {
+                        self.set_plan(t_s, state, Plan::Trajectory(tr));
+                        self.path = Some((self.index, 0.0));
+                        true
+                    }
+                    Err(_) => false,
+                }
+            }
+        }
+    }
+
+    fn set_plan(&mut self, t_s: f64, state: &State, plan: Plan) {
+        self.plan_t0_s = t_s;
+        let yaw_rate_max = self.nmpc.model().rate_max_body_rad_s[2];
+        self.heading =
+            HeadingProfile::new(yaw_of(&state.quat_body_to_world), self.goal_yaw_rad, plan.duration_s(), yaw_rate_max);
+        self.plan = plan;
     }
 }
 
@@ -355,9 +403,12 @@ impl Controller for ReplanningNmpc {
         self.goals = task.points()[1..].to_vec();
         self.goal_yaw_rad = task.goal.heading;
         self.index = 0;
+        self.path = None;
         self.nmpc.reset();
         self.plan = Plan::Segment(pmm::Segment3::default());
-        self.replan(0.0, state);
+        if !(self.goals.len() > 1 && self.follow(0.0, state)) {
+            self.replan(0.0, state);
+        }
         Ok(())
     }
 
@@ -368,7 +419,10 @@ impl Controller for ReplanningNmpc {
         if d < self.switch_radius_m && self.index + 1 < self.goals.len() {
             self.index += 1;
         }
-        self.replan(t_s, state);
+        if !(self.index + 1 < self.goals.len() && self.follow(t_s, state)) {
+            self.path = None;
+            self.replan(t_s, state);
+        }
         let x = mpc::MpcState {
             pos_world: state.pos_world,
             quat_body_to_world: state.quat_body_to_world,

@@ -219,3 +219,21 @@ fn replanning_nmpc_flies_state_to_state_and_its_command_does_not_depend_on_the_c
         + (0..3).map(|k| (cc.rates_body_rad_s[k] - ca.rates_body_rad_s[k]).abs()).sum::<f64>();
     assert!(diff > 0.1, "{ca:?} {cc:?}");
 }
+
+/// Through waypoints the re-planning NMPC follows the plan made at the start or the last switch:
+/// on the paper's zigzag it arrives within 6 % of the plan-once NMPC (4.10 s against 3.93 s),
+/// where re-planning through the next waypoint at every call slowed it to 5.02 s.
+#[test]
+fn replanning_nmpc_flies_through_waypoints_at_speed() {
+    let sim_cfg = sim::SimConfig::default();
+    let eval_cfg = EvalConfig::default();
+    let pmm_cfg = pmm::PmmConfig::default();
+    let s = setup(&sim_cfg, &eval_cfg, &pmm_cfg, false, 1);
+    let zigzag = [[0.0, 0.0, 0.0], [10.0, 5.0, 0.0], [20.0, -5.0, 0.0], [30.0, 5.0, 0.0], [40.0, 0.0, 0.0]];
+    let tasks = vec![from_waypoints("zigzag", &zigzag).unwrap()];
+    let f = replanning_factory(&sim_cfg, s.limits, eval_cfg.waypoint_switch_radius_m);
+    let x = evaluate(&tasks, &f, &s).unwrap().remove(0);
+    assert!(x.success, "{x:?}");
+    let t = x.arrival_time_s.unwrap();
+    assert!(t < 4.3, "zigzag arrival {t} s");
+}

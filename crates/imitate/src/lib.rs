@@ -8,7 +8,8 @@
 //! network (same observation, action, normaliser and file) to do what the expert does.
 //!
 //! **The expert** is [`eval::ReplanningNmpc`]: the project's NMPC tracking a PMM plan re-made from
-//! the measured state at every control step. Its command is a function of the state (not of the
+//! the measured state at every control step (through waypoints: the plan of the last switch, from
+//! its point nearest to the vehicle). Its command is a function of the state (not of the
 //! time since the start, as the plan-once NMPC's is), so it is a function of what the policy
 //! observes, and a memoryless network can represent it. Like the policy, it believes the nominal
 //! vehicle while the simulated one is randomised.

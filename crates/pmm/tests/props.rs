@@ -179,7 +179,8 @@ fn a_fast_start_through_waypoints_on_its_way_loses_no_time() {
     let cfg = PmmConfig::default();
     let start = [7.99, 0.0, 0.0];
     let v0 = [21.7, 0.0, 0.0];
-    let through = plan(&[start, [13.33, 0.0, 0.0], [26.67, 0.0, 0.0], [40.0, 0.0, 0.0]], v0, [0.0; 3], &l, &cfg).unwrap();
+    let through =
+        plan(&[start, [13.33, 0.0, 0.0], [26.67, 0.0, 0.0], [40.0, 0.0, 0.0]], v0, [0.0; 3], &l, &cfg).unwrap();
     let direct = plan(&[start, [40.0, 0.0, 0.0]], v0, [0.0; 3], &l, &cfg).unwrap();
     let (t, d) = (through.total_time_s(), direct.total_time_s());
     assert!(t < 1.01 * d, "through the waypoints {t:.3} s, straight {d:.3} s");
