@@ -52,6 +52,17 @@ fn fill<T: numpy::Element + Copy, D: numpy::ndarray::Dimension>(
     Ok(())
 }
 
+impl VecEnvCore {
+    /// The environment, for one call. Never waits: a call from a second Python thread while one is
+    /// stepping (with the GIL released) is refused rather than left to deadlock on the GIL.
+    fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, Inner>> {
+        self.inner.try_lock().map_err(|e| match e {
+            std::sync::TryLockError::WouldBlock => error("the environment is in use by another thread"),
+            std::sync::TryLockError::Poisoned(_) => error("the environment failed in an earlier call"),
+        })
+    }
+}
+
 #[pymethods]
 impl VecEnvCore {
     /// Builds `num_envs` environments from `config` (a TOML file; default `configs/default.toml`)
@@ -95,7 +106,7 @@ impl VecEnvCore {
     /// so the same seed gives the same observations bit for bit; without it the streams go on.
     #[pyo3(signature = (seed=None))]
     fn reset(&self, py: Python<'_>, seed: Option<u64>) -> PyResult<Py<PyArray2<f32>>> {
-        let mut guard = self.inner.lock().map_err(|_| error("the environment failed in an earlier call"))?;
+        let mut guard = self.lock()?;
         let inner = &mut *guard;
         if let Some(seed) = seed {
             let mut cfg = self.cfg.clone();
@@ -125,7 +136,7 @@ impl VecEnvCore {
         Py<PyArray2<f32>>,
         Py<PyArray1<bool>>,
     )> {
-        let mut guard = self.inner.lock().map_err(|_| error("the environment failed in an earlier call"))?;
+        let mut guard = self.lock()?;
         let inner = &mut *guard;
         let ad = inner.env.act_dim();
         let shape = actions.shape();
@@ -166,7 +177,7 @@ impl VecEnvCore {
     /// The environment's metrics since the last call (mean reward terms, curriculum stage and
     /// start range, episodes ended, ...), as `aerodash train` writes them to `metrics.csv`.
     fn take_metrics(&self) -> PyResult<Vec<(String, f64)>> {
-        let mut guard = self.inner.lock().map_err(|_| error("the environment failed in an earlier call"))?;
+        let mut guard = self.lock()?;
         Ok(guard.env.take_metrics())
     }
 }

@@ -9,7 +9,6 @@ the details.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Optional
 
 import gymnasium
