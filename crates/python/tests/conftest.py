@@ -8,12 +8,12 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def root() -> pathlib.Path:
     return ROOT
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def aerodash_bin() -> str:
     """`$AERODASH_BIN`, else target/release/aerodash or target/debug/aerodash, whichever is newer."""
     given = os.environ.get("AERODASH_BIN")
