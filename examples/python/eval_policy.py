@@ -2,9 +2,9 @@
 """The shipped policy `policies/s2s` flown from Python in the vector environment.
 
 The environment is configured as the policy was trained (its `config.resolved.toml`: vehicle
-a300-km-as-kappa, goal headings in ±π, half the starts moving at up to 3 m/s, randomised mass and
-inertia) with the curriculum off, so every start is drawn within ±20 m of the goal per axis: the
-full task distribution. Each environment flies one 5 s episode; the figures are the environment's
+a300-km-as-kappa, half the starts moving at up to 3 m/s, start headings in ±π, mass and inertia
+randomised by ±30 %) with the curriculum off, so every start is drawn within ±20 m of the goal per
+axis, and goal headings drawn in ±π: the full task distribution of `aerodash eval --random`. Each environment flies one 5 s episode; the figures are the environment's
 own metrics (as `aerodash train` writes them): the share of episodes that ended within 1 m of the
 goal, the share that left the box, the RMS final error. `aerodash eval` is the full evaluation
 (arrival, hold and heading tests, time ratio to the PMM); this is its quick Python cousin.
@@ -13,6 +13,7 @@ Usage: python3 examples/python/eval_policy.py [--policy policies/s2s] [--num-env
 """
 
 import argparse
+import math
 import pathlib
 
 import gymnasium as gym
@@ -31,7 +32,7 @@ def main() -> None:
     policy = aerodash.Policy.load(args.policy)
     config = pathlib.Path(args.policy) / "config.resolved.toml"
     env = gym.make_vec(aerodash.ENV_ID, num_envs=args.num_envs, config=str(config),
-                       overrides={"task.curriculum.enabled": False})
+                       overrides={"task.curriculum.enabled": False, "task.start.goal_heading_range_rad": math.pi})
     obs, _ = env.reset(seed=args.seed)
     ended = 0
     while ended < args.num_envs:
