@@ -39,8 +39,24 @@ pub struct Ppo {
     pub ep_return: Vec<f64>,
     /// Steps taken so far in each env's running episode.
     pub ep_length: Vec<u64>,
+    /// Where the last iteration's time went (s).
+    pub timings: IterationTimings,
     step: StepBuffers,
     buf: Rollout,
+}
+
+/// Wall time of one iteration's parts (s), filled by [`Ppo::iterate`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct IterationTimings {
+    /// `VecEnv::step` calls of the rollout (the environment: simulation, rewards, resets).
+    pub env_s: f64,
+    /// The rest of the rollout: observation normalisation, actor and critic forward, action
+    /// sampling, truncation bootstraps, episode bookkeeping.
+    pub inference_s: f64,
+    /// The bootstrap values of the last observations and GAE.
+    pub gae_s: f64,
+    /// The minibatch epochs (gather, loss gradients, Adam).
+    pub update_s: f64,
 }
 
 /// Episode statistics of one rollout.
@@ -89,6 +105,7 @@ impl Ppo {
             obs: vec![0.0; n * od],
             ep_return: vec![0.0; n],
             ep_length: vec![0; n],
+            timings: IterationTimings::default(),
             cfg,
         })
     }
@@ -102,12 +119,19 @@ impl Ppo {
     /// returns its metrics (with the environment's, taken once per iteration).
     pub fn iterate(&mut self, env: &mut dyn VecEnv) -> IterationRecord {
         let t_start = Instant::now();
-        let stats = self.collect_rollout(env);
+        let (stats, env_s) = self.collect_rollout(env);
+        let t_gae = Instant::now();
         self.compute_advantages();
         let t_update = Instant::now();
         let lr = self.learning_rate() as f32;
         let (loss, epochs_done, grad_norm) = self.update(lr);
         let update_time_s = t_update.elapsed().as_secs_f64();
+        self.timings = IterationTimings {
+            env_s,
+            inference_s: (t_gae - t_start).as_secs_f64() - env_s,
+            gae_s: (t_update - t_gae).as_secs_f64(),
+            update_s: update_time_s,
+        };
         let ev = explained_variance(&self.buf.values, &self.buf.returns);
         let batch = (self.cfg.num_envs * self.cfg.rollout_steps) as u64;
         self.env_steps += batch;
@@ -139,12 +163,13 @@ impl Ppo {
 
     /// Steps every env `rollout_steps` times with sampled actions, storing normalised observations,
     /// actions, log-probabilities, values, rewards (time limits bootstrapped with γ·V(final_obs))
-    /// and episode ends, time-major.
-    fn collect_rollout(&mut self, env: &mut dyn VecEnv) -> RolloutStats {
+    /// and episode ends, time-major. Also returns the time spent in `env.step` (s).
+    fn collect_rollout(&mut self, env: &mut dyn VecEnv) -> (RolloutStats, f64) {
         let (n, od, ad, steps) =
             (self.cfg.num_envs, self.learner.obs_dim(), self.learner.act_dim(), self.cfg.rollout_steps);
         let gamma = self.cfg.gamma;
         let mut stats = RolloutStats { returns: Vec::new(), lengths: Vec::new() };
+        let mut env_s = 0.0;
         for t in 0..steps {
             let (s0, s1) = (t * n, (t + 1) * n);
             self.learner.obs_norm.update(&self.obs, n);
@@ -163,7 +188,9 @@ impl Ppo {
                     &acts[e * ad..(e + 1) * ad],
                 );
             }
+            let t_env = Instant::now();
             env.step(acts, &mut self.step);
+            env_s += t_env.elapsed().as_secs_f64();
             let st = &self.step;
             // Bootstrap time-limit truncations: r += γ·V(final_obs).
             let trunc: Vec<usize> = (0..n).filter(|&e| st.truncated[e] && !st.terminated[e]).collect();
@@ -196,7 +223,7 @@ impl Ppo {
             }
             self.obs.copy_from_slice(&st.obs);
         }
-        stats
+        (stats, env_s)
     }
 
     /// GAE(λ) advantages and value targets of the stored rollout, bootstrapped from the values of

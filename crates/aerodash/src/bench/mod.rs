@@ -10,6 +10,7 @@ mod pmm;
 mod policy;
 mod ppo;
 mod sim;
+mod train;
 
 use crate::Global;
 use anyhow::Result;
@@ -42,12 +43,13 @@ pub enum Section {
     Mpc,
     Env,
     Policy,
+    Train,
 }
 
 /// Arguments of `aerodash bench`.
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
-    /// Sections to run (default: all).
+    /// Sections to run (default: all but `train`, which takes about a minute).
     #[arg(value_enum)]
     pub sections: Vec<Section>,
     /// Print one JSON object on stdout instead of text.
@@ -89,6 +91,7 @@ pub fn run(args: BenchArgs, global: &Global) -> Result<()> {
             Section::Mpc => mpc::run(&cfg, args.quick)?,
             Section::Env => env::run(&cfg, args.quick)?,
             Section::Policy => policy::run(&cfg, args.quick)?,
+            Section::Train => train::run(global, args.quick)?,
         };
         if !args.json {
             for x in &f {
