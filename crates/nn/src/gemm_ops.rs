@@ -34,8 +34,12 @@
 /// `c (m×n) [+]= a (m×k) · b (k×n)`, all row-major and contiguous.
 pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: usize, accumulate: bool) {
     #[cfg(target_arch = "x86_64")]
-    if let Some(cpu) = crate::kernel::Avx512::detect() {
-        return crate::kernel::matmul(cpu, c, a, b, m, n, k, accumulate);
+    match crate::kernel::Kernels::detect() {
+        Some(crate::kernel::Kernels::Avx512(cpu)) => return crate::kernel::matmul(cpu, c, a, b, m, n, k, accumulate),
+        Some(crate::kernel::Kernels::Avx2(cpu)) => {
+            return crate::kernel_avx2::matmul(cpu, c, a, b, m, n, k, accumulate)
+        }
+        None => {}
     }
     gemm_crate::matmul(c, a, b, m, n, k, accumulate)
 }
@@ -44,8 +48,14 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: usize,
 /// `dW = Xᵀ · dY`).
 pub fn matmul_at_b(c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: usize, accumulate: bool) {
     #[cfg(target_arch = "x86_64")]
-    if let Some(cpu) = crate::kernel::Avx512::detect() {
-        return crate::kernel::matmul_at_b(cpu, c, a, b, m, n, k, accumulate);
+    match crate::kernel::Kernels::detect() {
+        Some(crate::kernel::Kernels::Avx512(cpu)) => {
+            return crate::kernel::matmul_at_b(cpu, c, a, b, m, n, k, accumulate)
+        }
+        Some(crate::kernel::Kernels::Avx2(cpu)) => {
+            return crate::kernel_avx2::matmul_at_b(cpu, c, a, b, m, n, k, accumulate)
+        }
+        None => {}
     }
     gemm_crate::matmul_at_b(c, a, b, m, n, k, accumulate)
 }
@@ -54,8 +64,14 @@ pub fn matmul_at_b(c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: u
 /// `dX = dY · Wᵀ` with W stored in×out, i.e. `b` = W, n = in, k = out).
 pub fn matmul_a_bt(c: &mut [f32], a: &[f32], b: &[f32], m: usize, n: usize, k: usize, accumulate: bool) {
     #[cfg(target_arch = "x86_64")]
-    if let Some(cpu) = crate::kernel::Avx512::detect() {
-        return crate::kernel::matmul_a_bt(cpu, c, a, b, m, n, k, accumulate);
+    match crate::kernel::Kernels::detect() {
+        Some(crate::kernel::Kernels::Avx512(cpu)) => {
+            return crate::kernel::matmul_a_bt(cpu, c, a, b, m, n, k, accumulate)
+        }
+        Some(crate::kernel::Kernels::Avx2(cpu)) => {
+            return crate::kernel_avx2::matmul_a_bt(cpu, c, a, b, m, n, k, accumulate)
+        }
+        None => {}
     }
     gemm_crate::matmul_a_bt(c, a, b, m, n, k, accumulate)
 }
@@ -294,6 +310,27 @@ mod tests {
         c
     }
 
+    /// The AVX2 kernels' narrow-path result: lane l = Σ_{p ≡ l mod 8} by sequential FMA over the
+    /// zero-padded k, then ((s₀+s₄) + (s₂+s₆)) + ((s₁+s₅) + (s₃+s₇)), then c₀ + that.
+    #[allow(clippy::too_many_arguments)]
+    fn dot8(op: usize, a: &[f32], b: &[f32], c0: &[f32], m: usize, n: usize, k: usize, acc: bool) -> Vec<f32> {
+        let mut c = vec![0.0f32; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                let mut s = [0.0f32; 8];
+                for p in 0..k.div_ceil(8) * 8 {
+                    let (x, y) =
+                        if p < k { (elem_a(op, a, i, p, m, k), elem_b(op, b, p, j, n, k)) } else { (0.0, 0.0) };
+                    s[p % 8] = x.mul_add(y, s[p % 8]);
+                }
+                let t: [f32; 4] = std::array::from_fn(|l| s[l] + s[l + 4]);
+                let sum = (t[0] + t[2]) + (t[1] + t[3]);
+                c[i * n + j] = if acc { c0[i * n + j] + sum } else { sum };
+            }
+        }
+        c
+    }
+
     /// The AVX-512 kernel of product `op` called directly (whatever `NN_KERNEL` says), if the CPU
     /// has it.
     #[cfg(target_arch = "x86_64")]
@@ -318,10 +355,29 @@ mod tests {
         None
     }
 
+    /// The AVX2 + FMA kernel of product `op` called directly (whatever `NN_KERNEL` says), if the
+    /// CPU has it.
+    #[cfg(target_arch = "x86_64")]
+    pub(super) fn avx2_op(op: usize) -> Option<Product> {
+        use crate::kernel_avx2 as k2;
+        k2::Avx2::detect_cpu()?;
+        let k: [Product; 3] = [
+            |c, a, b, m, n, k, acc| k2::matmul(k2::Avx2::detect_cpu().unwrap(), c, a, b, m, n, k, acc),
+            |c, a, b, m, n, k, acc| k2::matmul_at_b(k2::Avx2::detect_cpu().unwrap(), c, a, b, m, n, k, acc),
+            |c, a, b, m, n, k, acc| k2::matmul_a_bt(k2::Avx2::detect_cpu().unwrap(), c, a, b, m, n, k, acc),
+        ];
+        Some(k[op])
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    pub(super) fn avx2_op(_op: usize) -> Option<Product> {
+        None
+    }
+
     /// Runs product `op` on (m, n, k) through the public function, the AVX-512 kernel (where the
-    /// CPU has it) and the `gemm` crate; checks each against the f64 reference, the kernel against
-    /// the `gemm` crate and, where its sequential-FMA order applies (main path, aᵀ·b, k = 1),
-    /// bit-exactly against a scalar `mul_add` loop.
+    /// CPU has it), the AVX2 kernel (likewise) and the `gemm` crate; checks each against the f64
+    /// reference, the AVX-512 kernel against the `gemm` crate and, where its sequential-FMA order
+    /// applies (main path, aᵀ·b, k = 1), bit-exactly against a scalar `mul_add` loop, and the AVX2
+    /// kernel bit-exactly against that loop on every path.
     fn check(op: usize, m: usize, n: usize, k: usize, acc: bool, seed: u64) {
         let (name, public, fallback) = OPS[op];
         let a = data(m * k, seed);
@@ -363,6 +419,24 @@ mod tests {
                         "{name} m={m} n={n} k={k} acc={acc} [{idx}]: not the sequential-FMA sum"
                     );
                 }
+            }
+        }
+        // The AVX2 kernels: the 8-lane dot order on the narrow a·b and a·bᵀ paths, the
+        // sequential-FMA order everywhere else.
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx2) = avx2_op(op) {
+            let got = run(avx2);
+            let exact = if op != 1 && n <= crate::kernel_avx2::NARROW && k > 1 {
+                dot8(op, &a, &b, &c0, m, n, k, acc)
+            } else {
+                sequential_fma(op, &a, &b, &c0, m, n, k, acc)
+            };
+            for idx in 0..m * n {
+                assert_eq!(
+                    got[idx].to_bits(),
+                    exact[idx].to_bits(),
+                    "AVX2 {name} m={m} n={n} k={k} acc={acc} [{idx}]: not the sequential-FMA sum"
+                );
             }
         }
     }
@@ -437,13 +511,13 @@ mod tests {
         }
     }
 
-    /// With the AVX-512 kernel, row chunks give the same rows as the whole batch and split-k
+    /// With the hand-written kernels, row chunks give the same rows as the whole batch and split-k
     /// accumulation of aᵀ·b equals one call (the `gemm` crate does not promise that); with either,
     /// results do not depend on the thread nor on what ran before on it (scratch reuse).
     #[test]
     fn chunking_and_threads_do_not_change_bits() {
         #[cfg(target_arch = "x86_64")]
-        let kernel = crate::kernel::Avx512::detect().is_some();
+        let kernel = crate::kernel::Kernels::detect().is_some();
         #[cfg(not(target_arch = "x86_64"))]
         let kernel = false;
         let (rows, wide, narrow) = (500, 256, 4);
@@ -505,16 +579,34 @@ mod tests {
     }
 
     #[test]
-    fn avx512_is_used_where_available() {
+    fn best_kernels_are_used_where_available() {
         #[cfg(target_arch = "x86_64")]
-        if let Some(cpu) = crate::kernel::Avx512::detect() {
+        {
+            use crate::kernel::Kernels;
             let (m, n, k) = (13, 40, 29);
             let (a, b) = (data(m * k, 1), data(k * n, 2));
             let mut public = vec![0.0; m * n];
             matmul(&mut public, &a, &b, m, n, k, false);
             let mut direct = vec![0.0; m * n];
-            crate::kernel::matmul(cpu, &mut direct, &a, &b, m, n, k, false);
+            match Kernels::detect() {
+                Some(Kernels::Avx512(cpu)) => crate::kernel::matmul(cpu, &mut direct, &a, &b, m, n, k, false),
+                Some(Kernels::Avx2(cpu)) => crate::kernel_avx2::matmul(cpu, &mut direct, &a, &b, m, n, k, false),
+                None => gemm_crate::matmul(&mut direct, &a, &b, m, n, k, false),
+            }
             assert_eq!(public, direct);
+            let forced = std::env::var("NN_KERNEL").ok();
+            if forced.is_none() {
+                assert_eq!(
+                    matches!(Kernels::detect(), Some(Kernels::Avx512(_))),
+                    crate::kernel::Avx512::detect_cpu().is_some(),
+                    "AVX-512F present but not chosen"
+                );
+                assert_eq!(
+                    Kernels::detect().is_some(),
+                    crate::kernel::Avx512::detect_cpu().is_some() || crate::kernel_avx2::Avx2::detect_cpu().is_some(),
+                    "AVX2 + FMA present but not chosen"
+                );
+            }
         }
     }
 
@@ -588,12 +680,41 @@ mod cpu_time_bench {
         Some((iters * 24 * 32) as f64 / (cpu_s() - c0) / 1e9)
     }
 
+    /// Register-only AVX2 FMA loop (12 independent chains), GFLOP per CPU-second.
+    #[cfg(target_arch = "x86_64")]
+    fn fma_peak_avx2() -> Option<f64> {
+        use std::arch::x86_64::*;
+        #[target_feature(enable = "avx2,fma")]
+        fn chains(iters: usize) -> f32 {
+            let mut acc = [_mm256_set1_ps(1.0); 12];
+            let (b, a) = (_mm256_set1_ps(0.999_999), _mm256_set1_ps(1e-7));
+            for _ in 0..iters {
+                for x in acc.iter_mut() {
+                    *x = _mm256_fmadd_ps(*x, b, a);
+                }
+            }
+            let s = acc.iter().fold(_mm256_setzero_ps(), |s, &x| _mm256_add_ps(s, x));
+            let mut out = [0.0f32; 8];
+            // SAFETY: out holds 8 floats.
+            unsafe { _mm256_storeu_ps(out.as_mut_ptr(), s) };
+            out.iter().sum()
+        }
+        crate::kernel_avx2::Avx2::detect_cpu()?;
+        let iters = 40_000_000;
+        let c0 = cpu_s();
+        // SAFETY: AVX2 and FMA were detected just above.
+        std::hint::black_box(unsafe { chains(iters) });
+        Some((iters * 12 * 16) as f64 / (cpu_s() - c0) / 1e9)
+    }
+
     #[test]
     #[ignore]
     fn gemm_rate() {
         #[cfg(target_arch = "x86_64")]
         if let Some(peak) = fma_peak() {
             eprintln!("AVX-512 FMA peak (register-only loop): {peak:.1} GFLOP per CPU-s");
+        } else if let Some(peak) = fma_peak_avx2() {
+            eprintln!("AVX2 FMA peak (register-only loop): {peak:.1} GFLOP per CPU-s");
         }
         let shapes: [(&str, usize, usize, usize, usize, bool); 11] = [
             ("fwd hidden a·b", 0, 256, 256, 256, false),
@@ -616,8 +737,8 @@ mod cpu_time_bench {
             if only.is_some_and(|o| o != idx) {
                 continue;
             }
-            let Some(new) = super::tests::kernel_op(op) else {
-                eprintln!("no AVX-512F: nothing to compare");
+            let Some(new) = super::tests::kernel_op(op).or_else(|| super::tests::avx2_op(op)) else {
+                eprintln!("no AVX-512F nor AVX2 + FMA: nothing to compare");
                 return;
             };
             let old = fallback[op];

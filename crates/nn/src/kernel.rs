@@ -68,22 +68,39 @@ mod x86 {
     pub(crate) struct Avx512(());
 
     impl Avx512 {
-        /// `Some` if the CPU has AVX-512F (detected once, then cached) and the environment
-        /// variable `NN_KERNEL` is not `gemm` (that forces the `gemm` crate, for end-to-end A/B
-        /// measurements such as `NN_KERNEL=gemm aerodash bench ppo`; the two give different
-        /// rounding, so don't switch within a run that must resume bit-exactly).
-        pub(crate) fn detect() -> Option<Self> {
-            static USE: OnceLock<bool> = OnceLock::new();
-            USE.get_or_init(|| {
-                is_x86_feature_detected!("avx512f") && std::env::var_os("NN_KERNEL").is_none_or(|v| v != "gemm")
-            })
-            .then_some(Avx512(()))
-        }
-
-        /// `Some` if the CPU has AVX-512F, whatever `NN_KERNEL` says (tests and benches).
-        #[cfg(test)]
+        /// `Some` if the CPU has AVX-512F (whatever `NN_KERNEL` says; tests and benches).
         pub(crate) fn detect_cpu() -> Option<Self> {
-            is_x86_feature_detected!("avx512f").then_some(Avx512(()))
+            static HAS: OnceLock<bool> = OnceLock::new();
+            HAS.get_or_init(|| is_x86_feature_detected!("avx512f")).then_some(Avx512(()))
+        }
+    }
+
+    /// The hand-written kernels the products run on.
+    #[derive(Clone, Copy, Debug)]
+    pub(crate) enum Kernels {
+        /// AVX-512F (this file).
+        Avx512(Avx512),
+        /// AVX2 + FMA (`kernel_avx2.rs`).
+        Avx2(crate::kernel_avx2::Avx2),
+    }
+
+    impl Kernels {
+        /// The best kernels the CPU runs (AVX-512F, else AVX2 + FMA; detected once, then cached),
+        /// or `None` for the `gemm` crate. The environment variable `NN_KERNEL` overrides the
+        /// choice: `gemm` forces the `gemm` crate and `avx2` the AVX2 kernels (where the CPU has
+        /// them), for end-to-end A/B measurements such as `NN_KERNEL=gemm aerodash bench ppo`.
+        /// The AVX-512 narrow paths and the `gemm` crate round differently from the rest, so don't
+        /// switch within a run that must resume bit-exactly.
+        pub(crate) fn detect() -> Option<Self> {
+            static USE: OnceLock<Option<Kernels>> = OnceLock::new();
+            *USE.get_or_init(|| {
+                let avx2 = crate::kernel_avx2::Avx2::detect_cpu().map(Kernels::Avx2);
+                match std::env::var("NN_KERNEL").as_deref() {
+                    Ok("gemm") => None,
+                    Ok("avx2") => avx2,
+                    _ => Avx512::detect_cpu().map(Kernels::Avx512).or(avx2),
+                }
+            })
         }
     }
 

@@ -25,6 +25,8 @@ pub mod adam;
 mod gemm_ops;
 pub mod io;
 mod kernel;
+#[cfg(target_arch = "x86_64")]
+mod kernel_avx2;
 pub mod mlp;
 pub mod normalizer;
 pub mod policy;
