@@ -9,16 +9,23 @@ warm-up, at minibatch 4096, 16384 and 65536. The forward figure: observation nor
 actor + critic forward for 500 observations under torch.no_grad(), calls per second.
 
 Usage: python3 benchmarks/ppo_torch.py [--threads 1 2] [--reps 7] [--json]
-Needs `pip install torch` (not needed by CI).
+Needs PyTorch (not needed by CI): `pip install torch`, or without the CUDA packages
+`bash benchmarks/torch_cpu_venv.sh target/torch-venv` and run it with `target/torch-venv/bin/python`.
+`benchmarks/vs_torch.py` runs this and `aerodash bench ppo` back to back and prints the ratios.
 """
 import argparse
 import json
 import math
+import os
 import statistics
+import sys
 import time
 
-import torch
-import torch.nn as nn
+# Lazy binding: in the CPU environment of benchmarks/torch_cpu_venv.sh the CUDA libraries are
+# stubs, and their entry points must not be resolved at load time. Harmless with a full install.
+sys.setdlopenflags(os.RTLD_LAZY | os.RTLD_GLOBAL)
+import torch  # noqa: E402
+import torch.nn as nn  # noqa: E402
 
 OBS, ACT, H = 23, 4, 256
 
