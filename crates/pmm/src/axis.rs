@@ -189,6 +189,45 @@ pub fn min_time(p0: f64, v0: f64, p1: f64, v1: f64, b: &AxisBounds) -> Option<Ax
     best
 }
 
+/// Durations at which [`fit_duration`]'s solution families start or stop existing, the places
+/// where a gap in the axis's feasible durations can end: the full-thrust profiles (`k` = 1, the
+/// four candidates of [`min_time`]), the durations where a bang-bang family's quadratic in `t1`
+/// has a double root (its discriminant is a quadratic in `T`), and the constant-acceleration
+/// duration `2d/(v0 + v1)`. Unsorted; `None` where a candidate does not exist.
+pub fn gap_edges(p0: f64, v0: f64, p1: f64, v1: f64, b: &AxisBounds) -> [Option<f64>; 9] {
+    let d = p1 - p0;
+    let vmax = b.vel_max_mps;
+    let w = v1 - v0;
+    let mut out = [None; 9];
+    for (o, (a1, a3)) in [(b.acc_hi_mps2, b.acc_lo_mps2), (b.acc_lo_mps2, b.acc_hi_mps2)].into_iter().enumerate() {
+        let s = (2.0 * a1 * a3 * d + a3 * v0 * v0 - a1 * v1 * v1) / (a3 - a1);
+        if s >= 0.0 {
+            let r = s.sqrt();
+            for (q, vm) in [r, -r].into_iter().enumerate() {
+                let c = if vm.abs() <= vmax * (1.0 + 1e-12) {
+                    candidate(p0, v0, p1, v1, a1, a3, vm, false)
+                } else {
+                    candidate(p0, v0, p1, v1, a1, a3, vm.signum() * vmax, true)
+                };
+                out[4 * o + q] = c.filter(|c| c.consistent()).map(|c| c.duration_s());
+            }
+        }
+        // fit_duration's quadratic c2 t1² + c1 t1 + c0 with c2 = w(A3 − A1)/2,
+        // c1 = (A1 − A3)(v1 T − d), c0 = A3 T ((v0 + v1) T/2 − d): its discriminant
+        // c1² − 4 c2 c0 = αT² + βT + γ.
+        let dd = a1 - a3;
+        let alpha = dd * dd * v1 * v1 + w * dd * a3 * (v0 + v1);
+        let beta = -2.0 * dd * d * (dd * v1 + w * a3);
+        let gamma = dd * dd * d * d;
+        let [r0, r1] = quad_roots(alpha, beta, gamma);
+        out[4 * o + 2] = r0;
+        out[4 * o + 3] = r1;
+    }
+    let vs = v0 + v1;
+    out[8] = (vs != 0.0).then(|| 2.0 * d / vs);
+    out
+}
+
 /// Gradients `(∂T/∂v0, ∂T/∂v1)` (s per m/s) of a minimum-time profile's duration.
 #[inline]
 pub fn min_time_gradient(p: &AxisProfile) -> (f64, f64) {

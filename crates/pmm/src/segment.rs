@@ -140,6 +140,21 @@ fn sync_in_box(
     boxu: &[f64; 3],
     limits: &Limits,
 ) -> Result<Solved, PmmError> {
+    sync_in_box_with(p0, v0, p1, v1, boxu, limits, true)
+}
+
+/// [`sync_in_box`]; `edges` false skips the gap-edge candidates and searches (the tests compare
+/// the two).
+#[allow(clippy::too_many_arguments)]
+fn sync_in_box_with(
+    p0: &[f64; 3],
+    v0: &[f64; 3],
+    p1: &[f64; 3],
+    v1: &[f64; 3],
+    boxu: &[f64; 3],
+    limits: &Limits,
+    edges: bool,
+) -> Result<Solved, PmmError> {
     #[cfg(test)]
     NSOLVES.with(|c| c.set(c.get() + 1));
     let b = bounds_of(boxu, limits);
@@ -170,52 +185,110 @@ fn sync_in_box(
     };
     let (prof, t) = match try_fit(t) {
         Ok((p, _)) => (p, t),
-        Err(mut bad) => {
-            // Fallback: axis `bad` cannot take exactly `t` (a gap in its feasible durations).
-            // Search longer durations, testing the failing axis first (cheap), then all axes.
-            let mut lo = t;
-            let mut step = 1e-3 * t.max(1e-3);
-            let mut found = None;
-            for _ in 0..80 {
-                let hi = lo + step;
-                if fit_axis(bad, hi).is_some() {
-                    match try_fit(hi) {
-                        Ok(pk) => {
-                            found = Some((hi, pk));
-                            break;
-                        }
-                        Err(other) => bad = other,
-                    }
-                }
-                lo = hi;
-                step *= 2.0;
+        Err(bad) => {
+            let edge = edges
+                .then(|| edge_fit(t, bad, &fit_axis, &try_fit, |i| axis::gap_edges(p0[i], v0[i], p1[i], v1[i], &b[i])))
+                .flatten();
+            match edge {
+                Some(found) => found,
+                None => gap_search(t, bad, &fit_axis, &try_fit)?,
             }
-            let (mut hi, mut pk) = found.ok_or(PmmError::NoSolution { what: "synchronised three-axis segment" })?;
-            // Bisect down to the gap's edge (1e-9 relative).
-            for _ in 0..60 {
-                if hi - lo <= 1e-9 * hi {
-                    break;
-                }
-                let mid = 0.5 * (lo + hi);
-                if fit_axis(bad, mid).is_none() {
-                    lo = mid;
-                    continue;
-                }
-                match try_fit(mid) {
-                    Ok(x) => {
-                        hi = mid;
-                        pk = x;
-                    }
-                    Err(other) => {
-                        bad = other;
-                        lo = mid;
-                    }
-                }
-            }
-            (pk.0, hi)
         }
     };
     Ok(Solved { seg: Segment3 { axes: prof, duration_s: t }, boxu: *boxu, tmin })
+}
+
+/// Profiles of the three axes fitted to one duration, and their scales.
+type Fit3 = ([AxisProfile; 3], [f64; 3]);
+
+/// Relative nudges above a gap edge tried in [`edge_fit`] (the edge itself, computed in floating
+/// point, may fall a rounding error inside the gap).
+const EDGE_NUDGES: [f64; 3] = [0.0, 1e-12, 1e-10];
+
+/// The shortest duration above `t` at which every axis fits, found among the axes' gap edges
+/// ([`axis::gap_edges`]), each tried as is and nudged up by [`EDGE_NUDGES`]; the failing axis
+/// `bad` is tested first (cheap). `None` when no edge fits (then [`gap_search`] decides).
+fn edge_fit(
+    t: f64,
+    bad: usize,
+    fit_axis: &dyn Fn(usize, f64) -> Option<(AxisProfile, f64)>,
+    try_fit: &dyn Fn(f64) -> Result<Fit3, usize>,
+    edges_of: impl Fn(usize) -> [Option<f64>; 9],
+) -> Option<([AxisProfile; 3], f64)> {
+    let mut edges = [f64::INFINITY; 27];
+    let mut n = 0;
+    for i in 0..3 {
+        for e in edges_of(i).into_iter().flatten() {
+            if e > t && e.is_finite() {
+                edges[n] = e;
+                n += 1;
+            }
+        }
+    }
+    let edges = &mut edges[..n];
+    edges.sort_by(f64::total_cmp);
+    for &e in edges.iter() {
+        for nudge in EDGE_NUDGES {
+            let te = e * (1.0 + nudge);
+            if fit_axis(bad, te).is_some() {
+                if let Ok((p, _)) = try_fit(te) {
+                    return Some((p, te));
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Axis `bad` cannot take exactly `t` (a gap in its feasible durations) and no gap edge fits:
+/// searches longer durations geometrically, testing the failing axis first (cheap), then all
+/// axes, and bisects down to the gap's edge (1e-9 relative).
+fn gap_search(
+    t: f64,
+    mut bad: usize,
+    fit_axis: &dyn Fn(usize, f64) -> Option<(AxisProfile, f64)>,
+    try_fit: &dyn Fn(f64) -> Result<Fit3, usize>,
+) -> Result<([AxisProfile; 3], f64), PmmError> {
+    let mut lo = t;
+    let mut step = 1e-3 * t.max(1e-3);
+    let mut found = None;
+    for _ in 0..80 {
+        let hi = lo + step;
+        if fit_axis(bad, hi).is_some() {
+            match try_fit(hi) {
+                Ok(pk) => {
+                    found = Some((hi, pk));
+                    break;
+                }
+                Err(other) => bad = other,
+            }
+        }
+        lo = hi;
+        step *= 2.0;
+    }
+    let (mut hi, mut pk) = found.ok_or(PmmError::NoSolution { what: "synchronised three-axis segment" })?;
+    // Bisect down to the gap's edge (1e-9 relative).
+    for _ in 0..60 {
+        if hi - lo <= 1e-9 * hi {
+            break;
+        }
+        let mid = 0.5 * (lo + hi);
+        if fit_axis(bad, mid).is_none() {
+            lo = mid;
+            continue;
+        }
+        match try_fit(mid) {
+            Ok(x) => {
+                hi = mid;
+                pk = x;
+            }
+            Err(other) => {
+                bad = other;
+                lo = mid;
+            }
+        }
+    }
+    Ok((pk.0, hi))
 }
 
 /// Smallest share of the thrust limit every box side keeps (x, y: `u_i ≥ SIDE_FLOOR·F`;
@@ -634,6 +707,66 @@ mod tests {
         assert!(longer * 100 <= n, "{longer} of {n} longer");
         assert!(shorter * 2 >= n, "only {shorter} of {n} shorter");
         assert!(mo > 6.0 && mn < 3.0, "solves per call: old {mo:.2}, new {mn:.2}");
+    }
+
+    /// Segments whose slowest axis sets a duration another axis cannot take (boundary velocities
+    /// in ±25 m/s per axis, boxes anywhere on the sphere): the duration found among the gap edges
+    /// is never more than 1e-8 relative longer than the search's (which stops within 1e-9 of an
+    /// edge; the rest is the fit's tolerances), is shorter where the search's doubling steps
+    /// jumped over a window of feasible durations, and the plan holds its boundary states.
+    #[test]
+    fn gap_edges_give_the_searched_duration() {
+        use rand::{RngExt, SeedableRng};
+        let l = lim();
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(11);
+        let (mut gaps, mut windows, mut worst_short, mut worst_long) = (0, 0, 0.0f64, 0.0f64);
+        for _ in 0..20_000 {
+            let p0 = [0, 1, 2].map(|_| rng.random_range(-15.0..15.0));
+            let p1 = [0, 1, 2].map(|_| rng.random_range(-15.0..15.0));
+            let v0 = [0, 1, 2].map(|_| rng.random_range(-25.0..25.0));
+            let v1 = [0, 1, 2].map(|_| rng.random_range(-25.0..25.0));
+            let boxu = onto_sphere(&[0, 1, 2].map(|_| rng.random_range(0.0..1.0)), &l);
+            let (Ok(fast), Ok(slow)) = (
+                sync_in_box_with(&p0, &v0, &p1, &v1, &boxu, &l, true),
+                sync_in_box_with(&p0, &v0, &p1, &v1, &boxu, &l, false),
+            ) else {
+                continue;
+            };
+            let t_slowest = fast.tmin.iter().map(|a| a.duration_s()).fold(0.0, f64::max);
+            if slow.seg.duration_s == t_slowest {
+                assert_eq!(fast.seg.duration_s, t_slowest);
+                continue;
+            }
+            gaps += 1;
+            let r = fast.seg.duration_s / slow.seg.duration_s - 1.0;
+            worst_long = worst_long.max(r);
+            // fit_duration accepts a profile within 1e-9·(1 + T) of the asked duration and phase
+            // times 1e-10 s below zero, so the search may stop a few 1e-9 inside an edge.
+            assert!(
+                r <= 1e-8,
+                "edge duration {} longer than the search's {} ({r:e})",
+                fast.seg.duration_s,
+                slow.seg.duration_s
+            );
+            if r < -1e-8 {
+                windows += 1;
+            } else {
+                worst_short = worst_short.max(-r);
+            }
+            let e = fast.seg.sample(fast.seg.duration_s);
+            for i in 0..3 {
+                assert!(
+                    (e.p[i] - p1[i]).abs() <= 1e-9 * (1.0 + p1[i].abs())
+                        && (e.v[i] - v1[i]).abs() <= 1e-9 * (1.0 + v1[i].abs())
+                );
+            }
+        }
+        println!(
+            "{gaps} segments with a gap; {windows} found a feasible window the search stepped over; the others \
+             at most {worst_short:.1e} shorter and {worst_long:.1e} longer than the search's"
+        );
+        assert!(gaps >= 100, "only {gaps} segments with a gap");
+        assert!(worst_short <= 1e-8 && worst_long <= 1e-8);
     }
 
     #[test]
