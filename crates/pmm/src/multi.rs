@@ -266,6 +266,13 @@ fn descend(
     let vmax = limits.max_vel_mps;
     let mut alpha = vec![run.alpha; n];
     let mut trial = vel.to_vec();
+    // Each segment's duration gradient, computed when first needed and kept until the segment is
+    // replaced (a waypoint whose step failed leaves its segments, and so their gradients, as
+    // they were for its neighbours).
+    let mut grads: Vec<Option<([f64; 3], [f64; 3])>> = vec![None; n - 1];
+    let gradient = |grads: &mut [Option<([f64; 3], [f64; 3])>], k: usize, segs: &[Solved]| {
+        *grads[k].get_or_insert_with(|| segs[k].gradient(limits, ltd))
+    };
     for _sweep in 0..run.sweeps {
         let mut gain = 0.0;
         let mut active = false;
@@ -275,8 +282,8 @@ fn descend(
             }
             active = true;
             let mut grad = {
-                let (_, g_in) = segs[j - 1].gradient(limits, ltd);
-                let (g_out, _) = segs[j].gradient(limits, ltd);
+                let (_, g_in) = gradient(&mut grads, j - 1, segs);
+                let (g_out, _) = gradient(&mut grads, j, segs);
                 [g_in[0] + g_out[0], g_in[1] + g_out[1], g_in[2] + g_out[2]]
             };
             // An axis at rest on which neither neighbouring leg moves stays at rest: moving it can
@@ -313,6 +320,8 @@ fn descend(
                     vel[j] = v;
                     segs[j - 1] = a;
                     segs[j] = b;
+                    grads[j - 1] = None;
+                    grads[j] = None;
                     gain += old - new;
                     alpha[j] *= GROWTH;
                     break;
