@@ -147,3 +147,36 @@ fn bench_sim_quick_reports_both_keys() {
         assert!(v[k].as_f64().unwrap() > 0.0, "{k}");
     }
 }
+
+/// `bench train` on configs/default.toml shrunk by --set (20 envs × 8 steps, one epoch): the
+/// figures are there and the environment, inference and update parts fit in the iteration.
+#[test]
+fn bench_train_quick_reports_the_split() {
+    let o = aerodash()
+        .args([
+            "--set",
+            "ppo.num_envs=20",
+            "--set",
+            "ppo.rollout_steps=8",
+            "--set",
+            "ppo.minibatch_size=40",
+            "--set",
+            "ppo.epochs=1",
+            "bench",
+            "train",
+            "--quick",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let f = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} missing: {v}"));
+    assert!(f("train_env_steps_per_s") > 0.0);
+    let (iter, env, inf, upd) = (f("train_iteration_s"), f("train_env_s"), f("train_inference_s"), f("train_update_s"));
+    assert!(env > 0.0 && inf > 0.0 && upd > 0.0, "{v}");
+    assert!(env + inf + upd <= iter * (1.0 + 1e-9), "{v}");
+    // The shrunk batch (160 samples) is what was timed: the description is not checked, the rate
+    // is: 160 steps in an iteration of `iter` seconds.
+    assert!((f("train_env_steps_per_s") * iter / 160.0 - 1.0).abs() < 0.2, "{v}");
+}

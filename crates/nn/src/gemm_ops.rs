@@ -2,8 +2,11 @@
 //!
 //! On x86-64 CPUs with AVX-512F they run the hand-written kernels of `kernel.rs` (measured 1.5–2.4×
 //! faster than the `gemm` crate on the 256-wide and first-layer products, 2–6× on the 4-wide
-//! output layers, level on the 1-wide ones: table below); elsewhere, or with the environment
-//! variable `NN_KERNEL=gemm` (A/B measurements), they call the `gemm` crate's strided product,
+//! output layers, level on the 1-wide ones: table below); on those with AVX2 and FMA but no
+//! AVX-512F the ones of `kernel_avx2.rs` (level with `gemm` on the 256-wide products, 1.4–2.9× on
+//! the narrow ones: second table); elsewhere, or with the environment variable `NN_KERNEL=gemm`
+//! (A/B measurements; `NN_KERNEL=avx2` picks the AVX2 kernels on an AVX-512 CPU), they call the
+//! `gemm` crate's strided product,
 //! where transposes are expressed through strides (no copy) and `gemm` picks its AVX2/NEON
 //! micro-kernel at run time. Both are always single-threaded (`Parallelism::None` for
 //! `gemm`) because the callers split batches into fixed row chunks across rayon workers, which was
@@ -29,6 +32,25 @@
 //! dX hidden a·bᵀ    512  256  256     143.9     66.6  2.16×
 //! dX out a·bᵀ       512  256    4      59.0     27.7  2.13×
 //! dX out a·bᵀ       512  256    1      20.1     19.5  1.03×
+//! ```
+//!
+//! The AVX2 + FMA kernels, same command, 2-core AMD EPYC (Zen 3, no AVX-512), load average ~9 from
+//! other builds, best of 3; register-only AVX2 FMA loop in an earlier run of the same sitting:
+//! 76.8 GFLOP per CPU-s:
+//!
+//! ```text
+//! product             m    n    k       new     gemm  ratio
+//! fwd hidden a·b    256  256  256      83.7     79.9  1.05×
+//! fwd hidden a·b    512  256  256      87.7     85.6  1.02×
+//! fwd first a·b     512  256   23      78.2     70.6  1.11×
+//! fwd out a·b       512    4  256      63.2     22.1  2.86×
+//! fwd out a·b       512    1  256      29.5     21.7  1.36×
+//! dW hidden aᵀ·b    256  256  512      73.4     78.2  0.94×
+//! dW first aᵀ·b      23  256  512      67.9     73.5  0.92×
+//! dW out aᵀ·b       256    4  512      41.4     18.8  2.20×
+//! dX hidden a·bᵀ    512  256  256      83.7     83.7  1.00×
+//! dX out a·bᵀ       512  256    4      46.8     34.3  1.36×
+//! dX out a·bᵀ       512  256    1      24.0     23.1  1.04×
 //! ```
 
 /// `c (m×n) [+]= a (m×k) · b (k×n)`, all row-major and contiguous.

@@ -10,7 +10,9 @@
 //! went from ~52 k to ~85–100 k samples (`ppo` `cpu_time` bench). For the record, `gemm` with
 //! `x86-v4` (AVX-512) measured about level with these kernels on the 256-wide products (within
 //! the ±15 % noise of the loaded machine) but stays 3–6× slower on the narrow ones, and does not
-//! give the row-chunk/split-k bit-invariance below. Other CPUs and architectures keep `gemm`.
+//! give the row-chunk/split-k bit-invariance below. CPUs with AVX2 + FMA but no AVX-512F run
+//! `kernel_avx2.rs` (the same main-path summation order, so the two agree bit for bit there);
+//! other CPUs and architectures keep `gemm`.
 //!
 //! Design
 //! - Main path (n > [`NARROW`]): register-blocked micro-tiles of [`MR`]×[`NR`] = 12 rows × 32

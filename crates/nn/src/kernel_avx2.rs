@@ -2,8 +2,12 @@
 //! single-threaded, deterministic), for x86-64 CPUs without AVX-512F (e.g. AMD Zen 2/3).
 //!
 //! Why hand-written (project rule: only where measurably better, and say so): on a 2-core AMD
-//! EPYC (Zen 3) the `gemm` crate reached MEASURED_GEMM GFLOP per CPU-second on the MLP's 256-wide
-//! products and these kernels MEASURED_NEW (table in `gemm_ops.rs`, docs/BENCHMARKS.md).
+//! EPYC (Zen 3, 2026-12-23, `gemm_rate` in `gemm_ops.rs`, GFLOP per CPU-second, the register-only
+//! AVX2 FMA loop at 76.8) the `gemm` crate's AVX2 kernels already reach 72–86 on the 256-wide
+//! products, and these are level there (0.92–1.11×), but they are 1.4–2.9× faster on the 4-wide
+//! output layers (63 against 22 forward, 41 against 19 for the weight gradient) and the PPO update
+//! went from 58–59 k to 70–71 k samples per CPU-second (`ppo` `cpu_time` bench, 1 thread; 1.06×
+//! end to end in `aerodash bench train`). The AVX-512 machine keeps `kernel.rs`.
 //!
 //! Every output element is `c₀ + Σ_p a_ip·b_pj` with one fused multiply-add per `p` in increasing
 //! `p`, on every path (the AVX-512 kernels' main-path order), so a result is a pure function of

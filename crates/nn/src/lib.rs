@@ -4,10 +4,12 @@
 //!   work buffers ([`MlpWork`]) allocated once and reused, so a training step allocates nothing.
 //!   The three matrix products ([`matmul`], [`matmul_at_b`], [`matmul_a_bt`]) run on hand-written
 //!   AVX-512 kernels where the CPU has AVX-512F (detected once at run time; `kernel.rs`, measured
-//!   1.5–3× faster than the `gemm` crate at the MLP's shapes, table in `gemm_ops.rs`) and on the
-//!   `gemm` crate elsewhere. `NN_KERNEL=gemm` in the environment forces the `gemm` path (for
-//!   before/after benchmarks; the two paths round differently, so do not switch it within a run
-//!   that must resume bit for bit).
+//!   1.5–3× faster than the `gemm` crate at the MLP's shapes, table in `gemm_ops.rs`), on
+//!   hand-written AVX2 + FMA kernels where it has those but not AVX-512F (`kernel_avx2.rs`, level
+//!   with `gemm` on the wide products, 1.4–2.9× on the narrow output layers) and on the `gemm`
+//!   crate elsewhere. `NN_KERNEL=gemm` in the environment forces the `gemm` path and
+//!   `NN_KERNEL=avx2` the AVX2 kernels (for before/after benchmarks; the paths round differently,
+//!   so do not switch within a run that must resume bit for bit).
 //! - [`Adam`], [`clip_global_norm`], orthogonal initialisation ([`Mlp::init_orthogonal`]).
 //! - [`GaussianPolicy`]: the saved policy (actor + state-independent log-std + observation
 //!   normaliser [`RunningNorm`]) with safetensors save/load and deterministic actions;
