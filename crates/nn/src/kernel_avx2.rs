@@ -6,7 +6,7 @@
 //! AVX2 FMA loop at 76.8) the `gemm` crate's AVX2 kernels already reach 72–86 on the 256-wide
 //! products, and these are level there (0.92–1.11×), but they are 1.4–2.9× faster on the 4-wide
 //! output layers (63 against 22 forward, 41 against 19 for the weight gradient) and the PPO update
-//! went from 58–59 k to 70–71 k samples per CPU-second (`ppo` `cpu_time` bench, 1 thread; 1.06×
+//! went from 58–59 k to 70–71 k samples per CPU-second (`ppo` `cpu_time` bench, 1 thread; 1.06–1.15×
 //! end to end in `aerodash bench train`). The AVX-512 machine keeps `kernel.rs`.
 //!
 //! Every output element is `c₀ + Σ_p a_ip·b_pj` with one fused multiply-add per `p` in increasing
