@@ -2,8 +2,9 @@
 //!
 //! - [`tasks`]: flight tasks (the tasks file of `aerodash eval`, the paper shapes, random tasks).
 //! - [`controller`]: the [`Controller`] interface with the NMPC tracking a PMM plan
-//!   ([`NmpcController`]), the NMPC re-planning its PMM reference from the measured state through
-//!   the remaining waypoints at every call ([`ReplanningNmpc`], the expert of the `imitate` crate)
+//!   ([`NmpcController`]), the NMPC re-planning its PMM reference from the measured state at every
+//!   call, through waypoints following the plan of the last switch from its nearest point
+//!   ([`ReplanningNmpc`], the expert of the `imitate` crate)
 //!   and the learned policy flying waypoint to waypoint, seeing the next one ([`PolicyController`]).
 //! - [`flight`]: flying one task in the full simulator (1 ms RK4, motors, rate controller) and
 //!   judging it: arrival time, approach times (first within 5 / 2 / 1 m), top speed, RMSE to the
