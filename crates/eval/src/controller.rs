@@ -248,9 +248,9 @@ impl Controller for NmpcController {
 /// that plan nearest to the vehicle, searched forward from the previous one over
 /// [`PATH_SEARCH_S`]. A plan re-made at every call must pass exactly through the next waypoint from
 /// wherever the vehicle is, and a few centimetres of lateral miss at speed make the planner slow
-/// down: that expert flew the paper's shapes in 2.14 / 5.02 / 3.12 s (line, zigzag, semicircle),
-/// where this one takes 2.14 / 4.10 / 2.47 s and the plan-once [`NmpcController`] 2.04 / 3.93 /
-/// 2.28 s.
+/// down: that expert flew the paper's shapes in 2.14 / 5.02 / 3.12 s (line, zigzag, semicircle;
+/// with the planner before its gap-edge candidates, docs/PMM.md), where this one takes
+/// 2.14 / 4.10 / 2.62 s and the plan-once [`NmpcController`] 2.04 / 3.93 / 2.28 s.
 ///
 /// Why: [`NmpcController`] tracks one plan timed from the start, so its command depends on the
 /// elapsed time as well as the state; this one's command depends on the state (and its warm
