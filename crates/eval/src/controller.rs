@@ -246,7 +246,8 @@ impl Controller for NmpcController {
 /// switch, from the vehicle's state then through the remaining waypoints (`pmm::plan`, as the
 /// training environment re-plans at a switch): at every call the reference starts at the point of
 /// that plan nearest to the vehicle, searched forward from the previous one over
-/// [`PATH_SEARCH_S`]. A plan re-made at every call must pass exactly through the next waypoint from
+/// [`PATH_SEARCH_S`]; a vehicle farther than [`PATH_DEVIATION_M`] from that point gets a new plan
+/// through the remaining waypoints from where it is. A plan re-made at every call must pass exactly through the next waypoint from
 /// wherever the vehicle is, and a few centimetres of lateral miss at speed make the planner slow
 /// down: that expert flew the paper's shapes in 2.14 / 5.02 / 3.12 s (line, zigzag, semicircle;
 /// with the planner before its gap-edge candidates, docs/PMM.md), where this one takes
@@ -279,6 +280,13 @@ pub struct ReplanningNmpc {
 /// vehicle at each call (s of plan time; 2 ms steps). A call covers 10 ms of flight; 0.1 s lets the
 /// projection run ahead of the clock where the vehicle is ahead of the plan.
 pub const PATH_SEARCH_S: f64 = 0.1;
+
+/// Farthest the vehicle may be from the followed plan's nearest point before [`ReplanningNmpc`]
+/// re-plans through the remaining waypoints from where it is [m]. The expert's own flights stay
+/// within it; a network flown in its place (DAgger) strays farther, and a label that pulls it back
+/// to a plan made at the last switch depends on that switch's state, which the network does not
+/// observe (docs/IMITATION.md).
+pub const PATH_DEVIATION_M: f64 = 1.0;
 
 /// A re-made plan: one segment to the current waypoint at rest, or a trajectory through the
 /// remaining waypoints.
@@ -365,9 +373,13 @@ impl ReplanningNmpc {
                         best = (d, t);
                     }
                 }
-                self.path = Some((index, best.1));
-                self.plan_t0_s = t_s - best.1;
-                true
+                if best.0 <= PATH_DEVIATION_M * PATH_DEVIATION_M {
+                    self.path = Some((index, best.1));
+                    self.plan_t0_s = t_s - best.1;
+                    return true;
+                }
+                self.path = None;
+                self.follow(t_s, state)
             }
             _ => {
                 let mut pts = Vec::with_capacity(self.goals.len() - self.index + 1);

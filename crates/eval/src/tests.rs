@@ -220,6 +220,54 @@ fn replanning_nmpc_flies_state_to_state_and_its_command_does_not_depend_on_the_c
     assert!(diff > 0.1, "{ca:?} {cc:?}");
 }
 
+/// Through waypoints, a vehicle that strays more than `PATH_DEVIATION_M` from the followed plan
+/// gets a plan through the remaining waypoints from where it is: the command is then the one of a
+/// controller reset at that state, whatever the state at the start was.
+#[test]
+fn replanning_nmpc_replans_through_the_waypoints_when_the_vehicle_strays_from_its_plan() {
+    let sim_cfg = sim::SimConfig::default();
+    let eval_cfg = EvalConfig::default();
+    let pmm_cfg = pmm::PmmConfig::default();
+    let s = setup(&sim_cfg, &eval_cfg, &pmm_cfg, false, 1);
+    let zigzag = [[0.0, 0.0, 0.0], [10.0, 5.0, 0.0], [20.0, -5.0, 0.0], [30.0, 5.0, 0.0], [40.0, 0.0, 0.0]];
+    let task = from_waypoints("zigzag", &zigzag).unwrap();
+    let f = replanning_factory(&sim_cfg, s.limits, eval_cfg.waypoint_switch_radius_m);
+    let vehicle = sim_cfg.resolve_vehicle().unwrap();
+    let start = sim::State::hover_at_yaw(zigzag[0], 0.0, &vehicle);
+    let calls = |c: &mut Box<dyn Controller>, state: &sim::State, t0: f64| {
+        (0..10).map(|k| c.control(t0 + 0.01 * k as f64, state)).last().unwrap()
+    };
+    let far = |off_m: f64| {
+        let mut st = sim::State::hover_at_yaw([0.5, off_m, 0.0], 0.0, &vehicle);
+        st.vel_world = [3.0, 0.0, 0.0];
+        st
+    };
+    // Strayed 3 m: the same command as a controller reset there.
+    let strayed = far(3.0);
+    let mut a = f().unwrap();
+    a.reset(&task, &start).unwrap();
+    calls(&mut a, &start, 0.0);
+    let ca = calls(&mut a, &strayed, 0.1);
+    let mut b = f().unwrap();
+    b.reset(&task, &strayed).unwrap();
+    let cb = calls(&mut b, &strayed, 0.1);
+    let diff = |x: &sim::Ctbr, y: &sim::Ctbr| {
+        (x.thrust_mps2 - y.thrust_mps2).abs()
+            + (0..3).map(|k| (x.rates_body_rad_s[k] - y.rates_body_rad_s[k]).abs()).sum::<f64>()
+    };
+    assert!(diff(&ca, &cb) < 1e-3, "{ca:?} {cb:?}");
+    // Within the deviation limit the plan made at the start is kept: another command.
+    let near = far(0.6);
+    let mut a = f().unwrap();
+    a.reset(&task, &start).unwrap();
+    calls(&mut a, &start, 0.0);
+    let ca = calls(&mut a, &near, 0.1);
+    let mut b = f().unwrap();
+    b.reset(&task, &near).unwrap();
+    let cb = calls(&mut b, &near, 0.1);
+    assert!(diff(&ca, &cb) > 0.1, "{ca:?} {cb:?}");
+}
+
 /// Through waypoints the re-planning NMPC follows the plan made at the start or the last switch:
 /// on the paper's zigzag it arrives within 6 % of the plan-once NMPC (4.10 s against 3.93 s),
 /// where re-planning through the next waypoint at every call slowed it to 5.02 s.
