@@ -57,6 +57,7 @@ fn batch_plans_good_problems_and_reports_bad_ones() {
     assert_eq!(s.len(), 3);
     assert_eq!(s[2]["p"], serde_json::json!([5.0, 0.0, 0.0]));
     assert_eq!(s[2]["v"], serde_json::json!([1.0, 2.0, 0.0]));
+    std::fs::remove_dir_all(&d).ok();
 }
 
 #[test]
@@ -76,6 +77,7 @@ fn unreadable_batch_file_is_an_error() {
         .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("cannot read"));
+    std::fs::remove_dir_all(&d).ok();
 }
 
 #[test]
@@ -102,6 +104,7 @@ fn single_mode_prints_times_and_writes_csv_and_plot() {
     let last: Vec<f64> = rows.last().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
     assert!((last[1] - 20.0).abs() < 1e-6 && (last[2] + 5.0).abs() < 1e-6);
     assert!(png.exists() && d.join("traj_profiles.png").exists());
+    std::fs::remove_dir_all(&d).ok();
 }
 
 #[test]

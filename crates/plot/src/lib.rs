@@ -570,6 +570,7 @@ mod tests {
             } else {
                 assert!(String::from_utf8_lossy(&bytes).contains("<svg"));
             }
+            std::fs::remove_file(&p).ok();
         }
         let p = tmp("paths.png");
         path_views(
@@ -596,6 +597,9 @@ mod tests {
         )
         .unwrap();
         assert!(std::fs::metadata(&h).unwrap().len() > 1000);
+        for f in [p, h] {
+            std::fs::remove_file(f).ok();
+        }
     }
 
     #[test]

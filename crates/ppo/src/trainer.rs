@@ -545,10 +545,12 @@ mod tests {
         let (mut cfg, nn_cfg) = small_cfg(64 * 64 * 4);
         cfg.log_std_init = -0.5;
         cfg.log_std_max = -2.0;
-        let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &tmp("ceiling"), "").unwrap();
+        let dir = tmp("ceiling");
+        let mut t = Trainer::new(cfg.clone(), nn_cfg, env(&cfg), &dir, "").unwrap();
         t.train_iteration().unwrap();
         let (_, _, log_std) = t.parameters();
         assert!(log_std.iter().all(|&l| l <= -2.0 && l > -2.05), "{log_std:?}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

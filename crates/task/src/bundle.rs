@@ -340,6 +340,7 @@ mod tests {
         let p = tmp("round_trip");
         b.save(&p).unwrap();
         assert_eq!(PolicyBundle::load(&p).unwrap(), b);
+        std::fs::remove_dir_all(p.parent().unwrap()).ok();
     }
 
     #[test]
@@ -370,6 +371,7 @@ mod tests {
         wide.save(&p).unwrap();
         let e = PolicyBundle::load(&p).unwrap_err().to_string();
         assert!(e.contains("network widths") && e.contains("30 → 4"), "{e}");
+        std::fs::remove_dir_all(p.parent().unwrap()).ok();
     }
 
     #[test]
@@ -409,5 +411,6 @@ mod tests {
         other.save(&p).unwrap();
         let e = PolicyBundle::load(&p).unwrap_err().to_string();
         assert!(e.contains("observation layout") && e.contains("pos_world"), "{e}");
+        std::fs::remove_dir_all(p.parent().unwrap()).ok();
     }
 }
