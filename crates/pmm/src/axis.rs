@@ -166,26 +166,50 @@ pub fn min_time(p0: f64, v0: f64, p1: f64, v1: f64, b: &AxisBounds) -> Option<Ax
     let d = p1 - p0;
     let vmax = b.vel_max_mps;
     let mut best: Option<AxisProfile> = None;
+    // The consistency check (a forward integration) runs only for a candidate that would win.
     let mut consider = |c: Option<AxisProfile>| {
         if let Some(c) = c {
-            if c.consistent() && best.is_none_or(|bst| c.duration_s() < bst.duration_s()) {
+            if best.is_none_or(|bst| c.duration_s() < bst.duration_s()) && c.consistent() {
                 best = Some(c);
             }
         }
     };
-    for (a1, a3) in [(b.acc_hi_mps2, b.acc_lo_mps2), (b.acc_lo_mps2, b.acc_hi_mps2)] {
+    // An axis at rest that does not move: every candidate lasts 0 s and the first valid one wins
+    // (the comparison below is strict), so when the first is valid the others are not built.
+    if d == 0.0 && v0 == 0.0 && v1 == 0.0 {
+        let (a1, a3) = (b.acc_hi_mps2, b.acc_lo_mps2);
         let s = (2.0 * a1 * a3 * d + a3 * v0 * v0 - a1 * v1 * v1) / (a3 - a1);
-        if s >= 0.0 {
-            let r = s.sqrt();
-            for vm in [r, -r] {
-                if vm.abs() <= vmax * (1.0 + 1e-12) {
-                    consider(candidate(p0, v0, p1, v1, a1, a3, vm, false));
-                } else {
-                    consider(candidate(p0, v0, p1, v1, a1, a3, vm.signum() * vmax, true));
-                }
+        if s >= 0.0 && s.sqrt().abs() <= vmax * (1.0 + 1e-12) {
+            if let Some(c) = candidate(p0, v0, p1, v1, a1, a3, s.sqrt(), false).filter(|c| c.consistent()) {
+                return Some(c);
             }
         }
     }
+    // Both orderings, both signs, in this order (the first of equal durations wins). Written out
+    // rather than as loops over arrays: the array iterators cost ~10 % of a synchronised solve.
+    macro_rules! sign {
+        ($a1:expr, $a3:expr, $vm:expr) => {
+            let vm: f64 = $vm;
+            if vm.abs() <= vmax * (1.0 + 1e-12) {
+                consider(candidate(p0, v0, p1, v1, $a1, $a3, vm, false));
+            } else {
+                consider(candidate(p0, v0, p1, v1, $a1, $a3, vm.signum() * vmax, true));
+            }
+        };
+    }
+    macro_rules! ordering {
+        ($a1:expr, $a3:expr) => {
+            let (a1, a3): (f64, f64) = ($a1, $a3);
+            let s = (2.0 * a1 * a3 * d + a3 * v0 * v0 - a1 * v1 * v1) / (a3 - a1);
+            if s >= 0.0 {
+                let r = s.sqrt();
+                sign!(a1, a3, r);
+                sign!(a1, a3, -r);
+            }
+        };
+    }
+    ordering!(b.acc_hi_mps2, b.acc_lo_mps2);
+    ordering!(b.acc_lo_mps2, b.acc_hi_mps2);
     best
 }
 
@@ -297,64 +321,102 @@ pub fn fit_duration(p0: f64, v0: f64, p1: f64, v1: f64, b: &AxisBounds, duration
         };
         return Some((p, 0.0));
     }
+    // A coast at ±vel_max needs t1 + t3 ≤ T (+ the clamps' tolerances), and with k ≤ 1 the two
+    // phases take at least |vc − v0|/a_max + |v1 − vc|/a_max; where that exceeds T (by far more
+    // than round-off) the candidate would be rejected below, so its divisions are skipped. With
+    // 90 m/s and ~30 m/s² this is every segment shorter than ~5 s.
+    let a_max = b.acc_hi_mps2.abs().max(b.acc_lo_mps2.abs());
+    let reach_t = (t_total + 1e-6) * a_max * (1.0 + 1e-6);
+    let reach_hi = (vmax - v0).abs() + (v1 - vmax).abs() <= reach_t;
+    let reach_lo = (-vmax - v0).abs() + (v1 + vmax).abs() <= reach_t;
     let mut best: Option<(AxisProfile, f64)> = None;
     let mut consider = |c: Option<(AxisProfile, f64)>| {
         if let Some((c, k)) = c {
             let dur_ok = (c.duration_s() - t_total).abs() <= 1e-9 * (1.0 + t_total);
-            if dur_ok && c.consistent() && best.is_none_or(|(_, kb)| k < kb) {
+            if dur_ok && best.is_none_or(|(_, kb)| k < kb) && c.consistent() {
                 best = Some((c, k));
             }
         }
     };
-    for (aa1, aa3) in [(b.acc_hi_mps2, b.acc_lo_mps2), (b.acc_lo_mps2, b.acc_hi_mps2)] {
-        // Bang-bang with scale k: k·L(t1) = w, k·M(t1) = dd, L = (A1−A3) t1 + A3 T,
-        // M = (A3−A1)/2 t1² + (A1−A3) T t1 + A3 T²/2; eliminating k: dd·L = w·M.
-        let c2 = w * (aa3 - aa1) / 2.0;
-        let c1 = (aa1 - aa3) * (w * t_total - dd);
-        let c0 = aa3 * t_total * (w * t_total / 2.0 - dd);
-        for t1 in quad_roots(c2, c1, c0).into_iter().flatten() {
-            if !(t1 >= -EPS_T && t1 <= t_total + EPS_T) {
-                continue;
+    macro_rules! root {
+        ($aa1:expr, $aa3:expr, $t1:expr) => {
+            'root: {
+                let (aa1, aa3, t1): (f64, f64, f64) = ($aa1, $aa3, $t1);
+                if !(t1 >= -EPS_T && t1 <= t_total + EPS_T) {
+                    break 'root;
+                }
+                let t1 = t1.clamp(0.0, t_total);
+                let t3 = t_total - t1;
+                let l = (aa1 - aa3) * t1 + aa3 * t_total;
+                let m = (aa3 - aa1) / 2.0 * t1 * t1 + (aa1 - aa3) * t_total * t1 + aa3 * t_total * t_total / 2.0;
+                // Both equations give k; use the better-conditioned one (L ≈ 0 for near rest-to-rest).
+                let k = if l.abs() * t_total >= m.abs() { w / l } else { dd / m };
+                if !(k.is_finite() && k > 0.0 && k <= 1.0 + 1e-9) {
+                    break 'root;
+                }
+                let k = k.min(1.0);
+                let vm = v0 + k * aa1 * t1;
+                if vm.abs() > vmax * (1.0 + 1e-9) {
+                    break 'root;
+                }
+                let p =
+                    AxisProfile { p0, v0, p1, v1, t1_s: t1, t2_s: 0.0, t3_s: t3, a1_mps2: k * aa1, a3_mps2: k * aa3 };
+                consider(Some((p, k)));
             }
-            let t1 = t1.clamp(0.0, t_total);
-            let t3 = t_total - t1;
-            let l = (aa1 - aa3) * t1 + aa3 * t_total;
-            let m = (aa3 - aa1) / 2.0 * t1 * t1 + (aa1 - aa3) * t_total * t1 + aa3 * t_total * t_total / 2.0;
-            // Both equations give k; use the better-conditioned one (L ≈ 0 for near rest-to-rest).
-            let k = if l.abs() * t_total >= m.abs() { w / l } else { dd / m };
-            if !(k.is_finite() && k > 0.0 && k <= 1.0 + 1e-9) {
-                continue;
-            }
-            let k = k.min(1.0);
-            let vm = v0 + k * aa1 * t1;
-            if vm.abs() > vmax * (1.0 + 1e-9) {
-                continue;
-            }
-            let p = AxisProfile { p0, v0, p1, v1, t1_s: t1, t2_s: 0.0, t3_s: t3, a1_mps2: k * aa1, a3_mps2: k * aa3 };
-            consider(Some((p, k)));
-        }
-        // Bang-coast-bang at vc = ±vel_max: t1 = (vc − v0)/(k A1), t3 = (v1 − vc)/(k A3),
-        // tc = T − P/k, d = Q/k + vc (T − P/k)  ⇒  k = (Q − vc P)/(d − vc T).
-        for vc in [vmax, -vmax] {
-            let pp = (vc - v0) / aa1 + (v1 - vc) / aa3;
-            let qq = (vc * vc - v0 * v0) / (2.0 * aa1) + (v1 * v1 - vc * vc) / (2.0 * aa3);
-            let den = d - vc * t_total;
-            if den == 0.0 {
-                continue;
-            }
-            let k = (qq - vc * pp) / den;
-            if !(k.is_finite() && k > 0.0 && k <= 1.0 + 1e-9) {
-                continue;
-            }
-            let k = k.min(1.0);
-            let (Some(t1), Some(t3)) = (clamp_t((vc - v0) / (k * aa1)), clamp_t((v1 - vc) / (k * aa3))) else {
-                continue;
-            };
-            let Some(t2) = clamp_t(t_total - t1 - t3) else { continue };
-            let p = AxisProfile { p0, v0, p1, v1, t1_s: t1, t2_s: t2, t3_s: t3, a1_mps2: k * aa1, a3_mps2: k * aa3 };
-            consider(Some((p, k)));
-        }
+        };
     }
+    // Bang-coast-bang at vc = ±vel_max: t1 = (vc − v0)/(k A1), t3 = (v1 − vc)/(k A3),
+    // tc = T − P/k, d = Q/k + vc (T − P/k)  ⇒  k = (Q − vc P)/(d − vc T).
+    macro_rules! coast {
+        ($aa1:expr, $aa3:expr, $vc:expr) => {
+            'coast: {
+                let (aa1, aa3, vc): (f64, f64, f64) = ($aa1, $aa3, $vc);
+                let pp = (vc - v0) / aa1 + (v1 - vc) / aa3;
+                let qq = (vc * vc - v0 * v0) / (2.0 * aa1) + (v1 * v1 - vc * vc) / (2.0 * aa3);
+                let den = d - vc * t_total;
+                if den == 0.0 {
+                    break 'coast;
+                }
+                let k = (qq - vc * pp) / den;
+                if !(k.is_finite() && k > 0.0 && k <= 1.0 + 1e-9) {
+                    break 'coast;
+                }
+                let k = k.min(1.0);
+                let (Some(t1), Some(t3)) = (clamp_t((vc - v0) / (k * aa1)), clamp_t((v1 - vc) / (k * aa3))) else {
+                    break 'coast;
+                };
+                let Some(t2) = clamp_t(t_total - t1 - t3) else { break 'coast };
+                let p =
+                    AxisProfile { p0, v0, p1, v1, t1_s: t1, t2_s: t2, t3_s: t3, a1_mps2: k * aa1, a3_mps2: k * aa3 };
+                consider(Some((p, k)));
+            }
+        };
+    }
+    macro_rules! ordering {
+        ($aa1:expr, $aa3:expr) => {
+            let (aa1, aa3): (f64, f64) = ($aa1, $aa3);
+            // Bang-bang with scale k: k·L(t1) = w, k·M(t1) = dd, L = (A1−A3) t1 + A3 T,
+            // M = (A3−A1)/2 t1² + (A1−A3) T t1 + A3 T²/2; eliminating k: dd·L = w·M.
+            let c2 = w * (aa3 - aa1) / 2.0;
+            let c1 = (aa1 - aa3) * (w * t_total - dd);
+            let c0 = aa3 * t_total * (w * t_total / 2.0 - dd);
+            let [r0, r1] = quad_roots(c2, c1, c0);
+            if let Some(t1) = r0 {
+                root!(aa1, aa3, t1);
+            }
+            if let Some(t1) = r1 {
+                root!(aa1, aa3, t1);
+            }
+            if reach_hi {
+                coast!(aa1, aa3, vmax);
+            }
+            if reach_lo {
+                coast!(aa1, aa3, -vmax);
+            }
+        };
+    }
+    ordering!(b.acc_hi_mps2, b.acc_lo_mps2);
+    ordering!(b.acc_lo_mps2, b.acc_hi_mps2);
     best
 }
 
