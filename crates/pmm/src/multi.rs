@@ -345,6 +345,11 @@ fn descend(
                     fd_used = true;
                     let h = 1e-4;
                     for i in 0..3 {
+                        if idle[i] {
+                            // Its gradient stays zero: the two solves would be discarded.
+                            grad[i] = 0.0;
+                            continue;
+                        }
                         trial[j - 1] = vel[j - 1];
                         trial[j] = vel[j];
                         trial[j + 1] = vel[j + 1];
@@ -352,7 +357,7 @@ fn descend(
                         trial[j][i] += step;
                         let a = solve(j - 1, &trial, &segs[j - 1].boxu)?;
                         let b = solve(j, &trial, &segs[j].boxu)?;
-                        grad[i] = if idle[i] { 0.0 } else { (a.seg.duration_s() + b.seg.duration_s() - old) / step };
+                        grad[i] = (a.seg.duration_s() + b.seg.duration_s() - old) / step;
                     }
                     continue;
                 }
