@@ -283,7 +283,7 @@ fn descend(
     // they were for its neighbours).
     let mut grads: Vec<Option<([f64; 3], [f64; 3])>> = vec![None; n - 1];
     let gradient = |grads: &mut [Option<([f64; 3], [f64; 3])>], k: usize, segs: &[Solved]| {
-        *grads[k].get_or_insert_with(|| segs[k].gradient(limits, ltd))
+        *grads[k].get_or_insert_with(|| segs[k].gradient(limits, ltd, [k > 0, k + 2 < n]))
     };
     for _sweep in 0..run.sweeps {
         let mut gain = 0.0;

@@ -405,14 +405,18 @@ impl Solved {
     /// theorem `∂T/∂v_i = −w_i ∂w_i/∂v_i / Σ_k w_k ∂w_k/∂T`. This also covers an axis that needs
     /// thrust to *lose* time (`∂w/∂T > 0`), which a min-time formula misses. The partial
     /// derivatives of `w` are finite differences of the closed-form fit (no iteration noise).
-    pub fn gradient(&self, limits: &Limits, ltd: bool) -> ([f64; 3], [f64; 3]) {
+    ///
+    /// `need` says which of the two is wanted (start, end); the other is returned as zeros and its
+    /// fits are not made (the plan's first and last velocities are not optimised, so the descent
+    /// never reads the first segment's start gradient or the last one's end gradient).
+    pub fn gradient(&self, limits: &Limits, ltd: bool, need: [bool; 2]) -> ([f64; 3], [f64; 3]) {
         let t = self.seg.duration_s;
         let zero = ([0.0; 3], [0.0; 3]);
         if t <= 0.0 {
             return zero;
         }
         if ltd {
-            if let Some(g) = self.gradient_ltd(limits) {
+            if let Some(g) = self.gradient_ltd(limits, need) {
                 return g;
             }
         }
@@ -429,7 +433,7 @@ impl Solved {
         (g0, g1)
     }
 
-    fn gradient_ltd(&self, limits: &Limits) -> Option<([f64; 3], [f64; 3])> {
+    fn gradient_ltd(&self, limits: &Limits, need: [bool; 2]) -> Option<([f64; 3], [f64; 3])> {
         let t = self.seg.duration_s;
         let bnd = bounds_of(&self.boxu, limits);
         let g = limits.g_mps2;
@@ -454,12 +458,24 @@ impl Solved {
         let mut den = 0.0;
         for i in 0..3 {
             let a = self.seg.axes[i];
-            w[i] = used(i, a.v0, a.v1, t)?;
+            // An axis that is not the slowest was fitted to `t` in this box by the same call that
+            // `used` makes, so its profile gives the same value without refitting.
+            w[i] = if self.tmin[i].duration_s() != t {
+                let gi = if i == 2 { g } else { 0.0 };
+                let (acc, n) = a.used_accels();
+                acc[..n].iter().fold(gi, |m, x| m.max((x + gi).abs()))
+            } else {
+                used(i, a.v0, a.v1, t)?
+            };
             let ht = 1e-7 * t.max(1e-3);
             dwdt[i] = diff(&|x| used(i, a.v0, a.v1, x), t, ht, w[i])?;
             let hv = 1e-7 * (1.0 + a.v0.abs().max(a.v1.abs()));
-            dw0[i] = diff(&|x| used(i, x, a.v1, t), a.v0, hv, w[i])?;
-            dw1[i] = diff(&|x| used(i, a.v0, x, t), a.v1, hv, w[i])?;
+            if need[0] {
+                dw0[i] = diff(&|x| used(i, x, a.v1, t), a.v0, hv, w[i])?;
+            }
+            if need[1] {
+                dw1[i] = diff(&|x| used(i, a.v0, x, t), a.v1, hv, w[i])?;
+            }
             den += w[i] * dwdt[i];
         }
         if !(den < 0.0) {
