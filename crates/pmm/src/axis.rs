@@ -186,7 +186,8 @@ pub fn min_time(p0: f64, v0: f64, p1: f64, v1: f64, b: &AxisBounds) -> Option<Ax
         }
     }
     // Both orderings, both signs, in this order (the first of equal durations wins). Written out
-    // rather than as loops over arrays: the array iterators cost ~10 % of a synchronised solve.
+    // by macros rather than loops over arrays (whose iterators, with `fit_duration`'s, were 16 % of
+    // S_zigzag's instructions) or closures (which were not inlined).
     macro_rules! sign {
         ($a1:expr, $a3:expr, $vm:expr) => {
             let vm: f64 = $vm;
@@ -338,6 +339,9 @@ pub fn fit_duration(p0: f64, v0: f64, p1: f64, v1: f64, b: &AxisBounds, duration
             }
         }
     };
+    // The two orderings, each with its bang-bang roots and then its coasts at +vel_max and
+    // −vel_max, in this order (the first of equal scales wins); macros for the reason given in
+    // `min_time`.
     macro_rules! root {
         ($aa1:expr, $aa3:expr, $t1:expr) => {
             'root: {
