@@ -283,7 +283,7 @@ fn descend(
     // they were for its neighbours).
     let mut grads: Vec<Option<([f64; 3], [f64; 3])>> = vec![None; n - 1];
     let gradient = |grads: &mut [Option<([f64; 3], [f64; 3])>], k: usize, segs: &[Solved]| {
-        *grads[k].get_or_insert_with(|| segs[k].gradient(limits, ltd))
+        *grads[k].get_or_insert_with(|| segs[k].gradient(limits, ltd, [k > 0, k + 2 < n]))
     };
     for _sweep in 0..run.sweeps {
         let mut gain = 0.0;
@@ -345,6 +345,11 @@ fn descend(
                     fd_used = true;
                     let h = 1e-4;
                     for i in 0..3 {
+                        if idle[i] {
+                            // Its gradient stays zero: the two solves would be discarded.
+                            grad[i] = 0.0;
+                            continue;
+                        }
                         trial[j - 1] = vel[j - 1];
                         trial[j] = vel[j];
                         trial[j + 1] = vel[j + 1];
@@ -352,7 +357,7 @@ fn descend(
                         trial[j][i] += step;
                         let a = solve(j - 1, &trial, &segs[j - 1].boxu)?;
                         let b = solve(j, &trial, &segs[j].boxu)?;
-                        grad[i] = if idle[i] { 0.0 } else { (a.seg.duration_s() + b.seg.duration_s() - old) / step };
+                        grad[i] = (a.seg.duration_s() + b.seg.duration_s() - old) / step;
                     }
                     continue;
                 }
