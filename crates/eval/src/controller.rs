@@ -288,10 +288,6 @@ pub const PATH_SEARCH_S: f64 = 0.1;
 /// observe (docs/IMITATION.md).
 pub const PATH_DEVIATION_M: f64 = 1.0;
 
-/// How many of the remaining waypoints [`ReplanningNmpc`] plans through (the current one and the
-/// next: what a policy observes), to rest at the last of them.
-pub const PLAN_HORIZON_WAYPOINTS: usize = 2;
-
 /// A re-made plan: one segment to the current waypoint at rest, or a trajectory through the
 /// remaining waypoints.
 #[derive(Debug, Clone)]
@@ -388,8 +384,7 @@ impl ReplanningNmpc {
             _ => {
                 let mut pts = Vec::with_capacity(self.goals.len() - self.index + 1);
                 pts.push(p);
-                let end = (self.index + PLAN_HORIZON_WAYPOINTS).min(self.goals.len());
-                pts.extend_from_slice(&self.goals[self.index..end]);
+                pts.extend_from_slice(&self.goals[self.index..]);
                 match pmm::plan(&pts, state.vel_world, [0.0; 3], &self.limits, &self.pmm_cfg) {
                     Ok(tr) => {
                         self.set_plan(t_s, state, Plan::Trajectory(tr));
