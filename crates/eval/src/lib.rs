@@ -4,7 +4,8 @@
 //! - [`controller`]: the [`Controller`] interface with the NMPC tracking a PMM plan
 //!   ([`NmpcController`]), the NMPC re-planning its PMM reference from the measured state at every
 //!   call, through waypoints following the plan of the last switch from its nearest point
-//!   ([`ReplanningNmpc`], the expert of the `imitate` crate)
+//!   (a new one where the vehicle strays more than 1 m from it; [`ReplanningNmpc`], the expert of
+//!   the `imitate` crate)
 //!   and the learned policy flying waypoint to waypoint, seeing the next one ([`PolicyController`]).
 //! - [`flight`]: flying one task in the full simulator (1 ms RK4, motors, rate controller) and
 //!   judging it: arrival time, approach times (first within 5 / 2 / 1 m), top speed, RMSE to the
