@@ -166,6 +166,10 @@ fn config_validation_names_fields() {
     assert!(e.to_string().contains("control_period_s"));
 }
 
+/// The paper's zigzag [m].
+const ZIGZAG: [[f64; 3]; 5] =
+    [[0.0, 0.0, 0.0], [10.0, 5.0, 0.0], [20.0, -5.0, 0.0], [30.0, 5.0, 0.0], [40.0, 0.0, 0.0]];
+
 fn replanning_factory<'a>(
     sim_cfg: &'a sim::SimConfig,
     limits: pmm::Limits,
@@ -229,11 +233,10 @@ fn replanning_nmpc_replans_through_the_waypoints_when_the_vehicle_strays_from_it
     let eval_cfg = EvalConfig::default();
     let pmm_cfg = pmm::PmmConfig::default();
     let s = setup(&sim_cfg, &eval_cfg, &pmm_cfg, false, 1);
-    let zigzag = [[0.0, 0.0, 0.0], [10.0, 5.0, 0.0], [20.0, -5.0, 0.0], [30.0, 5.0, 0.0], [40.0, 0.0, 0.0]];
-    let task = from_waypoints("zigzag", &zigzag).unwrap();
+    let task = from_waypoints("zigzag", &ZIGZAG).unwrap();
     let f = replanning_factory(&sim_cfg, s.limits, eval_cfg.waypoint_switch_radius_m);
     let vehicle = sim_cfg.resolve_vehicle().unwrap();
-    let start = sim::State::hover_at_yaw(zigzag[0], 0.0, &vehicle);
+    let start = sim::State::hover_at_yaw(ZIGZAG[0], 0.0, &vehicle);
     let calls = |c: &mut Box<dyn Controller>, state: &sim::State, t0: f64| {
         (0..10).map(|k| c.control(t0 + 0.01 * k as f64, state)).last().unwrap()
     };
@@ -242,30 +245,26 @@ fn replanning_nmpc_replans_through_the_waypoints_when_the_vehicle_strays_from_it
         st.vel_world = [3.0, 0.0, 0.0];
         st
     };
-    // Strayed 3 m: the same command as a controller reset there.
-    let strayed = far(3.0);
-    let mut a = f().unwrap();
-    a.reset(&task, &start).unwrap();
-    calls(&mut a, &start, 0.0);
-    let ca = calls(&mut a, &strayed, 0.1);
-    let mut b = f().unwrap();
-    b.reset(&task, &strayed).unwrap();
-    let cb = calls(&mut b, &strayed, 0.1);
-    let diff = |x: &sim::Ctbr, y: &sim::Ctbr| {
-        (x.thrust_mps2 - y.thrust_mps2).abs()
-            + (0..3).map(|k| (x.rates_body_rad_s[k] - y.rates_body_rad_s[k]).abs()).sum::<f64>()
+    // The command after flying from the start and then being found at `off_m` off the plan's
+    // start, against that of a controller reset there: the difference of the two.
+    let against_reset = |off_m: f64| {
+        let there = far(off_m);
+        let mut a = f().unwrap();
+        a.reset(&task, &start).unwrap();
+        calls(&mut a, &start, 0.0);
+        let ca = calls(&mut a, &there, 0.1);
+        let mut b = f().unwrap();
+        b.reset(&task, &there).unwrap();
+        let cb = calls(&mut b, &there, 0.1);
+        (ca.thrust_mps2 - cb.thrust_mps2).abs()
+            + (0..3).map(|k| (ca.rates_body_rad_s[k] - cb.rates_body_rad_s[k]).abs()).sum::<f64>()
     };
-    assert!(diff(&ca, &cb) < 1e-3, "{ca:?} {cb:?}");
+    // Strayed 3 m: the same command as a controller reset there.
+    let d = against_reset(3.0);
+    assert!(d < 1e-3, "{d}");
     // Within the deviation limit the plan made at the start is kept: another command.
-    let near = far(0.6);
-    let mut a = f().unwrap();
-    a.reset(&task, &start).unwrap();
-    calls(&mut a, &start, 0.0);
-    let ca = calls(&mut a, &near, 0.1);
-    let mut b = f().unwrap();
-    b.reset(&task, &near).unwrap();
-    let cb = calls(&mut b, &near, 0.1);
-    assert!(diff(&ca, &cb) > 0.1, "{ca:?} {cb:?}");
+    let d = against_reset(0.6);
+    assert!(d > 0.1, "{d}");
 }
 
 /// Through waypoints the re-planning NMPC follows the plan made at the start or the last switch:
@@ -277,8 +276,7 @@ fn replanning_nmpc_flies_through_waypoints_at_speed() {
     let eval_cfg = EvalConfig::default();
     let pmm_cfg = pmm::PmmConfig::default();
     let s = setup(&sim_cfg, &eval_cfg, &pmm_cfg, false, 1);
-    let zigzag = [[0.0, 0.0, 0.0], [10.0, 5.0, 0.0], [20.0, -5.0, 0.0], [30.0, 5.0, 0.0], [40.0, 0.0, 0.0]];
-    let tasks = vec![from_waypoints("zigzag", &zigzag).unwrap()];
+    let tasks = [from_waypoints("zigzag", &ZIGZAG).unwrap()];
     let f = replanning_factory(&sim_cfg, s.limits, eval_cfg.waypoint_switch_radius_m);
     let x = evaluate(&tasks, &f, &s).unwrap().remove(0);
     assert!(x.success, "{x:?}");
