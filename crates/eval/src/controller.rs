@@ -282,7 +282,7 @@ pub struct ReplanningNmpc {
 pub const PATH_SEARCH_S: f64 = 0.1;
 
 /// Farthest the vehicle may be from the followed plan's nearest point before [`ReplanningNmpc`]
-/// re-plans through the remaining waypoints from where it is [m]. The expert's own flights stay
+/// re-plans through the remaining waypoints from where it is (m). The expert's own flights stay
 /// within it; a network flown in its place (DAgger) strays farther, and a label that pulls it back
 /// to a plan made at the last switch depends on that switch's state, which the network does not
 /// observe (docs/IMITATION.md).
