@@ -166,6 +166,12 @@ fn config_validation_names_fields() {
     assert!(e.to_string().contains("control_period_s"));
 }
 
+/// Sum of the absolute differences of two commands' thrust (m/s²) and body rates (rad/s).
+fn command_diff(a: &sim::Ctbr, b: &sim::Ctbr) -> f64 {
+    (a.thrust_mps2 - b.thrust_mps2).abs()
+        + (0..3).map(|k| (a.rates_body_rad_s[k] - b.rates_body_rad_s[k]).abs()).sum::<f64>()
+}
+
 /// The paper's zigzag [m].
 const ZIGZAG: [[f64; 3]; 5] =
     [[0.0, 0.0, 0.0], [10.0, 5.0, 0.0], [20.0, -5.0, 0.0], [30.0, 5.0, 0.0], [40.0, 0.0, 0.0]];
@@ -219,9 +225,7 @@ fn replanning_nmpc_flies_state_to_state_and_its_command_does_not_depend_on_the_c
     // Not a constant: another state, another command.
     state.vel_world = [2.0, 0.0, 0.0];
     let cc = warm(0.0, &state);
-    let diff = (cc.thrust_mps2 - ca.thrust_mps2).abs()
-        + (0..3).map(|k| (cc.rates_body_rad_s[k] - ca.rates_body_rad_s[k]).abs()).sum::<f64>();
-    assert!(diff > 0.1, "{ca:?} {cc:?}");
+    assert!(command_diff(&cc, &ca) > 0.1, "{ca:?} {cc:?}");
 }
 
 /// Through waypoints, a vehicle that strays more than `PATH_DEVIATION_M` from the followed plan
@@ -256,8 +260,7 @@ fn replanning_nmpc_replans_through_the_waypoints_when_the_vehicle_strays_from_it
         let mut b = f().unwrap();
         b.reset(&task, &there).unwrap();
         let cb = calls(&mut b, &there, 0.1);
-        (ca.thrust_mps2 - cb.thrust_mps2).abs()
-            + (0..3).map(|k| (ca.rates_body_rad_s[k] - cb.rates_body_rad_s[k]).abs()).sum::<f64>()
+        command_diff(&ca, &cb)
     };
     // Strayed 3 m: the same command as a controller reset there.
     let d = against_reset(3.0);
