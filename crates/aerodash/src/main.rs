@@ -60,6 +60,8 @@ enum Command {
     Fly(cmd::fly::FlyArgs),
     /// Evaluate a controller on many tasks (a tasks file or random ones).
     Eval(cmd::eval::EvalArgs),
+    /// A run's learning curve: every snapshot flown on one fixed set of random tasks.
+    Curve(cmd::curve::CurveArgs),
     /// Where a policy holds the vehicle when it starts hovering at the goal (its rest point).
     Inspect(cmd::inspect::InspectArgs),
     /// Measure throughput figures (sim, pmm, ppo, ...).
@@ -141,6 +143,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Fly(a) => cmd::fly::run(a, &cli.global),
         Command::Imitate(a) => cmd::imitate::run(a, &cli.global),
         Command::Eval(a) => cmd::eval::run(a, &cli.global),
+        Command::Curve(a) => cmd::curve::run(a, &cli.global),
         Command::Inspect(a) => cmd::inspect::run(a, &cli.global),
         Command::Bench(a) => bench::run(a, &cli.global),
         Command::Export(a) => cmd::export::run(a, &cli.global),

@@ -187,6 +187,39 @@ fn snapshots_are_kept_and_evaluate_with_the_run_config() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(doc["summary"]["arrived_rate"], serde_json::json!(1.0), "{}", doc["summary"]);
+    // The learning curve flies every snapshot on one task set with the run's config, and a second
+    // call flies nothing again.
+    let curve = |extra: &[&str]| {
+        let out = bin()
+            .args(["curve", "--random", "3", "--set", "eval.random.start_range_m=1", "--run"])
+            .arg(&dir)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let first = curve(&[]);
+    assert!(first.contains("0.0 M steps: success"), "{first}");
+    let csv = std::fs::read_to_string(dir.join("learning_curve.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 2, "{csv}");
+    assert!(lines[0].starts_with("env_steps,wall_time_s,tasks,seed,success_rate,arrived_rate"), "{csv}");
+    let row: Vec<f64> = lines[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(&row[..4], &[256.0, row[1], 3.0, 3.0]);
+    assert!(row[1] > 0.0, "the wall time at the snapshot's step comes from metrics.csv: {csv}");
+    assert_eq!(row[5], 1.0, "every task within 5 m arrives under the run's config: {csv}");
+    assert!(std::fs::metadata(dir.join("learning_curve.png")).unwrap().len() > 1000);
+    let again = curve(&[]);
+    assert!(!again.contains("M steps: success"), "{again}");
+    assert_eq!(std::fs::read_to_string(dir.join("learning_curve.csv")).unwrap(), csv);
+    // Another task set is a new curve beside the first.
+    assert!(curve(&["--seed", "4"]).contains("0.0 M steps: success"));
+    let both = std::fs::read_to_string(dir.join("learning_curve.csv")).unwrap();
+    assert_eq!(both.lines().count(), 3, "{both}");
+    assert!(both.starts_with(&csv), "{both}");
+    let out = bin().args(["curve", "--run"]).arg(dir.join("snapshots")).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not a training run"));
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -406,6 +406,69 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
 mod tests {
     use super::*;
 
+    /// Three environments with reward 0 whose episodes all end at step 3: env 0 terminates, env 1
+    /// is truncated (time limit), env 2 reports both (a crash at the time limit).
+    struct EndingEnv {
+        t: usize,
+    }
+
+    impl VecEnv for EndingEnv {
+        fn num_envs(&self) -> usize {
+            3
+        }
+        fn obs_dim(&self) -> usize {
+            1
+        }
+        fn act_dim(&self) -> usize {
+            1
+        }
+        fn reset_all(&mut self, obs: &mut [f32]) {
+            obs.fill(0.5);
+        }
+        fn step(&mut self, _actions: &[f32], out: &mut StepBuffers) {
+            self.t += 1;
+            let end = self.t == 3;
+            out.reward.fill(0.0);
+            out.obs.copy_from_slice(&[0.1 * self.t as f32, -0.2, 0.3]);
+            out.final_obs.copy_from_slice(&[4.0, 5.0, 6.0]);
+            out.terminated.copy_from_slice(&[end, false, end]);
+            out.truncated.copy_from_slice(&[false, end, end]);
+        }
+        fn take_metrics(&mut self) -> Vec<(String, f64)> {
+            Vec::new()
+        }
+        fn save_state(&self) -> Vec<u8> {
+            Vec::new()
+        }
+        fn load_state(&mut self, _bytes: &[u8]) -> Result<(), String> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn only_time_limits_are_bootstrapped_and_every_end_cuts_the_episode() {
+        let cfg = PpoConfig { num_envs: 3, rollout_steps: 3, minibatch_size: 9, gamma: 0.9, ..Default::default() };
+        let nn_cfg = NnConfig { actor_hidden: vec![8], critic_hidden: vec![8], ..Default::default() };
+        let mut ppo = Ppo::new(cfg, &nn_cfg, 1, 1).unwrap();
+        let mut env = EndingEnv { t: 0 };
+        env.reset_all(&mut ppo.obs);
+        ppo.collect_rollout(&mut env);
+        // The critic's value of env 1's final observation, normalised as the rollout did (the
+        // normaliser's last update was the third step's observations).
+        let mut x = [0.0f32; 1];
+        ppo.learner.obs_norm.normalise(&[5.0], &mut x, 1);
+        let (mut mean, mut v) = ([0.0f32; 1], [0.0f32; 1]);
+        ppo.learner.forward(&x, 1, &mut mean, &mut v);
+        assert!(v[0].abs() > 1e-6, "the test needs a non-zero value, got {}", v[0]);
+        let last = &ppo.buf.rewards[6..9];
+        assert_eq!(last[0], 0.0, "a termination was bootstrapped");
+        assert_eq!(last[1], (0.9 * v[0] as f64) as f32, "the time limit was not bootstrapped with γ·V(final_obs)");
+        assert_eq!(last[2], 0.0, "a termination at the time limit was bootstrapped");
+        assert!(ppo.buf.rewards[..6].iter().all(|&r| r == 0.0));
+        assert_eq!(&ppo.buf.dones[6..9], &[true, true, true]);
+        assert!(ppo.buf.dones[..6].iter().all(|&d| !d));
+    }
+
     #[test]
     fn explained_variance_cases() {
         assert!((explained_variance(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]) - 1.0).abs() < 1e-12);

@@ -1,12 +1,14 @@
 //! `setup`: the one configuration tree of Aerodash ([`Config`]) and the wiring from a resolved
 //! config to the objects it describes: the training environment ([`build_env`]) that `ppo`'s
 //! trainer runs, the controllers that fly evaluations ([`controller_factory`]), a policy with
-//! the config it flies under ([`load_policy`]) and its rest point at the goal ([`rest_point`]). The command-line tool and the end-to-end tests go through these functions, so a
+//! the config it flies under ([`load_policy`]), its rest point at the goal ([`rest_point`]) and a
+//! run's learning curve over its snapshots ([`curve`]). The command-line tool and the end-to-end tests go through these functions, so a
 //! run in a test is built exactly as `aerodash train` builds it.
 
 #![forbid(unsafe_code)]
 
 mod config;
+pub mod curve;
 mod env;
 mod flight;
 
@@ -64,6 +66,15 @@ pub enum SetupError {
     /// Writing an output file failed.
     #[error("cannot write {path}")]
     Write {
+        /// The file or directory.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A run directory's file or folder could not be read.
+    #[error("cannot read {path}")]
+    ReadRun {
         /// The file or directory.
         path: PathBuf,
         /// Why.

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 pub mod act;
 pub mod common;
+pub mod curve;
 pub mod eval;
 pub mod export;
 pub mod fly;
