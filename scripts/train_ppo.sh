@@ -7,9 +7,9 @@
 # (RUN_DIR/learning_curve.csv and .png: success and time ratio of the deterministic policy on 1000
 # full-distribution tasks of seed 3). Evaluate the snapshot you pick on seeds 1 and 2.
 #
-# Leg 1 is configs/default.toml with two trainer settings measured at matched steps in
-# docs/PPO.md ("PPO alone: levers measured at matched steps"): episodes out of phase and
-# gae_lambda 0.99. It starts every episode at rest: moving starts from step 0 made every run
+# Leg 1 is configs/default.toml with gae_lambda 0.99, the lever that came out ahead at matched
+# steps in docs/PPO.md ("PPO alone: levers measured at matched steps"). It starts every episode
+# at rest: moving starts from step 0 made every run
 # forget how to reach the goal (same table). Legs 2 and 3 lower the exploration noise as the
 # policies/s2s-ppo recipe does (docs/PPO.md, "Fine-tuning legs"); leg 4 adds the moving starts
 # of the full task. Each `--set` of a resume is logged in RUN_DIR/amendments.log and starts a new
@@ -21,7 +21,7 @@ run=${1:-runs/ppo}
 bin=${AERODASH:-target/release/aerodash}
 vehicle=${VEHICLE:-a300-km-as-kappa}
 "$bin" train --config configs/default.toml --set ppo.total_env_steps=80000000 --set "sim.vehicle=\"$vehicle\"" \
-  --set task.stagger_first_episode=true --set ppo.gae_lambda=0.99 --out "$run"
+  --set ppo.gae_lambda=0.99 --out "$run"
 "$bin" --set ppo.total_env_steps=100000000 --set ppo.lr_start=5e-5 --set ppo.log_std_min=-3.0 \
   train --resume "$run"
 "$bin" --set ppo.total_env_steps=120000000 --set ppo.lr_start=4e-5 --set ppo.log_std_min=-3.5 \

@@ -49,11 +49,6 @@ struct Slot {
     goal_yaw_offset_rad: f64,
     /// Undiscounted return so far.
     ep_return: f64,
-    /// Control steps after which this episode is truncated: the episode length, or less for a
-    /// first episode cut short (`task.stagger_first_episode`); 0 in older checkpoints = the
-    /// episode length.
-    #[serde(default)]
-    step_limit: u32,
 }
 
 /// The PMM reference of an episode, in the goal frame relative to `task.goal_world`: one segment
@@ -99,9 +94,6 @@ struct Outcome {
     ep_return: f64,
     ep_steps: u32,
     stage: usize,
-    /// The episode was a first episode cut short (`task.stagger_first_episode`): it counts for
-    /// the returns but not for the curriculum or the final-error metrics.
-    cut_short: bool,
 }
 
 /// Metrics accumulated between two `take_metrics` calls.
@@ -115,9 +107,6 @@ struct Accum {
     final_within_1m: u64,
     #[serde(default)]
     sequences: u64,
-    /// First episodes cut short (`task.stagger_first_episode`).
-    #[serde(default)]
-    cut_short: u64,
 }
 
 /// The state saved into checkpoints.
@@ -194,7 +183,6 @@ impl QuadEnv {
                 ref_start_step: 0,
                 goal_yaw_offset_rad: 0.0,
                 ep_return: 0.0,
-                step_limit: max_steps,
             })
             .collect();
         Ok(Self {
@@ -314,16 +302,6 @@ impl Slot {
         self.prev_action = [0.0; 4];
         self.stage = sh.stage;
         self.ep_return = 0.0;
-        self.step_limit = sh.max_steps;
-    }
-
-    /// This episode's truncation step (see `step_limit`).
-    fn limit(&self, sh: &Shared) -> u32 {
-        if self.step_limit == 0 {
-            sh.max_steps
-        } else {
-            self.step_limit
-        }
     }
 
     /// Plans the PMM reference from the start state (the episode's, or the state at the last
@@ -475,7 +453,7 @@ impl Slot {
                     pmm_pos_world: ref_pos_world,
                     pmm_vel_world: ref_vel_world,
                     crashed: terminated,
-                    steps_left: self.limit(sh).saturating_sub(self.steps),
+                    steps_left: sh.max_steps.saturating_sub(self.steps),
                 })
                 .as_array()
         } else {
@@ -489,12 +467,10 @@ impl Slot {
         let r: f64 = terms.iter().sum();
         self.ep_return += r;
         self.prev_action = action;
-        let limit = self.limit(sh);
-        let truncated = !terminated && self.steps >= limit;
+        let truncated = !terminated && self.steps >= sh.max_steps;
         let done = terminated || truncated;
         let sequence = !self.waypoints.is_empty();
-        let cut_short = limit < sh.max_steps;
-        let mut out = Outcome { terms, done, terminated, sequence, cut_short, ..Default::default() };
+        let mut out = Outcome { terms, done, terminated, sequence, ..Default::default() };
         if done {
             self.observe(quad, cfg, final_obs);
             out.final_error_m = if finite { norm3(rel) } else { f64::INFINITY };
@@ -548,9 +524,6 @@ impl VecEnv for QuadEnv {
         self.slots.par_iter_mut().zip(self.quads.par_iter_mut()).zip(obs.par_chunks_mut(od)).for_each(
             |((slot, quad), o)| {
                 slot.reset(quad, &sh);
-                if cfg.stagger_first_episode {
-                    slot.step_limit = slot.rng.random_range(1..=sh.max_steps);
-                }
                 slot.observe(quad, cfg, o);
             },
         );
@@ -611,10 +584,7 @@ impl VecEnv for QuadEnv {
             if oc.done {
                 self.accum.episodes += 1;
                 self.accum.terminated += oc.terminated as u64;
-                if oc.cut_short {
-                    // A first episode cut short ends mid-flight: its final error says nothing.
-                    self.accum.cut_short += 1;
-                } else if oc.sequence {
+                if oc.sequence {
                     // Sequences are not part of the curriculum, which grows the distance to the
                     // first goal from single-goal episodes (docs/TASK.md, "Waypoint sequences").
                     self.accum.sequences += 1;
@@ -639,7 +609,7 @@ impl VecEnv for QuadEnv {
         m.push(("curriculum_rmse_m".into(), self.curriculum.rmse_m()));
         m.push(("episodes_ended".into(), a.episodes as f64));
         m.push(("terminated_frac".into(), per_ep(a.terminated as f64)));
-        let single = a.episodes - a.sequences - a.cut_short;
+        let single = a.episodes - a.sequences;
         let per_single = |x: f64| if single > 0 { x / single as f64 } else { f64::NAN };
         m.push(("final_err_rmse_m".into(), per_single(a.final_err_sq).sqrt()));
         m.push(("final_within_1m_frac".into(), per_single(a.final_within_1m as f64)));
@@ -865,55 +835,6 @@ mod tests {
         let m: std::collections::HashMap<_, _> = e.take_metrics().into_iter().collect();
         assert_eq!(m["episodes_ended"], 4.0);
         assert!(m["final_err_rmse_m"] < 1.8, "{m:?}");
-    }
-
-    #[test]
-    fn staggered_first_episodes_put_the_environments_out_of_phase_for_good() {
-        let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
-        let lim = &pmm::PmmConfig::default();
-        let n = 200;
-        let cfg = TaskConfig { seed: 4, stagger_first_episode: true, ..Default::default() };
-        let mut e = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
-        let max = e.max_steps() as usize;
-        let mut obs = vec![0f32; n * OBS_DIM];
-        e.reset_all(&mut obs);
-        let mut out = StepBuffers::new(n, OBS_DIM);
-        let hover = vec![0f32; n * ACT_DIM];
-        // The step at which each environment's first and second episode ended.
-        let mut ends: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for k in 0..2 * max {
-            e.step(&hover, &mut out);
-            for i in 0..n {
-                assert!(!out.terminated[i], "a hover terminated at step {k}");
-                if out.truncated[i] {
-                    ends[i].push(k + 1);
-                }
-            }
-            if k + 1 == max {
-                // Only the first episodes drawn at full length count for the curriculum.
-                let m: std::collections::HashMap<_, _> = e.take_metrics().into_iter().collect();
-                assert_eq!(m["episodes_ended"], n as f64);
-                let full = ends.iter().filter(|e| e[0] == max).count();
-                assert!(full < 5, "{full} of {n} first episodes were drawn at full length");
-                assert_eq!(e.curriculum.window.len(), full);
-                assert_eq!(m["final_err_rmse_m"].is_nan(), full == 0, "{m:?}");
-            }
-        }
-        for (i, end) in ends.iter().enumerate() {
-            assert!((1..=max).contains(&end[0]), "env {i}: first episode ended at {}", end[0]);
-            // The second episode is a full one.
-            assert_eq!(end.get(1), Some(&(end[0] + max)), "env {i}");
-        }
-        // Spread over the episode: in each fifth of it some first episodes ended, none in most.
-        let per_fifth: Vec<usize> = (0..5).map(|f| ends.iter().filter(|e| (e[0] - 1) * 5 / max == f).count()).collect();
-        assert!(per_fifth.iter().all(|&c| (20..=60).contains(&c)), "{per_fifth:?}");
-        // Without the option every environment ends its first episode at the same step.
-        let mut e = QuadEnv::new(n, &TaskConfig { stagger_first_episode: false, ..cfg }, &sim_cfg, lim).unwrap();
-        e.reset_all(&mut obs);
-        for k in 0..max {
-            e.step(&hover, &mut out);
-            assert!(out.truncated.iter().all(|&t| t == (k + 1 == max)), "step {k}");
-        }
     }
 
     #[test]

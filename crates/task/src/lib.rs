@@ -139,14 +139,6 @@ pub struct TaskConfig {
     pub substeps: usize,
     /// Episode length before truncation [s] (the paper: 5 s).
     pub episode_s: f64,
-    /// Cut every environment's first episode short, after a number of control steps uniform in
-    /// [1, episode steps], so that the environments' episodes run out of phase from then on. Without
-    /// it every environment starts (and, with no crashes, ends) its episodes at the same step, and
-    /// each rollout shorter than an episode holds one phase of the flight only (with 100-step
-    /// rollouts of 5 s episodes: the first second of every episode in one batch, the last in
-    /// another). The paper does not say; off = all in phase. See docs/PPO.md, "Episodes out of
-    /// phase".
-    pub stagger_first_episode: bool,
     /// The episode terminates when any axis of `p − p_goal` exceeds this [m]. Must exceed the largest
     /// curriculum range.
     pub bounds_half_extent_m: f64,
@@ -173,7 +165,6 @@ impl Default for TaskConfig {
         Self {
             substeps: 10,
             episode_s: 5.0,
-            stagger_first_episode: false,
             bounds_half_extent_m: 30.0,
             goal_world: [0.0; 3],
             goal_yaw_rad: 0.0,
