@@ -206,8 +206,14 @@ fn snapshots_are_kept_and_evaluate_with_the_run_config() {
     assert_eq!(lines.len(), 2, "{csv}");
     assert!(lines[0].starts_with("env_steps,wall_time_s,tasks,seed,success_rate,arrived_rate"), "{csv}");
     let row: Vec<f64> = lines[1].split(',').map(|v| v.parse().unwrap()).collect();
-    assert_eq!(&row[..4], &[256.0, row[1], 3.0, 3.0]);
-    assert!(row[1] > 0.0, "the wall time at the snapshot's step comes from metrics.csv: {csv}");
+    assert_eq!((row[0], row[2], row[3]), (256.0, 3.0, 3.0), "{csv}");
+    // The wall time is metrics.csv's at the snapshot's step (the second of three iterations).
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
+    let wall_col = header.iter().position(|c| *c == "wall_time_s").unwrap();
+    let wall: f64 = metrics.lines().nth(2).unwrap().split(',').nth(wall_col).unwrap().parse().unwrap();
+    assert!(wall > 0.0);
+    assert_eq!(row[1], wall, "{csv} against {metrics}");
     assert_eq!(row[5], 1.0, "every task within 5 m arrives under the run's config: {csv}");
     assert!(std::fs::metadata(dir.join("learning_curve.png")).unwrap().len() > 1000);
     let again = curve(&[]);

@@ -3,7 +3,7 @@
 //! run's full evaluation distribution (`[eval.random]`, randomised dynamics), against environment
 //! steps and training wall time. `aerodash curve` writes it as `RUN/learning_curve.csv` and draws it.
 
-use crate::{controller_factory, Config, ControllerChoice, ControllerKind, LoadedPolicy, SetupError};
+use crate::{Config, SetupError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -103,24 +103,13 @@ pub fn snapshots(run_dir: &Path) -> Result<Vec<(u64, PathBuf)>, SetupError> {
 }
 
 /// Training wall time [s] at each environment-step count of the run's `metrics.csv` (empty when
-/// the file is missing or has no such columns).
+/// the file is missing or unreadable: the curve then has no wall times).
 pub fn wall_times(run_dir: &Path) -> BTreeMap<u64, f64> {
-    let Ok(text) = std::fs::read_to_string(run_dir.join(ppo::run_dir::METRICS_FILE)) else {
-        return BTreeMap::new();
-    };
-    let mut lines = text.lines();
-    let cols: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let (Some(si), Some(wi)) =
-        (cols.iter().position(|c| *c == "env_steps"), cols.iter().position(|c| *c == "wall_time_s"))
-    else {
-        return BTreeMap::new();
-    };
-    lines
-        .filter_map(|l| {
-            let v: Vec<&str> = l.split(',').collect();
-            Some((v.get(si)?.parse().ok()?, v.get(wi)?.parse().ok()?))
-        })
-        .collect()
+    eval::TrainingMetrics::read(&run_dir.join(ppo::run_dir::METRICS_FILE))
+        .ok()
+        .and_then(|m| m.series("wall_time_s"))
+        .map(|s| s.into_iter().map(|(steps, t)| (steps as u64, t)).collect())
+        .unwrap_or_default()
 }
 
 /// The rows already in `RUN/learning_curve.csv` (empty when there is none).
@@ -138,10 +127,7 @@ pub fn evaluate_policy_file(
     tasks: &[eval::FlightTask],
     seed: u64,
 ) -> Result<eval::Summary, SetupError> {
-    let lp = LoadedPolicy::with_config(path, cfg.clone())?;
-    let choice =
-        ControllerChoice { kind: ControllerKind::Policy, policy: Some(path.to_path_buf()), pmm_max_vel_mps: None };
-    let (substeps, make) = controller_factory(cfg, &choice, Some(&lp))?;
+    let (substeps, make) = crate::flight::policy_file_factory(cfg, path)?;
     let setup = eval::EvalSetup {
         sim_cfg: &cfg.sim,
         eval_cfg: &cfg.eval,

@@ -244,6 +244,15 @@ pub fn controller_factory(
     }
 }
 
+/// Simulator steps per control step and a factory of controllers flying the policy file `path`
+/// under `cfg` (its training config), checked as in [`load_policy`].
+pub(crate) fn policy_file_factory(cfg: &Config, path: &Path) -> Result<(usize, Factory), SetupError> {
+    let lp = LoadedPolicy::with_config(path, cfg.clone())?;
+    let choice =
+        ControllerChoice { kind: ControllerKind::Policy, policy: Some(path.to_path_buf()), pmm_max_vel_mps: None };
+    controller_factory(cfg, &choice, Some(&lp))
+}
+
 /// Length [s] of the flight of [`rest_point`], and the window at its end that is averaged [s].
 pub const REST_POINT_FLIGHT_S: (f64, f64) = (10.0, 2.0);
 
@@ -251,10 +260,7 @@ pub const REST_POINT_FLIGHT_S: (f64, f64) = (10.0, 2.0);
 /// config): on the nominal vehicle, at goal heading 0, over the last 2 s of a 10 s hover
 /// ([`REST_POINT_FLIGHT_S`]). What `aerodash train` logs at every snapshot (`rest_point.csv`).
 pub fn rest_point(cfg: &Config, path: &std::path::Path) -> Result<eval::RestPoint, SetupError> {
-    let lp = LoadedPolicy::with_config(path, cfg.clone())?;
-    let choice =
-        ControllerChoice { kind: ControllerKind::Policy, policy: Some(path.to_path_buf()), pmm_max_vel_mps: None };
-    let (substeps, make) = controller_factory(cfg, &choice, Some(&lp))?;
+    let (substeps, make) = policy_file_factory(cfg, path)?;
     let mut c = make().map_err(SetupError::Eval)?;
     let vehicle = cfg.sim.resolve_vehicle().map_err(SetupError::Sim)?;
     let setup = eval::FlightSetup { vehicle, sim_cfg: &cfg.sim, eval_cfg: &cfg.eval, substeps, pmm_time_s: 0.0 };

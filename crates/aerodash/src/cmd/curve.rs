@@ -27,6 +27,9 @@ pub struct CurveArgs {
     #[arg(long, default_value_t = 3)]
     pub seed: u64,
     /// Fly only every k-th snapshot (and always the last).
+    ///
+    /// Rows already in the file are matched to a task set by `--random` and `--seed` alone: after
+    /// changing the distribution with `--set eval.random.*`, use another seed or remove the file.
     #[arg(long, value_name = "K", default_value_t = 1)]
     pub every: usize,
 }
