@@ -329,3 +329,94 @@ fn the_committed_checkpoints_load_and_their_configs_parse() {
         assert_eq!(cfg.nn, ck.nn_config, "{name}");
     }
 }
+
+/// A stand-in for the binary in `scripts/train_ppo.sh`: appends its arguments to `$CALLS`, and for
+/// `train` keeps the run's `ppo.total_env_steps` in `config.resolved.toml` as the real one does
+/// (written by `--out` and by each `--set` on `--resume`), then exits 1 when that total is
+/// `$FAIL_AT` (a leg interrupted after its checkpoint).
+const STUB_AERODASH: &str = r#"#!/usr/bin/env bash
+set -euo pipefail
+echo "$*" >> "$CALLS"
+total="" run="" prev="" train=0
+for a in "$@"; do
+  case "$prev" in
+    --set) case "$a" in ppo.total_env_steps=*) total=${a#*=} ;; esac ;;
+    --out|--resume|--run) run=$a ;;
+  esac
+  [ "$a" = train ] && train=1
+  prev=$a
+done
+[ "$train" = 1 ] || exit 0
+mkdir -p "$run"
+touch "$run/checkpoint.safetensors"
+if [ -n "$total" ]; then printf '[ppo]\ntotal_env_steps = %s\n' "$total" > "$run/config.resolved.toml"; fi
+now=$(awk -F' *= *' '$1 == "total_env_steps" { print $2 }' "$run/config.resolved.toml")
+[ "$now" != "${FAIL_AT:-}" ]
+"#;
+
+/// `scripts/train_ppo.sh` trains its four legs in order; run again on the same directory after an
+/// interruption it skips the legs done, continues the interrupted one without amending it (no
+/// second `--set`, so no second learning-rate leg) and goes on; a directory without a checkpoint
+/// is refused with a message.
+#[test]
+fn train_ppo_script_continues_where_it_stopped() {
+    let dir = tmp("script");
+    std::fs::create_dir_all(&dir).unwrap();
+    let stub = dir.join("aerodash");
+    std::fs::write(&stub, STUB_AERODASH).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&stub, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let calls = dir.join("calls.log");
+    let run = dir.join("run");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let script = |fail_at: &str, run: &std::path::Path| {
+        Command::new("bash")
+            .arg("scripts/train_ppo.sh")
+            .arg(run)
+            .current_dir(&root)
+            .env("AERODASH", &stub)
+            .env("CALLS", &calls)
+            .env("FAIL_AT", fail_at)
+            .output()
+            .unwrap()
+    };
+    let take_calls = || {
+        let text = std::fs::read_to_string(&calls).unwrap_or_default();
+        let _ = std::fs::remove_file(&calls);
+        text.replace(&run.display().to_string(), "RUN").lines().map(str::to_owned).collect::<Vec<_>>()
+    };
+    let leg = |total: &str, sets: &str| format!("--set ppo.total_env_steps={total} {sets} train --resume RUN");
+    let leg2 = leg("100000000", "--set ppo.lr_start=5e-5 --set ppo.log_std_min=-3.0");
+    let leg3 = leg("120000000", "--set ppo.lr_start=4e-5 --set ppo.log_std_min=-3.5 --set ppo.log_std_max=-2.8");
+    let leg4 = leg(
+        "140000000",
+        "--set ppo.lr_start=3e-5 --set task.start.moving_share=0.5 --set task.start.speed_max_mps=3.0",
+    );
+    let leg1 = "train --config configs/default.toml --set ppo.total_env_steps=80000000 \
+                --set sim.vehicle=\"a300-km-as-kappa\" --set ppo.gae_lambda=0.99 --out RUN";
+
+    // Leg 2 is interrupted: the script stops with the binary's failure.
+    let out = script("100000000", &run);
+    assert!(!out.status.success());
+    assert_eq!(take_calls(), [leg1.to_owned(), leg2]);
+    // Again: leg 1 is skipped, leg 2 continues as it was, legs 3 and 4 and the curve follow.
+    let out = script("", &run);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(take_calls(), ["train --resume RUN".to_owned(), leg3, leg4, "curve --run RUN".to_owned()]);
+    // A finished run: only the last leg's (empty) continuation and the curve.
+    let out = script("", &run);
+    assert!(out.status.success());
+    assert_eq!(take_calls(), ["train --resume RUN", "curve --run RUN"]);
+
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let out = script("", &empty);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("holds no checkpoint"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(take_calls().is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}
