@@ -436,6 +436,11 @@ impl Slot {
         let out_of_bounds = finite && rel.iter().any(|d| d.abs() > cfg.bounds_half_extent_m);
         let terminated = crashed || out_of_bounds;
         let (ref_pos_world, ref_vel_world) = self.reference_world(cfg, t);
+        let pmm_time_to_go_s = if finite && cfg.reward.k_pmm_time_to_go != 0.0 {
+            time_to_go_s(s.pos_world, s.vel_world, goal, sh.limits)
+        } else {
+            0.0
+        };
         let mut terms = if finite {
             cfg.reward
                 .terms(&StepInputs {
@@ -452,6 +457,7 @@ impl Slot {
                     prev_action: self.prev_action,
                     pmm_pos_world: ref_pos_world,
                     pmm_vel_world: ref_vel_world,
+                    pmm_time_to_go_s,
                     crashed: terminated,
                     steps_left: sh.max_steps.saturating_sub(self.steps),
                 })
@@ -484,6 +490,18 @@ impl Slot {
         self.observe(quad, cfg, obs);
         out
     }
+}
+
+/// The PMM minimum time from `(pos, vel)` to `goal` at rest [s]. A velocity component beyond the
+/// PMM's per-axis limit is clamped to it (the vehicle is faster than the model allows; the time
+/// is then the model's from its fastest state); should the planner still fail, the time of a
+/// start at rest, then 0.
+fn time_to_go_s(pos_world: [f64; 3], vel_world: [f64; 3], goal_world: [f64; 3], limits: &pmm::Limits) -> f64 {
+    let v = vel_world.map(|x| x.clamp(-limits.max_vel_mps, limits.max_vel_mps));
+    pmm::state_to_state(pos_world, v, goal_world, limits)
+        .or_else(|_| pmm::state_to_state(pos_world, [0.0; 3], goal_world, limits))
+        .map(|seg| seg.duration_s())
+        .unwrap_or(0.0)
 }
 
 /// Borrows the read-only parts of a `QuadEnv` as a [`Shared`] (a macro so that the borrow stays
@@ -731,6 +749,57 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// With only the time-to-go term on, each step's reward is minus the PMM minimum time from the
+    /// state after the step to the goal at rest, and flying towards the goal raises it.
+    #[test]
+    fn time_to_go_reward_is_the_pmm_time_from_the_state_after_the_step() {
+        let mut cfg = TaskConfig { seed: 4, goal_world: [1.0, 2.0, -3.0], ..Default::default() };
+        cfg.start.moving_share = 1.0;
+        cfg.start.speed_max_mps = 3.0;
+        cfg.reward = crate::RewardConfig {
+            k_goal: 0.0,
+            k_heading: 0.0,
+            k_stay: 0.0,
+            k_acc: 0.0,
+            k_omega: 0.0,
+            k_thrust_smooth: 0.0,
+            k_rate_smooth: 0.0,
+            k_pmm_pos: 0.0,
+            k_pmm_vel: 0.0,
+            k_pmm_time_to_go: -1.0,
+            crash_penalty: 0.0,
+            ..Default::default()
+        };
+        let lim = pmm::PmmConfig::default();
+        let mut e = QuadEnv::new(8, &cfg, &sim::SimConfig::default(), &lim).unwrap();
+        let mut obs = vec![0f32; 8 * OBS_DIM];
+        e.curriculum.stage = 3;
+        e.reset_all(&mut obs);
+        let mut out = StepBuffers::new(8, e.obs_dim());
+        for k in 0..3 {
+            e.step(&actions(8, k, false), &mut out);
+            for (i, (slot, q)) in e.slots.iter().zip(&e.quads).enumerate() {
+                let want = pmm::state_to_state(q.state.pos_world, q.state.vel_world, slot.goal(&e.cfg), &e.limits)
+                    .unwrap()
+                    .duration_s();
+                assert!(want > 0.5, "{want}");
+                assert!((out.reward[i] as f64 + want).abs() < 1e-4 * want, "env {i}: {} vs −{want}", out.reward[i]);
+            }
+        }
+        // From a start 10 m from the goal at rest, 10 m/s towards it leaves less time to go than
+        // 10 m/s away from it.
+        let (g, l) = ([0.0; 3], &e.limits);
+        assert!(
+            time_to_go_s([10.0, 0.0, 0.0], [-10.0, 0.0, 0.0], g, l) < time_to_go_s([10.0, 0.0, 0.0], [0.0; 3], g, l)
+        );
+        assert!(
+            time_to_go_s([10.0, 0.0, 0.0], [10.0, 0.0, 0.0], g, l) > time_to_go_s([10.0, 0.0, 0.0], [0.0; 3], g, l)
+        );
+        // Faster than the model allows: the model's time from its fastest state, finite.
+        let fast = time_to_go_s([10.0, 0.0, 0.0], [500.0, 0.0, 0.0], g, l);
+        assert!(fast.is_finite() && fast > time_to_go_s([10.0, 0.0, 0.0], [10.0, 0.0, 0.0], g, l));
     }
 
     /// The task is the same for every goal heading: the same start turned with the goal heading

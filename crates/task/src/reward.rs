@@ -35,6 +35,12 @@ pub struct RewardConfig {
     pub k_pmm_pos: f64,
     /// k_v^PMM: PMM velocity-tracking penalty scale [1/((m/s)·step)]; `−|k_v| ‖v − v_PMM(t)‖`.
     pub k_pmm_vel: f64,
+    /// k_T^PMM: PMM time-to-go penalty scale [1/(s·step)]; `−|k_T| T_PMM(p_t, v_t)`, with
+    /// `T_PMM` the minimum time of the point-mass model from the state after the step to the goal
+    /// at rest ([`pmm::state_to_state`]). A Markov form of the proxy: it depends on the state
+    /// alone, where the tracking terms depend on the time since the reference started. 0 = the
+    /// paper. Added to the `r_pmm` term.
+    pub k_pmm_time_to_go: f64,
     /// Reward added once when an episode terminates early (out of bounds or non-finite state)
     /// [reward units]; applied as `−|value|`. Not in the paper: without it, a policy whose step
     /// rewards are mostly negative learns to leave the box early. See docs/TASK.md.
@@ -64,6 +70,7 @@ impl Default for RewardConfig {
             k_rate_smooth: 0.35,
             k_pmm_pos: -3.0,
             k_pmm_vel: -0.3,
+            k_pmm_time_to_go: 0.0,
             crash_penalty: 500.0,
             crash_continuation_discount: 0.99,
             scale: 1.0,
@@ -246,6 +253,9 @@ pub struct StepInputs {
     pub pmm_pos_world: [f64; 3],
     /// PMM reference velocity at this step's time [m/s, world frame].
     pub pmm_vel_world: [f64; 3],
+    /// PMM minimum time from the state after the step to the goal at rest [s] (0 where
+    /// `k_pmm_time_to_go` is 0).
+    pub pmm_time_to_go_s: f64,
     /// The episode ended early this step (out of bounds or non-finite).
     pub crashed: bool,
     /// Control steps left before the episode's time limit (for the crash continuation).
@@ -267,7 +277,8 @@ impl RewardConfig {
                 [s.action[1], s.action[2], s.action[3]],
                 [s.prev_action[1], s.prev_action[2], s.prev_action[3]],
             ),
-            pmm: pmm_proxy(self.k_pmm_pos, self.k_pmm_vel, s.pos_world, s.vel_world, s.pmm_pos_world, s.pmm_vel_world),
+            pmm: pmm_proxy(self.k_pmm_pos, self.k_pmm_vel, s.pos_world, s.vel_world, s.pmm_pos_world, s.pmm_vel_world)
+                - self.k_pmm_time_to_go.abs() * s.pmm_time_to_go_s,
             crash: 0.0,
         }
         .with_crash(self, s.crashed, s.steps_left)
@@ -294,6 +305,7 @@ impl RewardConfig {
             ("task.reward.k_rate_smooth", self.k_rate_smooth),
             ("task.reward.k_pmm_pos", self.k_pmm_pos),
             ("task.reward.k_pmm_vel", self.k_pmm_vel),
+            ("task.reward.k_pmm_time_to_go", self.k_pmm_time_to_go),
             ("task.reward.crash_penalty", self.crash_penalty),
             ("task.reward.crash_continuation_discount", self.crash_continuation_discount),
             ("task.reward.scale", self.scale),
@@ -341,6 +353,7 @@ mod tests {
             prev_action: [0.0; 4],
             pmm_pos_world: [0.0; 3],
             pmm_vel_world: [0.0; 3],
+            pmm_time_to_go_s: 0.0,
             crashed: false,
             steps_left: 0,
         }
@@ -392,6 +405,16 @@ mod tests {
         assert!((rate_smoothing(0.35, [0.3, 0.4, 0.0], [0.0; 3]) + 0.175).abs() < EPS);
         let r = pmm_proxy(-3.0, -0.3, [1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0; 3], [0.0; 3]);
         assert!((r + 3.0 + 0.6).abs() < EPS);
+    }
+
+    #[test]
+    fn time_to_go_is_off_by_default_and_a_penalty_in_seconds() {
+        let s = StepInputs { pmm_time_to_go_s: 2.5, ..at_rest_at_goal() };
+        assert_eq!(RewardConfig::default().terms(&s).pmm, 0.0);
+        for k in [-3.0, 3.0] {
+            let cfg = RewardConfig { k_pmm_time_to_go: k, ..RewardConfig::default() };
+            assert!((cfg.terms(&s).pmm + 7.5).abs() < EPS);
+        }
     }
 
     #[test]
