@@ -7,10 +7,12 @@
 # (RUN_DIR/learning_curve.csv and .png: success and time ratio of the deterministic policy on 1000
 # full-distribution tasks of seed 3). Evaluate the snapshot you pick on seeds 1 and 2.
 #
-# Leg 1 is configs/default.toml with gae_lambda 0.99, the lever that came out ahead at matched
-# steps in docs/PPO.md ("PPO alone: levers measured at matched steps"). It starts every episode
-# at rest: moving starts from step 0 made every run
-# forget how to reach the goal (same table). Legs 2 and 3 lower the exploration noise as the
+# Leg 1 is configs/default.toml with two changes that came out ahead at matched steps in
+# docs/PPO.md ("PPO alone: levers measured at matched steps"): gae_lambda 0.99, and the PMM proxy
+# in its Markov form, minus 5 per second of PMM time to go from the state to the goal at rest
+# (task.reward.k_pmm_time_to_go), in place of the paper's tracking of the PMM reference in time
+# (k_pmm_pos, k_pmm_vel). It starts every episode at rest: moving starts from step 0 made every
+# run forget how to reach the goal (same table). Legs 2 and 3 lower the exploration noise as the
 # policies/s2s-ppo recipe does (docs/PPO.md, "Fine-tuning legs"); leg 4 adds the moving starts
 # of the full task. Each `--set` of a resume is logged in RUN_DIR/amendments.log and starts a new
 # leg of the learning-rate schedule (ppo.lr_start at the resume, ppo.lr_end at its
@@ -46,7 +48,8 @@ leg() {
   fi # a later leg has begun: this one is done
 }
 
-leg 80000000 "sim.vehicle=\"$vehicle\"" ppo.gae_lambda=0.99
+leg 80000000 "sim.vehicle=\"$vehicle\"" ppo.gae_lambda=0.99 task.reward.k_pmm_pos=0 task.reward.k_pmm_vel=0 \
+  task.reward.k_pmm_time_to_go=-5
 leg 100000000 ppo.lr_start=5e-5 ppo.log_std_min=-3.0
 leg 120000000 ppo.lr_start=4e-5 ppo.log_std_min=-3.5 ppo.log_std_max=-2.8
 leg 140000000 ppo.lr_start=3e-5 task.start.moving_share=0.5 task.start.speed_max_mps=3.0

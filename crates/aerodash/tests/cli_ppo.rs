@@ -393,7 +393,8 @@ fn train_ppo_script_continues_where_it_stopped() {
         "--set ppo.lr_start=3e-5 --set task.start.moving_share=0.5 --set task.start.speed_max_mps=3.0",
     );
     let leg1 = "train --config configs/default.toml --set ppo.total_env_steps=80000000 \
-                --set sim.vehicle=\"a300-km-as-kappa\" --set ppo.gae_lambda=0.99 --out RUN";
+                --set sim.vehicle=\"a300-km-as-kappa\" --set ppo.gae_lambda=0.99 --set task.reward.k_pmm_pos=0 \
+                --set task.reward.k_pmm_vel=0 --set task.reward.k_pmm_time_to_go=-5 --out RUN";
 
     // Leg 2 is interrupted: the script stops with the binary's failure.
     let out = script("100000000", &run);
