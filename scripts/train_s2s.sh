@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The training recipe of policies/s2s-ppo (three PPO legs in RUN_DIR; its weights are leg 3's
+# The training recipe of policies/s2s/stage1 (three PPO legs in RUN_DIR; its weights are leg 3's
 # 112 M-step snapshot, RUN_DIR/snapshots/policy_000112000000.safetensors, chosen on 1000 eval tasks
-# of seed 2 and confirmed on seeds 1 and 3, policies/s2s-ppo/README.md) and then of policies/s2s
+# of seed 2 and confirmed on seeds 1 and 3, policies/s2s/stage1/README.md) and then of policies/s2s
 # (the steps after leg 3 below: DAgger from the re-planning NMPC, then PPO again in RUN_DIR-imitated,
 # then PPO with gae_lambda 0.99 in RUN_DIR-l99; policies/s2s/README.md).
 #   scripts/train_s2s.sh [RUN_DIR]        (default runs/s2s; AERODASH=path/to/aerodash to choose the binary)
@@ -37,7 +37,7 @@ vehicle=${VEHICLE:-a300-km-as-kappa}
 "$bin" --set ppo.total_env_steps=120000000 --set ppo.lr_start=4e-5 --set ppo.log_std_min=-3.5 \
   --set ppo.log_std_max=-2.8 train --resume "$run"
 
-# policies/s2s: the 112 M snapshot (policies/s2s-ppo) is taught the re-planning NMPC's commands with
+# policies/s2s: the 112 M snapshot (policies/s2s/stage1) is taught the re-planning NMPC's commands with
 # DAgger (`aerodash imitate`, docs/IMITATION.md; 287 s), and PPO continues a copy of the 120 M run
 # in RUN_DIR-imitated with that network (`--init-actor`: actor, log_std and normaliser from the
 # imitated policy file; critic, environments, curriculum and counters from the checkpoint) at leg

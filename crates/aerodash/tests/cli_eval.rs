@@ -392,3 +392,26 @@ fn inspect_prints_the_rest_point_at_every_goal_heading() {
         assert!(!out.status.success() && stderr(&out).contains(flag), "{args:?}: {}", stderr(&out));
     }
 }
+
+/// The PPO-only policy flies the full task distribution with randomised dynamics (goal headings,
+/// moving starts it was never trained on): of 50 tasks of a seed no shipped figure uses, at most
+/// one fails and the median time ratio stays under the 1.3 of its 1000-task figures plus a margin.
+#[test]
+fn the_ppo_only_policy_flies_random_full_distribution_tasks() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let out_file = std::env::temp_dir().join(format!("aerodash_ppo_only_{}.json", std::process::id()));
+    let out = aerodash()
+        .args(["eval", "--controller", "policy", "--policy"])
+        .arg(root.join("policies/s2s-ppo"))
+        .args(["--random", "50", "--range", "20", "--seed", "11", "--randomize-dynamics", "--out"])
+        .arg(&out_file)
+        .output()
+        .expect("runs");
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
+    let s = &v["summary"];
+    assert!(s["success_rate"].as_f64().unwrap() >= 0.98, "{s}");
+    let ratio = s["median_time_ratio"].as_f64().unwrap();
+    assert!((1.0..1.4).contains(&ratio), "{s}");
+    let _ = std::fs::remove_file(&out_file);
+}

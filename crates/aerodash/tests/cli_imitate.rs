@@ -20,7 +20,7 @@ fn stderr(out: &Output) -> String {
 }
 
 fn ppo_policy() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s-ppo")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s/stage1")
 }
 
 fn tiny_run(out: &Path, threads: &str) -> Output {

@@ -264,11 +264,11 @@ fn bench_ppo_json_has_the_keys() {
     }
 }
 
-/// A shipped policy (here `policies/s2s-ppo`) is resumed only into a copy: without `--out` it is refused, with `--out` the copy trains one
+/// A shipped policy (here `policies/s2s/stage1`) is resumed only into a copy: without `--out` it is refused, with `--out` the copy trains one
 /// more iteration and the policy directory stays as it was.
 #[test]
 fn a_shipped_policy_resumes_only_into_a_copy() {
-    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s-ppo");
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s/stage1");
     let before: Vec<Vec<u8>> = ["checkpoint.safetensors", "policy.safetensors", "metrics.csv"]
         .iter()
         .map(|f| std::fs::read(shipped.join(f)).unwrap())
@@ -315,11 +315,11 @@ fn a_shipped_policy_resumes_only_into_a_copy() {
     std::fs::remove_dir_all(&run).ok();
 }
 
-/// The three committed checkpoints load and their stored configurations parse with today's
+/// The committed checkpoints load and their stored configurations parse with today's
 /// configuration tree.
 #[test]
 fn the_committed_checkpoints_load_and_their_configs_parse() {
-    for (name, steps) in [("s2s", 161_000_000u64), ("s2s-ppo", 120_000_000), ("s2s-nocurr", 80_000_000)] {
+    for (name, steps) in [("s2s", 161_000_000u64), ("s2s/stage1", 120_000_000), ("s2s-nocurr", 80_000_000)] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies").join(name);
         let ck = ppo::Checkpoint::load(&path.join("checkpoint.safetensors")).unwrap();
         assert_eq!(ck.env_steps, steps, "{name}");
@@ -330,34 +330,28 @@ fn the_committed_checkpoints_load_and_their_configs_parse() {
     }
 }
 
-/// A stand-in for the binary in `scripts/train_ppo.sh`: appends its arguments to `$CALLS`, and for
-/// `train` keeps the run's `ppo.total_env_steps` in `config.resolved.toml` as the real one does
-/// (written by `--out` and by each `--set` on `--resume`), then exits 1 when that total is
-/// `$FAIL_AT` (a leg interrupted after its checkpoint).
+/// A stand-in for the binary in `scripts/train_ppo.sh`: appends its arguments to `$CALLS`; for
+/// `train` it writes the run's checkpoint, and exits 1 when `$FAIL` is set (a run interrupted after
+/// its first checkpoint).
 const STUB_AERODASH: &str = r#"#!/usr/bin/env bash
 set -euo pipefail
 echo "$*" >> "$CALLS"
-total="" run="" prev="" train=0
+run="" prev="" train=0
 for a in "$@"; do
-  case "$prev" in
-    --set) case "$a" in ppo.total_env_steps=*) total=${a#*=} ;; esac ;;
-    --out|--resume|--run) run=$a ;;
-  esac
+  case "$prev" in --out|--resume|--run) run=$a ;; esac
   [ "$a" = train ] && train=1
   prev=$a
 done
 [ "$train" = 1 ] || exit 0
 mkdir -p "$run"
 touch "$run/checkpoint.safetensors"
-if [ -n "$total" ]; then printf '[ppo]\ntotal_env_steps = %s\n' "$total" > "$run/config.resolved.toml"; fi
-now=$(awk -F' *= *' '$1 == "total_env_steps" { print $2 }' "$run/config.resolved.toml")
-[ "$now" != "${FAIL_AT:-}" ]
+[ -z "${FAIL:-}" ]
 "#;
 
-/// `scripts/train_ppo.sh` trains its four legs in order; run again on the same directory after an
-/// interruption it skips the legs done, continues the interrupted one without amending it (no
-/// second `--set`, so no second learning-rate leg) and goes on; a directory without a checkpoint
-/// is refused with a message.
+/// `scripts/train_ppo.sh` starts its run and draws the learning curve; run again on the same
+/// directory after an interruption it continues the run from its checkpoint (no `--config`, no
+/// `--set`: the stored configuration and schedule), and a directory without a checkpoint is
+/// refused with a message.
 #[test]
 fn train_ppo_script_continues_where_it_stopped() {
     let dir = tmp("script");
@@ -369,14 +363,14 @@ fn train_ppo_script_continues_where_it_stopped() {
     let calls = dir.join("calls.log");
     let run = dir.join("run");
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let script = |fail_at: &str, run: &std::path::Path| {
+    let script = |fail: &str, run: &std::path::Path| {
         Command::new("bash")
             .arg("scripts/train_ppo.sh")
             .arg(run)
             .current_dir(&root)
             .env("AERODASH", &stub)
             .env("CALLS", &calls)
-            .env("FAIL_AT", fail_at)
+            .env("FAIL", fail)
             .output()
             .unwrap()
     };
@@ -385,39 +379,25 @@ fn train_ppo_script_continues_where_it_stopped() {
         let _ = std::fs::remove_file(&calls);
         text.replace(&run.display().to_string(), "RUN").lines().map(str::to_owned).collect::<Vec<_>>()
     };
-    let leg = |total: &str, sets: &str| format!("--set ppo.total_env_steps={total} {sets} train --resume RUN");
-    let leg2 = leg("100000000", "--set ppo.lr_start=5e-5 --set ppo.log_std_min=-3.0");
-    let leg3 = leg("120000000", "--set ppo.lr_start=4e-5 --set ppo.log_std_min=-3.5 --set ppo.log_std_max=-2.8");
-    let leg4 = leg(
-        "140000000",
-        "--set ppo.lr_start=3e-5 --set task.start.moving_share=0.5 --set task.start.speed_max_mps=3.0",
-    );
-    let leg1 = "train --config configs/default.toml --set ppo.total_env_steps=80000000 \
-                --set sim.vehicle=\"a300-km-as-kappa\" --set ppo.gae_lambda=0.99 --set task.reward.k_pmm_pos=0 \
-                --set task.reward.k_pmm_vel=0 --set task.reward.k_pmm_time_to_go=-5 --out RUN";
+    let start = "train --config configs/default.toml --set ppo.total_env_steps=80000000 \
+                 --set sim.vehicle=\"a300-km-as-kappa\" --set ppo.gae_lambda=0.99 --set task.reward.k_pmm_pos=0 \
+                 --set task.reward.k_pmm_vel=0 --set task.reward.k_pmm_time_to_go=-5 --out RUN";
 
-    // Leg 2 is interrupted: the script stops with the binary's failure.
-    let out = script("100000000", &run);
+    // Interrupted: the script stops with the binary's failure, before the curve.
+    let out = script("1", &run);
     assert!(!out.status.success());
-    assert_eq!(take_calls(), [leg1.to_owned(), leg2]);
-    // Again: leg 1 is skipped, leg 2 continues as it was, legs 3 and 4 and the curve follow.
+    assert_eq!(take_calls(), [start]);
+    // Again: the run continues from its checkpoint, then the curve.
     let out = script("", &run);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(take_calls(), ["train --resume RUN".to_owned(), leg3, leg4, "curve --run RUN".to_owned()]);
-    // A finished run: only the last leg's (empty) continuation and the curve.
-    let out = script("", &run);
-    assert!(out.status.success());
     assert_eq!(take_calls(), ["train --resume RUN", "curve --run RUN"]);
 
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let out = script("", &empty);
     assert!(!out.status.success());
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("holds no checkpoint"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("holds no checkpoint"), "{err}");
     assert!(take_calls().is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }

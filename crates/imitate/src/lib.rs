@@ -1,7 +1,7 @@
 //! `imitate`: the policy network taught by an expert controller, with DAgger.
 //!
 //! Not in the paper, whose policy learns from its reward alone (PPO). PPO alone
-//! (`policies/s2s-ppo/README.md`) reaches a median time ratio of 1.90 on 1000 random ±20 m tasks
+//! (`policies/s2s/stage1/README.md`) reaches a median time ratio of 1.90 on 1000 random ±20 m tasks
 //! and 77 % success, where the NMPC tracking the PMM plan reaches 1.01 and 100 % (100 tasks, seed 1,
 //! randomised dynamics). The flights showed why: the policy pitches over at 2 of the 8 rad/s it may
 //! use, drifts sideways, brakes early and creeps over the last metres. This crate trains the same

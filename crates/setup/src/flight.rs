@@ -296,7 +296,7 @@ mod tests {
 
     #[test]
     fn a_vehicle_file_that_no_longer_matches_the_policy_is_refused_naming_the_field() {
-        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s-ppo");
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies/s2s/stage1");
         let dir = std::env::temp_dir().join(format!("aerodash_vehicle_mismatch_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let vehicle_file = dir.join("vehicle.toml");
