@@ -13,9 +13,9 @@
 # docs/PPO.md ("PPO alone: levers measured at matched steps"): gae_lambda 0.99, and the PMM proxy
 # in its Markov form, minus 5 per second of PMM time to go from the state to the goal at rest
 # (task.reward.k_pmm_time_to_go), in place of the paper's tracking of the PMM reference in time
-# (k_pmm_pos, k_pmm_vel). Every episode starts at rest (moving starts from step 0 made runs with
-# the tracking terms forget how to reach the goal, same table); the policy flies moving starts all
-# the same (policies/s2s-ppo/README.md).
+# (k_pmm_pos, k_pmm_vel). Every episode starts at rest, and the policy flies moving starts all the
+# same (policies/s2s-ppo/README.md); with the time to go, moving starts from step 0 trained as
+# well at 10 M steps (same table), where the tracking terms forgot how to reach the goal.
 # Ctrl-C stops the training with a checkpoint, and the curve of the snapshots so far follows.
 # Interrupted (Ctrl-C, a lost machine)? Run the same command again: the run continues from
 # RUN_DIR's last checkpoint (environments, curriculum and learning-rate schedule included, bit for
