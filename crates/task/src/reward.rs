@@ -3,7 +3,9 @@
 //! All terms are evaluated once per control step (100 Hz) on the state after the step. The paper's
 //! Table 1 prints some penalty scales as positive (K_ω, K_τ, K_c) although the text calls those terms
 //! penalties; here every penalty scale is stored as given in the config and the functions apply
-//! `-|K|`, so a penalty is negative whatever sign the config (or Table 1) uses. See docs/TASK.md.
+//! `-|K|`, so a penalty is negative whatever sign the config (or Table 1) uses. Two terms are not
+//! in the paper: the crash penalty and the PMM time to go (`k_pmm_time_to_go`, the PMM proxy in
+//! Markov form, which the PPO-only recipe uses in place of the tracking terms). See docs/TASK.md.
 
 use serde::{Deserialize, Serialize};
 
