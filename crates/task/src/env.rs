@@ -345,6 +345,32 @@ impl Slot {
         (std::array::from_fn(|k| cfg.goal_world[k] + p[k]), crate::obs::turn_to_world(r.v, yaw))
     }
 
+    /// In a sequence with more than the goal left: the PMM time to go through the rest of it [s],
+    /// in the goal frame (that of the reference): the time from `(pos, vel)` to the current
+    /// waypoint at the velocity the reference passes it with, plus the reference's time from there
+    /// to the goal at rest. At the step of a switch this is the reference's total time. `None` for
+    /// a single goal, at the last waypoint, or where the planner failed (the reference is then a
+    /// segment, and the time to go is that to the current waypoint at rest).
+    fn sequence_time_to_go_s(
+        &self,
+        pos_world: [f64; 3],
+        vel_world: [f64; 3],
+        cfg: &TaskConfig,
+        limits: &pmm::Limits,
+    ) -> Option<f64> {
+        let Reference::Trajectory(t) = &self.reference else { return None };
+        let pass_vel = *t.waypoint_velocities().get(1)?;
+        let rest_s = t.total_time_s() - t.segment_times_s().first()?;
+        let yaw = self.goal_yaw_rad(cfg);
+        let p = crate::obs::turn_to_goal(std::array::from_fn(|k| pos_world[k] - cfg.goal_world[k]), yaw);
+        let v = crate::obs::turn_to_goal(vel_world, yaw).map(|x| x.clamp(-limits.max_vel_mps, limits.max_vel_mps));
+        let wp = crate::obs::turn_to_goal(*self.waypoints.get(self.index)?, yaw);
+        let ltd =
+            pmm::LtdSettings { precision_mps2: pmm::segment::STATE_TO_STATE_PRECISION_MPS2, ..Default::default() };
+        let seg = pmm::segment(p, v, wp, pass_vel, limits, &ltd).ok()?;
+        Some(seg.duration_s() + rest_s)
+    }
+
     /// The current goal [m, world].
     fn goal(&self, cfg: &TaskConfig) -> [f64; 3] {
         let o = self.waypoints.get(self.index).copied().unwrap_or([0.0; 3]);
@@ -437,7 +463,8 @@ impl Slot {
         let terminated = crashed || out_of_bounds;
         let (ref_pos_world, ref_vel_world) = self.reference_world(cfg, t);
         let pmm_time_to_go_s = if finite && cfg.reward.k_pmm_time_to_go != 0.0 {
-            time_to_go_s(s.pos_world, s.vel_world, goal, sh.limits)
+            self.sequence_time_to_go_s(s.pos_world, s.vel_world, cfg, sh.limits)
+                .unwrap_or_else(|| time_to_go_s(s.pos_world, s.vel_world, goal, sh.limits))
         } else {
             0.0
         };
@@ -945,6 +972,62 @@ mod tests {
         assert_eq!(tail_a, tail_b);
         assert!(env(5, 0).load_state(&saved).unwrap_err().contains("12 environments"));
         assert!(env(5, 0).load_state(b"garbage").is_err());
+    }
+
+    /// In a sequence the time to go runs through the rest of it: at the reference's start it is the
+    /// reference's total time, it is never below the direct time to the goal at rest (more
+    /// constraints), and each step's reward is minus it.
+    #[test]
+    fn sequence_time_to_go_runs_through_the_remaining_waypoints() {
+        let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
+        let lim = &pmm::PmmConfig::default();
+        let mut cfg = TaskConfig { seed: 9, goal_world: [1.0, -2.0, 3.0], ..Default::default() };
+        cfg.waypoints = crate::WaypointsConfig { share: 1.0, count_max: 4, radius_m: 1.0 };
+        cfg.start.goal_heading_range_rad = 3.0;
+        cfg.start.moving_share = 1.0;
+        cfg.start.speed_max_mps = 3.0;
+        cfg.reward = crate::RewardConfig {
+            k_goal: 0.0,
+            k_heading: 0.0,
+            k_stay: 0.0,
+            k_acc: 0.0,
+            k_omega: 0.0,
+            k_thrust_smooth: 0.0,
+            k_rate_smooth: 0.0,
+            k_pmm_pos: 0.0,
+            k_pmm_vel: 0.0,
+            k_pmm_time_to_go: -1.0,
+            crash_penalty: 0.0,
+            ..Default::default()
+        };
+        let n = 10;
+        let mut e = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
+        e.curriculum.stage = 2; // ±10 m between waypoints
+        let mut obs = vec![0f32; n * OBS_DIM];
+        e.reset_all(&mut obs);
+        for (i, (s, q)) in e.slots.iter().zip(&e.quads).enumerate() {
+            let Reference::Trajectory(t) = &s.reference else { panic!("slot {i}: no trajectory") };
+            let at_start = s.sequence_time_to_go_s(q.state.pos_world, q.state.vel_world, &e.cfg, &e.limits).unwrap();
+            assert!((at_start - t.total_time_s()).abs() < 1e-3 * t.total_time_s(), "slot {i}: {at_start} vs {t:?}");
+            let direct = time_to_go_s(q.state.pos_world, q.state.vel_world, e.cfg.goal_world, &e.limits);
+            assert!(at_start > direct + 1e-3, "slot {i}: through the waypoints {at_start} s, direct {direct} s");
+        }
+        let mut out = StepBuffers::new(n, OBS_DIM);
+        let mut checked = 0;
+        for k in 0..5 {
+            e.step(&actions(n, k, false), &mut out);
+            for (i, (s, q)) in e.slots.iter().zip(&e.quads).enumerate() {
+                let direct = time_to_go_s(q.state.pos_world, q.state.vel_world, s.goal(&e.cfg), &e.limits);
+                let want =
+                    s.sequence_time_to_go_s(q.state.pos_world, q.state.vel_world, &e.cfg, &e.limits).unwrap_or(direct);
+                assert!((out.reward[i] as f64 + want).abs() < 1e-4 * want, "env {i}: {} vs −{want}", out.reward[i]);
+                if s.waypoints.len() > s.index + 1 {
+                    assert!(want > direct, "env {i}: the rest of the sequence is missing");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 20, "{checked}");
     }
 
     #[test]
