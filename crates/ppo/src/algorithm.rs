@@ -263,7 +263,6 @@ impl Ppo {
         let mut count = 0usize;
         let mut norm_sum = 0.0;
         let mut epochs_done = 0;
-        let train_actor = self.env_steps >= self.cfg.critic_only_until_env_steps;
         'epochs: for _ in 0..self.cfg.epochs {
             // Fisher–Yates shuffle of the identity from the RNG (starting from the identity each
             // epoch, so the order depends on nothing but the RNG state — resumable).
@@ -299,7 +298,7 @@ impl Ppo {
                 if self.cfg.target_kl > 0.0 && s.approx_kl > 1.5 * self.cfg.target_kl {
                     break 'epochs;
                 }
-                norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm, train_actor);
+                norm_sum += self.learner.apply_gradients(lr, self.cfg.max_grad_norm);
                 self.learner.clamp_log_std(self.cfg.log_std_min as f32, self.cfg.log_std_max as f32);
                 acc.policy_loss += s.policy_loss;
                 acc.value_loss += s.value_loss;
@@ -468,31 +467,6 @@ mod tests {
         assert!(ppo.buf.rewards[..6].iter().all(|&r| r == 0.0));
         assert_eq!(&ppo.buf.dones[6..9], &[true, true, true]);
         assert!(ppo.buf.dones[..6].iter().all(|&d| !d));
-    }
-
-    #[test]
-    fn critic_only_updates_hold_the_actor_until_the_step_counter_reaches_the_setting() {
-        // Batch of 9 steps: the first iteration starts at step 0 < 9 (critic only), the second at 9.
-        let cfg = PpoConfig {
-            num_envs: 3,
-            rollout_steps: 3,
-            minibatch_size: 9,
-            critic_only_until_env_steps: 9,
-            log_std_init: -1.0,
-            ..Default::default()
-        };
-        let nn_cfg = NnConfig { actor_hidden: vec![8], critic_hidden: vec![8], ..Default::default() };
-        let mut ppo = Ppo::new(cfg, &nn_cfg, 1, 1).unwrap();
-        let mut env = EndingEnv { t: 0 };
-        env.reset_all(&mut ppo.obs);
-        let (actor0, std0, critic0) =
-            (ppo.learner.actor.params.clone(), ppo.learner.log_std.clone(), ppo.learner.critic.params.clone());
-        ppo.iterate(&mut env);
-        assert_eq!(ppo.learner.actor.params, actor0, "the actor moved during a critic-only update");
-        assert_eq!(ppo.learner.log_std, std0, "the log-std moved during a critic-only update");
-        assert_ne!(ppo.learner.critic.params, critic0, "the critic did not learn");
-        ppo.iterate(&mut env);
-        assert_ne!(ppo.learner.actor.params, actor0, "the actor stayed frozen past the setting");
     }
 
     #[test]

@@ -66,11 +66,6 @@ pub struct PpoConfig {
     /// shrink it: the hover offset of the shipped policy fell with σ (docs/PPO.md). A `log_std_init`
     /// above it is lowered to it at the first gradient step.
     pub log_std_max: f64,
-    /// Until the run's environment-step counter reaches this [environment steps], updates train the
-    /// critic alone: the actor, its log standard deviations and their Adam states are held (0 =
-    /// off). For a leg on `--resume` that changes the reward: the critic learns the new returns
-    /// before its advantages move the actor (docs/PPO.md, "Changing the reward on a resume").
-    pub critic_only_until_env_steps: u64,
     /// Redraw the plots every this many iterations (count; 0 = only at the end).
     pub plot_every_iters: u64,
     /// The built-in point-mass environment (`train.env = "pointmass"`).
@@ -101,7 +96,6 @@ impl Default for PpoConfig {
             log_std_init: 0.0,
             log_std_min: -20.0,
             log_std_max: 20.0,
-            critic_only_until_env_steps: 0,
             plot_every_iters: 10,
             pointmass: PointMassConfig::default(),
         }

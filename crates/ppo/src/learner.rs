@@ -284,23 +284,18 @@ impl Learner {
 
     /// Clips the gradient norm to `max_grad_norm` (0 = off) separately for the policy (actor and
     /// log-std) and for the critic, then takes one Adam step with learning rate `lr`. Returns the
-    /// global norm of all gradients before clipping. `train_actor` false holds the actor and
-    /// log-std (their Adam states included) and steps the critic alone.
+    /// global norm of all gradients before clipping.
     ///
     /// Separate clipping: with one global norm, a critic far from its targets (returns in the
     /// thousands early in the quadrotor task) has gradients orders of magnitude larger than the
     /// actor's, and the shared clip then shrinks every actor step to nothing.
-    pub fn apply_gradients(&mut self, lr: f32, max_grad_norm: f64, train_actor: bool) -> f64 {
+    pub fn apply_gradients(&mut self, lr: f32, max_grad_norm: f64) -> f64 {
         let pn = clip_global_norm(&mut [&mut self.grad_actor, &mut self.grad_log_std], max_grad_norm);
         let cn = clip_global_norm(&mut [&mut self.grad_critic], max_grad_norm);
         let norm = (pn * pn + cn * cn).sqrt();
-        if train_actor {
-            self.adam_actor.step(&mut self.actor.params, &self.grad_actor, lr);
-        }
+        self.adam_actor.step(&mut self.actor.params, &self.grad_actor, lr);
         self.adam_critic.step(&mut self.critic.params, &self.grad_critic, lr);
-        if train_actor {
-            self.adam_log_std.step(&mut self.log_std, &self.grad_log_std, lr);
-        }
+        self.adam_log_std.step(&mut self.log_std, &self.grad_log_std, lr);
         norm
     }
 
@@ -485,7 +480,7 @@ mod cpu_time_bench {
             let reps = 20;
             for _ in 0..reps {
                 l.compute_gradients(mb, c);
-                l.apply_gradients(1e-5, 0.5, true);
+                l.apply_gradients(1e-5, 0.5);
             }
             let (cpu, wall) = (cpu_s() - c0, t0.elapsed().as_secs_f64());
             eprintln!(

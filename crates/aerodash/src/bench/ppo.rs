@@ -40,7 +40,7 @@ fn update_rate(cfg: &Config, m: usize, reps: usize) -> Result<f64> {
     let coefs = LossCoefs { clip_range: 0.2, value_coef: 0.5, entropy_coef: 0.0 };
     let mut step = || {
         l.compute_gradients(mb, coefs);
-        l.apply_gradients(1e-5, 0.5, true);
+        l.apply_gradients(1e-5, 0.5);
     };
     step(); // warm-up (page faults, caches)
     let mut rates = Vec::with_capacity(reps);
