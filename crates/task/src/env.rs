@@ -778,14 +778,9 @@ mod tests {
         }
     }
 
-    /// With only the time-to-go term on, each step's reward is minus the PMM minimum time from the
-    /// state after the step to the goal at rest, and flying towards the goal raises it.
-    #[test]
-    fn time_to_go_reward_is_the_pmm_time_from_the_state_after_the_step() {
-        let mut cfg = TaskConfig { seed: 4, goal_world: [1.0, 2.0, -3.0], ..Default::default() };
-        cfg.start.moving_share = 1.0;
-        cfg.start.speed_max_mps = 3.0;
-        cfg.reward = crate::RewardConfig {
+    /// Rewards with every term off but the PMM time to go, at −1 per second.
+    fn time_to_go_only() -> crate::RewardConfig {
+        crate::RewardConfig {
             k_goal: 0.0,
             k_heading: 0.0,
             k_stay: 0.0,
@@ -798,7 +793,17 @@ mod tests {
             k_pmm_time_to_go: -1.0,
             crash_penalty: 0.0,
             ..Default::default()
-        };
+        }
+    }
+
+    /// With only the time-to-go term on, each step's reward is minus the PMM minimum time from the
+    /// state after the step to the goal at rest, and flying towards the goal raises it.
+    #[test]
+    fn time_to_go_reward_is_the_pmm_time_from_the_state_after_the_step() {
+        let mut cfg = TaskConfig { seed: 4, goal_world: [1.0, 2.0, -3.0], ..Default::default() };
+        cfg.start.moving_share = 1.0;
+        cfg.start.speed_max_mps = 3.0;
+        cfg.reward = time_to_go_only();
         let lim = pmm::PmmConfig::default();
         let mut e = QuadEnv::new(8, &cfg, &sim::SimConfig::default(), &lim).unwrap();
         let mut obs = vec![0f32; 8 * OBS_DIM];
@@ -986,20 +991,7 @@ mod tests {
         cfg.start.goal_heading_range_rad = 3.0;
         cfg.start.moving_share = 1.0;
         cfg.start.speed_max_mps = 3.0;
-        cfg.reward = crate::RewardConfig {
-            k_goal: 0.0,
-            k_heading: 0.0,
-            k_stay: 0.0,
-            k_acc: 0.0,
-            k_omega: 0.0,
-            k_thrust_smooth: 0.0,
-            k_rate_smooth: 0.0,
-            k_pmm_pos: 0.0,
-            k_pmm_vel: 0.0,
-            k_pmm_time_to_go: -1.0,
-            crash_penalty: 0.0,
-            ..Default::default()
-        };
+        cfg.reward = time_to_go_only();
         let n = 10;
         let mut e = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
         e.curriculum.stage = 2; // ±10 m between waypoints
