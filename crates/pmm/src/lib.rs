@@ -28,6 +28,8 @@
 //! - `pub fn state_to_state(p0: [f64; 3], v0: [f64; 3], goal: [f64; 3], limits: &Limits) -> Result<Segment3, PmmError>`:
 //!   one segment to the goal at rest; [`Segment3`] is `Copy`, with
 //!   `Segment3::sample(t_s) -> Sample { p, v, a }` and `Segment3::duration_s()`.
+//! - [`segment`] and [`segment_scanned`]: one segment between two states (the second also tries
+//!   the short solution that LTD can miss when the end point is just ahead of a moving start).
 //! - `pub fn plan(waypoints: &[[f64; 3]], start_vel: [f64; 3], end_vel: [f64; 3], limits: &Limits, opts: &PmmConfig) -> Result<Trajectory, PmmError>`
 //!   with [`Trajectory::total_time_s`], [`Trajectory::segment_times_s`],
 //!   [`Trajectory::waypoint_velocities`], [`Trajectory::sample`].
@@ -43,7 +45,7 @@ pub mod problems;
 pub mod segment;
 
 pub use multi::{plan, Trajectory};
-pub use segment::{segment, state_to_state, LtdSettings, Segment3};
+pub use segment::{segment, segment_scanned, state_to_state, LtdSettings, Segment3};
 
 use serde::{Deserialize, Serialize};
 

@@ -354,6 +354,142 @@ fn used_thrust(seg: &Segment3, g: f64) -> [f64; 3] {
     w
 }
 
+/// Number of durations [`shorter_box`] tries between its lower bound and the LTD result.
+const SCAN_STEPS: usize = 48;
+
+/// Most boxes [`shorter_box`] has solved before it gives up.
+const SCAN_TRIES: usize = 4;
+
+/// A box in which the segment has a synchronised solution shorter than `t_found_s` [s], if the
+/// scan finds one: LTD is a fixed-point iteration and can settle on a long solution (an axis
+/// that overshoots and returns) where a short one exists in another box, e.g. from a moving start
+/// just before the end point, where one axis needs most of the thrust (a segment from a state on
+/// a minimum-time plan 0.02 s before its end took 1.58 s from the equal box). Each axis is fitted
+/// alone with the whole thrust limit to a duration `T` of a geometric scan from the longest of the
+/// axes' minimum times to `t_found_s`; at the first `T` whose thrusts `w_i(T)` fit the limit
+/// (`Σ w_i² ≤ F²`) they are the box.
+fn shorter_box(
+    p0: &[f64; 3],
+    v0: &[f64; 3],
+    p1: &[f64; 3],
+    v1: &[f64; 3],
+    limits: &Limits,
+    t_found_s: f64,
+    mut try_box: impl FnMut(&[f64; 3]) -> bool,
+) {
+    let f = limits.max_acc_norm_mps2;
+    let g = limits.g_mps2;
+    let full = bounds_of(&[f, f, f], limits);
+    let mut lb = 0.0f64;
+    for i in 0..3 {
+        let Some(p) = axis::min_time(p0[i], v0[i], p1[i], v1[i], &full[i]) else { return };
+        lb = lb.max(p.duration_s());
+    }
+    if !(lb > 0.0 && lb < t_found_s * (1.0 - 1e-6)) {
+        return;
+    }
+    // h(T) = Σ w_i(T)² (infinite where an axis cannot last T): scanned, then refined by golden
+    // section around its least value; the short solution's window can be a fraction of a per cent
+    // of T wide.
+    let need = |t: f64| -> Option<[f64; 3]> {
+        let mut w = [0.0; 3];
+        for i in 0..3 {
+            let (prof, _) = axis::fit_duration(p0[i], v0[i], p1[i], v1[i], &full[i], t)?;
+            let gi = if i == 2 { g } else { 0.0 };
+            let (acc, n) = prof.used_accels();
+            // The sides' floors count, as in [`onto_sphere`].
+            w[i] = acc[..n].iter().fold(gi + SIDE_FLOOR * f, |m, a| m.max((a + gi).abs()));
+        }
+        Some(w)
+    };
+    let h = |t: f64| need(t).map_or(f64::INFINITY, |w| w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    let golden = |mut a: f64, mut b: f64| -> (f64, f64) {
+        let phi = 0.618_033_988_749_894_9;
+        let (mut c, mut d) = (b - phi * (b - a), a + phi * (b - a));
+        let (mut hc, mut hd) = (h(c), h(d));
+        for _ in 0..30 {
+            if hc < hd {
+                b = d;
+                d = c;
+                hd = hc;
+                c = b - phi * (b - a);
+                hc = h(c);
+            } else {
+                a = c;
+                c = d;
+                hc = hd;
+                d = a + phi * (b - a);
+                hd = h(d);
+            }
+        }
+        if hc < hd {
+            (c, hc)
+        } else {
+            (d, hd)
+        }
+    };
+    // Near the lower bound (where a short solution's window is narrow): the grid durations that fit
+    // and every local least of h, from the shortest (at most `SCAN_TRIES` tried, a least within
+    // 0.1 % of the limit included: the fit of least scale is not always the one of least thrust);
+    // beyond it, the first grid duration that fits.
+    let f2 = f * f;
+    let mut tries = 0;
+    let mut attempt = |t: f64, tries: &mut usize| -> bool {
+        *tries += 1;
+        need(t).is_some_and(|w| try_box(&w)) || *tries >= SCAN_TRIES
+    };
+    let hi = t_found_s.min(4.0 * lb);
+    let grid: Vec<f64> = (0..=SCAN_STEPS).map(|k| lb * (hi / lb).powf(k as f64 / SCAN_STEPS as f64)).collect();
+    let vals: Vec<f64> = grid.iter().map(|&t| h(t)).collect();
+    for k in 0..=SCAN_STEPS {
+        if vals[k] <= f2 {
+            if attempt(grid[k], &mut tries) {
+                return;
+            }
+            continue;
+        }
+        let left = if k > 0 { vals[k - 1] } else { f64::INFINITY };
+        let right = if k < SCAN_STEPS { vals[k + 1] } else { f64::INFINITY };
+        if vals[k].is_finite() && vals[k] <= left && vals[k] <= right {
+            let (t, ht) = golden(grid[k.saturating_sub(1)], grid[(k + 1).min(SCAN_STEPS)]);
+            if ht <= f2 * 1.001 && t < t_found_s && attempt(t, &mut tries) {
+                return;
+            }
+        }
+    }
+    let far = t_found_s / hi;
+    for k in 1..SCAN_STEPS {
+        let t = hi * far.powf(k as f64 / SCAN_STEPS as f64);
+        if h(t) <= f2 {
+            attempt(t, &mut tries);
+            return;
+        }
+    }
+}
+
+/// [`solve`] with LTD, then from the box of [`shorter_box`] where it finds one; the shorter of
+/// the two. For the first solve of a segment (a warm-started solve stays near its basin).
+pub(crate) fn solve_scanned(
+    p0: &[f64; 3],
+    v0: &[f64; 3],
+    p1: &[f64; 3],
+    v1: &[f64; 3],
+    limits: &Limits,
+    box0: &[f64; 3],
+    ltd: &LtdSettings,
+) -> Result<Solved, PmmError> {
+    let mut best = solve(p0, v0, p1, v1, limits, box0, Some(ltd))?;
+    let t_found_s = best.seg.duration_s;
+    shorter_box(p0, v0, p1, v1, limits, t_found_s, |b| match solve(p0, v0, p1, v1, limits, b, Some(ltd)) {
+        Ok(other) if other.seg.duration_s < best.seg.duration_s * (1.0 - 1e-9) => {
+            best = other;
+            true
+        }
+        _ => false,
+    });
+    Ok(best)
+}
+
 /// Solves one segment: synchronised in `box0` and, with `ltd`, refined by LTD from there.
 pub(crate) fn solve(
     p0: &[f64; 3],
@@ -651,6 +787,31 @@ pub fn segment(
     Ok(solve(&p0, &v0, &p1, &v1, limits, &box0, Some(ltd))?.seg)
 }
 
+/// [`segment`], and where LTD settles on a solution that a scan of durations shows to be too
+/// long, LTD again from the box the scan found (the shorter of the two; [`shorter_box`]). For a
+/// segment that must reach a point at a given velocity from a moving state shortly before it
+/// (through a waypoint): from states on minimum-time plans 0.07–0.43 s before a waypoint of the
+/// paper's zigzag and semicircle, [`segment`] took 0.43–2.15 s where the plan has 0.07–0.43 s left,
+/// this one the plan's time on 7 of 9 such states (0.02 s before a waypoint it still misses it) (test
+/// `scanned_segment_finds_the_rest_of_a_plan_that_ltd_misses`). Up to 48 × 3 one-axis fits and
+/// 4 more LTD solves beyond [`segment`]'s.
+pub fn segment_scanned(
+    p0: [f64; 3],
+    v0: [f64; 3],
+    p1: [f64; 3],
+    v1: [f64; 3],
+    limits: &Limits,
+    ltd: &LtdSettings,
+) -> Result<Segment3, PmmError> {
+    limits.validate()?;
+    check_vec(&p0, "p0")?;
+    check_vec(&p1, "p1")?;
+    check_vel(&v0, "v0", limits)?;
+    check_vel(&v1, "v1", limits)?;
+    let box0 = newton_box(&p0, &v0, &p1, &v1, limits).unwrap_or_else(|| equal_box(limits));
+    Ok(solve_scanned(&p0, &v0, &p1, &v1, limits, &box0, ltd)?.seg)
+}
+
 /// LTD precision of [`state_to_state`] (m/s²): ten times finer than the default 0.01. Started from
 /// [`newton_box`], LTD stops near the exact fixed point, and at 0.01 it would stop on plans up to
 /// 0.02 % longer than the plain rescale from the equal box gives on 7 % of random problems; at
@@ -681,6 +842,53 @@ mod tests {
 
     fn thrust_norm(a: &[f64; 3], g: f64) -> f64 {
         (a[0] * a[0] + a[1] * a[1] + (a[2] + g) * (a[2] + g)).sqrt()
+    }
+
+    /// From a state on a minimum-time plan, the rest of the plan's segment to its waypoint is a
+    /// solution of that segment problem. [`segment`] (secant box, LTD) settles on a much longer one
+    /// for states shortly before a waypoint of the paper's zigzag and semicircle; the scan finds
+    /// the plan's own on all but two of those nine states, and is never longer.
+    #[test]
+    fn scanned_segment_finds_the_rest_of_a_plan_that_ltd_misses() {
+        let l = lim();
+        let cfg = crate::PmmConfig::default();
+        let shapes: [&[[f64; 3]]; 2] = [
+            &[[0.0, 0.0, 0.0], [10.0, 5.0, 0.0], [20.0, -5.0, 0.0], [30.0, 5.0, 0.0], [40.0, 0.0, 0.0]],
+            &[
+                [10.0, 0.0, 0.0],
+                [8.6602540378, 4.3301270189, 2.5],
+                [5.0, 7.5, 4.3301270189],
+                [0.0, 8.6602540378, 5.0],
+                [-5.0, 7.5, 4.3301270189],
+                [-8.6602540378, 4.3301270189, 2.5],
+                [-10.0, 0.0, 0.0],
+            ],
+        ];
+        let (mut missed, mut found) = (0, 0);
+        for w in shapes {
+            let tr = crate::plan(w, [0.0; 3], [0.0; 3], &l, &cfg).unwrap();
+            let ends: Vec<f64> =
+                tr.segment_times_s().iter().scan(0.0, |a, t| Some(*a + t).inspect(|x| *a = *x)).collect();
+            let mut t = 0.05;
+            while t < tr.total_time_s() - 0.05 {
+                let k = ends.iter().position(|&e| e > t).unwrap();
+                let (s, left) = (tr.sample(t), ends[k] - t);
+                let v1 = tr.waypoint_velocities()[k + 1];
+                let plain = segment(s.p, s.v, w[k + 1], v1, &l, &cfg.ltd()).unwrap().duration_s();
+                let scanned = segment_scanned(s.p, s.v, w[k + 1], v1, &l, &cfg.ltd()).unwrap().duration_s();
+                assert!(scanned <= plain, "t {t}: scanned {scanned} > {plain}");
+                assert!(scanned >= left * (1.0 - 1e-3), "t {t}: {scanned} shorter than the plan's {left}");
+                if plain > left + 1e-3 {
+                    missed += 1;
+                    if scanned < left + 1e-3 {
+                        found += 1;
+                    }
+                }
+                t += 0.2;
+            }
+        }
+        assert!(missed >= 5, "only {missed} states where LTD settles on a long solution");
+        assert!(found + 2 >= missed, "the scan found {found} of {missed}");
     }
 
     #[test]

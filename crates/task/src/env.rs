@@ -367,7 +367,7 @@ impl Slot {
         let wp = crate::obs::turn_to_goal(*self.waypoints.get(self.index)?, yaw);
         let ltd =
             pmm::LtdSettings { precision_mps2: pmm::segment::STATE_TO_STATE_PRECISION_MPS2, ..Default::default() };
-        let seg = pmm::segment(p, v, wp, pass_vel, limits, &ltd).ok()?;
+        let seg = pmm::segment_scanned(p, v, wp, pass_vel, limits, &ltd).ok()?;
         Some(seg.duration_s() + rest_s)
     }
 
