@@ -27,7 +27,7 @@ struct ProblemFile {
     problems: Vec<serde_json::Value>,
 }
 
-/// One sample of a planned trajectory: time [s], position [m], velocity [m/s], acceleration [m/s²].
+/// One sample of a planned trajectory: time (s), position (m), velocity (m/s), acceleration (m/s²).
 #[derive(Debug, Serialize)]
 pub struct SampleOut {
     /// Time [s].
