@@ -248,8 +248,9 @@ impl Controller for NmpcController {
 /// that plan nearest to the vehicle, searched forward from the previous one over
 /// [`PATH_SEARCH_S`]; a vehicle farther than [`PATH_DEVIATION_M`] from that point gets a new plan
 /// through the remaining waypoints from where it is. A plan re-made at every call must pass
-/// exactly through the next waypoint from wherever the vehicle is, and a few centimetres of
-/// lateral miss at speed make the planner slow down: that expert flew the paper's shapes in 2.14 / 5.02 / 3.12 s (line, zigzag, semicircle;
+/// exactly through the next waypoint from wherever the vehicle is, and from a state shortly before
+/// it the planner finds a plan that overshoots and returns, even from a state on its own optimal
+/// plan (docs/PMM.md, "Two solutions"): that expert flew the paper's shapes in 2.14 / 5.02 / 3.12 s (line, zigzag, semicircle;
 /// with the planner before its gap-edge candidates, docs/PMM.md), where this one takes
 /// 2.14 / 4.10 / 2.62 s and the plan-once [`NmpcController`] 2.04 / 3.93 / 2.28 s.
 ///
