@@ -778,13 +778,25 @@ pub fn segment(
     limits: &Limits,
     ltd: &LtdSettings,
 ) -> Result<Segment3, PmmError> {
-    limits.validate()?;
-    check_vec(&p0, "p0")?;
-    check_vec(&p1, "p1")?;
-    check_vel(&v0, "v0", limits)?;
-    check_vel(&v1, "v1", limits)?;
-    let box0 = newton_box(&p0, &v0, &p1, &v1, limits).unwrap_or_else(|| equal_box(limits));
+    let box0 = checked_start_box(&p0, &v0, &p1, &v1, limits)?;
     Ok(solve(&p0, &v0, &p1, &v1, limits, &box0, Some(ltd))?.seg)
+}
+
+/// Checks a segment's inputs (the error names `p0`, `v0`, `p1`, `v1` or the limit) and gives the
+/// box LTD starts from: the secant box, or the equal box where that fails.
+fn checked_start_box(
+    p0: &[f64; 3],
+    v0: &[f64; 3],
+    p1: &[f64; 3],
+    v1: &[f64; 3],
+    limits: &Limits,
+) -> Result<[f64; 3], PmmError> {
+    limits.validate()?;
+    check_vec(p0, "p0")?;
+    check_vec(p1, "p1")?;
+    check_vel(v0, "v0", limits)?;
+    check_vel(v1, "v1", limits)?;
+    Ok(newton_box(p0, v0, p1, v1, limits).unwrap_or_else(|| equal_box(limits)))
 }
 
 /// [`segment`], and where LTD settles on a solution that a scan of durations shows to be too
@@ -803,12 +815,7 @@ pub fn segment_scanned(
     limits: &Limits,
     ltd: &LtdSettings,
 ) -> Result<Segment3, PmmError> {
-    limits.validate()?;
-    check_vec(&p0, "p0")?;
-    check_vec(&p1, "p1")?;
-    check_vel(&v0, "v0", limits)?;
-    check_vel(&v1, "v1", limits)?;
-    let box0 = newton_box(&p0, &v0, &p1, &v1, limits).unwrap_or_else(|| equal_box(limits));
+    let box0 = checked_start_box(&p0, &v0, &p1, &v1, limits)?;
     Ok(solve_scanned(&p0, &v0, &p1, &v1, limits, &box0, ltd)?.seg)
 }
 
@@ -852,21 +859,16 @@ mod tests {
     fn scanned_segment_finds_the_rest_of_a_plan_that_ltd_misses() {
         let l = lim();
         let cfg = crate::PmmConfig::default();
-        let shapes: [&[[f64; 3]]; 2] = [
-            &[[0.0, 0.0, 0.0], [10.0, 5.0, 0.0], [20.0, -5.0, 0.0], [30.0, 5.0, 0.0], [40.0, 0.0, 0.0]],
-            &[
-                [10.0, 0.0, 0.0],
-                [8.6602540378, 4.3301270189, 2.5],
-                [5.0, 7.5, 4.3301270189],
-                [0.0, 8.6602540378, 5.0],
-                [-5.0, 7.5, 4.3301270189],
-                [-8.6602540378, 4.3301270189, 2.5],
-                [-10.0, 0.0, 0.0],
-            ],
-        ];
+        let text = include_str!("../../../data/scenarios/paper_shapes.json");
+        let json: serde_json::Value = serde_json::from_str(text).unwrap();
+        let shape = |id: &str| -> Vec<[f64; 3]> {
+            let s = json["scenarios"].as_array().unwrap().iter().find(|s| s["id"] == id).unwrap();
+            let p = |v: &serde_json::Value| [0, 1, 2].map(|k| v[k].as_f64().unwrap());
+            s["waypoints"].as_array().unwrap().iter().map(p).collect()
+        };
         let (mut missed, mut found) = (0, 0);
-        for w in shapes {
-            let tr = crate::plan(w, [0.0; 3], [0.0; 3], &l, &cfg).unwrap();
+        for w in [shape("zigzag"), shape("semicircle")] {
+            let tr = crate::plan(&w, [0.0; 3], [0.0; 3], &l, &cfg).unwrap();
             let ends: Vec<f64> =
                 tr.segment_times_s().iter().scan(0.0, |a, t| Some(*a + t).inspect(|x| *a = *x)).collect();
             let mut t = 0.05;
