@@ -357,6 +357,10 @@ fn used_thrust(seg: &Segment3, g: f64) -> [f64; 3] {
 /// Number of durations [`shorter_box`] tries between its lower bound and the LTD result.
 const SCAN_STEPS: usize = 48;
 
+/// [`shorter_box`] scans only where the LTD time exceeds the axes' longest minimum time by this
+/// factor.
+const SCAN_ABOVE_BOUND: f64 = 1.3;
+
 /// Most boxes [`shorter_box`] has solved before it gives up.
 const SCAN_TRIES: usize = 4;
 
@@ -385,7 +389,9 @@ fn shorter_box(
         let Some(p) = axis::min_time(p0[i], v0[i], p1[i], v1[i], &full[i]) else { return };
         lb = lb.max(p.duration_s());
     }
-    if !(lb > 0.0 && lb < t_found_s * (1.0 - 1e-6)) {
+    // A segment whose LTD time is within 30 % of that bound has no much shorter solution to find:
+    // skipping it keeps the cost down (docs/PMM.md, "Two solutions").
+    if !(lb > 0.0 && lb * SCAN_ABOVE_BOUND < t_found_s) {
         return;
     }
     // h(T) = Σ w_i(T)² (infinite where an axis cannot last T): scanned, then refined by golden
@@ -802,11 +808,12 @@ fn checked_start_box(
 /// [`segment`], and where LTD settles on a solution that a scan of durations shows to be too
 /// long, LTD again from the box the scan found (the shorter of the two; [`shorter_box`]). For a
 /// segment that must reach a point at a given velocity from a moving state shortly before it
-/// (through a waypoint): from states on minimum-time plans 0.07–0.43 s before a waypoint of the
-/// paper's zigzag and semicircle, [`segment`] took 0.43–2.15 s where the plan has 0.07–0.43 s left,
-/// this one the plan's time on 7 of 9 such states (0.02 s before a waypoint it still misses it) (test
-/// `scanned_segment_finds_the_rest_of_a_plan_that_ltd_misses`). Up to 48 × 3 one-axis fits and
-/// 4 more LTD solves beyond [`segment`]'s.
+/// (through a waypoint): from states on minimum-time plans of the paper's zigzag and semicircle
+/// 0.02–0.42 s before a waypoint, [`segment`] took 0.81–2.15 s on 8 of 32 states sampled, this
+/// one the plan's time on 6 of those 8 (0.02 s before a waypoint it still misses it;
+/// test `scanned_segment_finds_the_rest_of_a_plan_that_ltd_misses`). Where the LTD time exceeds
+/// the axes' longest minimum time by 30 % or more, up to 97 × 3 one-axis fits and 4 more LTD
+/// solves beyond [`segment`]'s; otherwise [`segment`] plus three one-axis minimum times.
 pub fn segment_scanned(
     p0: [f64; 3],
     v0: [f64; 3],
@@ -854,7 +861,8 @@ mod tests {
     /// From a state on a minimum-time plan, the rest of the plan's segment to its waypoint is a
     /// solution of that segment problem. [`segment`] (secant box, LTD) settles on a much longer one
     /// for states shortly before a waypoint of the paper's zigzag and semicircle; the scan finds
-    /// the plan's own on all but two of those nine states, and is never longer.
+    /// the plan's own on 6 of the 8 states where `segment` is more than 5 % longer, and is never
+    /// longer.
     #[test]
     fn scanned_segment_finds_the_rest_of_a_plan_that_ltd_misses() {
         let l = lim();
@@ -880,7 +888,7 @@ mod tests {
                 let scanned = segment_scanned(s.p, s.v, w[k + 1], v1, &l, &cfg.ltd()).unwrap().duration_s();
                 assert!(scanned <= plain, "t {t}: scanned {scanned} > {plain}");
                 assert!(scanned >= left * (1.0 - 1e-3), "t {t}: {scanned} shorter than the plan's {left}");
-                if plain > left + 1e-3 {
+                if plain > left * 1.05 + 1e-3 {
                     missed += 1;
                     if scanned < left + 1e-3 {
                         found += 1;
@@ -891,6 +899,7 @@ mod tests {
         }
         assert!(missed >= 5, "only {missed} states where LTD settles on a long solution");
         assert!(found + 2 >= missed, "the scan found {found} of {missed}");
+        assert!(found >= 6, "the scan found {found} of {missed}");
     }
 
     #[test]
