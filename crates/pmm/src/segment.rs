@@ -812,8 +812,9 @@ fn checked_start_box(
 /// 0.02–0.42 s before a waypoint, [`segment`] took 0.81–2.15 s on 8 of 32 states sampled, this
 /// one the plan's time on 6 of those 8 (0.02 s before a waypoint it still misses it;
 /// test `scanned_segment_finds_the_rest_of_a_plan_that_ltd_misses`). Where the LTD time exceeds
-/// the axes' longest minimum time by 30 % or more, up to 97 × 3 one-axis fits and 4 more LTD
-/// solves beyond [`segment`]'s; otherwise [`segment`] plus three one-axis minimum times.
+/// the axes' longest minimum time by 30 % or more, it fits the three axes to 49 durations (32 more
+/// around each local least) and up to 47 beyond, and runs up to 4 more LTD solves; otherwise it
+/// costs [`segment`] plus three one-axis minimum times.
 pub fn segment_scanned(
     p0: [f64; 3],
     v0: [f64; 3],
