@@ -354,25 +354,26 @@ fn used_thrust(seg: &Segment3, g: f64) -> [f64; 3] {
     w
 }
 
-/// Number of durations [`shorter_box`] tries between its lower bound and the LTD result.
+/// Number of durations [`try_shorter_boxes`] tries between its lower bound and the LTD result.
 const SCAN_STEPS: usize = 48;
 
-/// [`shorter_box`] scans only where the LTD time exceeds the axes' longest minimum time by this
+/// [`try_shorter_boxes`] scans only where the LTD time exceeds the axes' longest minimum time by this
 /// factor.
 const SCAN_ABOVE_BOUND: f64 = 1.3;
 
-/// Most boxes [`shorter_box`] has solved before it gives up.
+/// Most boxes [`try_shorter_boxes`] has solved before it gives up.
 const SCAN_TRIES: usize = 4;
 
-/// A box in which the segment has a synchronised solution shorter than `t_found_s` [s], if the
-/// scan finds one: LTD is a fixed-point iteration and can settle on a long solution (an axis
-/// that overshoots and returns) where a short one exists in another box, e.g. from a moving start
-/// just before the end point, where one axis needs most of the thrust (a segment from a state on
-/// a minimum-time plan 0.02 s before its end took 1.58 s from the equal box). Each axis is fitted
-/// alone with the whole thrust limit to a duration `T` of a geometric scan from the longest of the
-/// axes' minimum times to `t_found_s`; at the first `T` whose thrusts `w_i(T)` fit the limit
-/// (`Σ w_i² ≤ F²`) they are the box.
-fn shorter_box(
+/// Offers `try_box` the boxes in which the segment may have a synchronised solution shorter than
+/// `t_found_s` [s], shortest duration first, until it accepts one (returns true) or
+/// [`SCAN_TRIES`] were offered. LTD is a fixed-point iteration and can settle on a long solution
+/// (an axis that overshoots and returns) where a short one exists in another box, e.g. from a
+/// moving start just before the end point, where one axis needs most of the thrust (a segment from
+/// a state on a minimum-time plan 0.02 s before its end took 1.58 s from the equal box). Each axis
+/// is fitted alone with the whole thrust limit to a duration `T` of a geometric scan from the
+/// longest of the axes' minimum times towards `t_found_s`; a `T` whose thrusts `w_i(T)` fit the
+/// limit (`Σ w_i² ≤ F²`, or nearly, at a local least) gives the box `w(T)`. Allocates nothing.
+fn try_shorter_boxes(
     p0: &[f64; 3],
     v0: &[f64; 3],
     p1: &[f64; 3],
@@ -445,8 +446,8 @@ fn shorter_box(
         need(t).is_some_and(|w| try_box(&w)) || *tries >= SCAN_TRIES
     };
     let hi = t_found_s.min(4.0 * lb);
-    let grid: Vec<f64> = (0..=SCAN_STEPS).map(|k| lb * (hi / lb).powf(k as f64 / SCAN_STEPS as f64)).collect();
-    let vals: Vec<f64> = grid.iter().map(|&t| h(t)).collect();
+    let grid: [f64; SCAN_STEPS + 1] = std::array::from_fn(|k| lb * (hi / lb).powf(k as f64 / SCAN_STEPS as f64));
+    let vals: [f64; SCAN_STEPS + 1] = grid.map(h);
     for k in 0..=SCAN_STEPS {
         if vals[k] <= f2 {
             if attempt(grid[k], &mut tries) {
@@ -473,8 +474,8 @@ fn shorter_box(
     }
 }
 
-/// [`solve`] with LTD, then from the box of [`shorter_box`] where it finds one; the shorter of
-/// the two. For the first solve of a segment (a warm-started solve stays near its basin).
+/// [`solve`] with LTD, then from the boxes of [`try_shorter_boxes`] until one gives a shorter
+/// segment; the shortest. For the first solve of a segment (a warm-started solve stays near its basin).
 pub(crate) fn solve_scanned(
     p0: &[f64; 3],
     v0: &[f64; 3],
@@ -486,7 +487,7 @@ pub(crate) fn solve_scanned(
 ) -> Result<Solved, PmmError> {
     let mut best = solve(p0, v0, p1, v1, limits, box0, Some(ltd))?;
     let t_found_s = best.seg.duration_s;
-    shorter_box(p0, v0, p1, v1, limits, t_found_s, |b| match solve(p0, v0, p1, v1, limits, b, Some(ltd)) {
+    try_shorter_boxes(p0, v0, p1, v1, limits, t_found_s, |b| match solve(p0, v0, p1, v1, limits, b, Some(ltd)) {
         Ok(other) if other.seg.duration_s < best.seg.duration_s * (1.0 - 1e-9) => {
             best = other;
             true
@@ -806,7 +807,7 @@ fn checked_start_box(
 }
 
 /// [`segment`], and where LTD settles on a solution that a scan of durations shows to be too
-/// long, LTD again from the box the scan found (the shorter of the two; [`shorter_box`]). For a
+/// long, LTD again from the box the scan found (the shorter of the two; [`try_shorter_boxes`]). For a
 /// segment that must reach a point at a given velocity from a moving state shortly before it
 /// (through a waypoint): from states on minimum-time plans of the paper's zigzag and semicircle
 /// 0.02–0.42 s before a waypoint, [`segment`] took 0.81–2.15 s on 8 of 32 states sampled, this
