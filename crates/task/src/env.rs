@@ -47,6 +47,11 @@ struct Slot {
     /// `task.start.goal_heading_range_rad`; 0 when that is 0) [rad].
     #[serde(default)]
     goal_yaw_offset_rad: f64,
+    /// Control steps a sequence episode lasts beyond `task.episode_s`: the PMM time from its start
+    /// to the waypoint before the goal, so that the last leg has a single goal's time (0 for a
+    /// single goal).
+    #[serde(default)]
+    extra_steps: u32,
     /// Undiscounted return so far.
     ep_return: f64,
 }
@@ -182,6 +187,7 @@ impl QuadEnv {
                 index: 0,
                 ref_start_step: 0,
                 goal_yaw_offset_rad: 0.0,
+                extra_steps: 0,
                 ep_return: 0.0,
             })
             .collect();
@@ -212,7 +218,8 @@ impl QuadEnv {
         &self.action_map
     }
 
-    /// Control steps per episode.
+    /// Control steps per single-goal episode (`task.episode_s`); a waypoint sequence lasts longer by
+    /// the PMM time from its start to the waypoint before the goal.
     pub fn max_steps(&self) -> u32 {
         self.max_steps
     }
@@ -298,6 +305,13 @@ impl Slot {
         let gh = cfg.start.goal_heading_range_rad;
         self.goal_yaw_offset_rad = if gh > 0.0 { self.rng.random_range(-gh..=gh) } else { 0.0 };
         self.replan(sh.limits, sh.pmm_cfg, cfg);
+        self.extra_steps = match &self.reference {
+            Reference::Trajectory(t) if !self.waypoints.is_empty() => {
+                let before_goal_s: f64 = t.segment_times_s().iter().rev().skip(1).sum();
+                (before_goal_s / (sh.sim_cfg.dt_s * cfg.substeps as f64)).ceil() as u32
+            }
+            _ => 0,
+        };
         self.steps = 0;
         self.prev_action = [0.0; 4];
         self.stage = sh.stage;
@@ -486,7 +500,7 @@ impl Slot {
                     pmm_vel_world: ref_vel_world,
                     pmm_time_to_go_s,
                     crashed: terminated,
-                    steps_left: sh.max_steps.saturating_sub(self.steps),
+                    steps_left: (sh.max_steps + self.extra_steps).saturating_sub(self.steps),
                 })
                 .as_array()
         } else {
@@ -500,7 +514,7 @@ impl Slot {
         let r: f64 = terms.iter().sum();
         self.ep_return += r;
         self.prev_action = action;
-        let truncated = !terminated && self.steps >= sh.max_steps;
+        let truncated = !terminated && self.steps >= sh.max_steps + self.extra_steps;
         let done = terminated || truncated;
         let sequence = !self.waypoints.is_empty();
         let mut out = Outcome { terms, done, terminated, sequence, ..Default::default() };
@@ -936,6 +950,55 @@ mod tests {
         let m: std::collections::HashMap<_, _> = e.take_metrics().into_iter().collect();
         assert_eq!(m["episodes_ended"], 4.0);
         assert!(m["final_err_rmse_m"] < 1.8, "{m:?}");
+    }
+
+    /// A sequence episode lasts `episode_s` plus the PMM time from its start to the waypoint before
+    /// the goal, so that its last leg has what a single goal has: at ±20 m most sequences of 4 and
+    /// 5 waypoints need more than 5 s at the PMM optimum (docs/TASK.md).
+    #[test]
+    fn sequence_episodes_last_as_long_as_their_waypoints_need() {
+        let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
+        let lim = &pmm::PmmConfig::default();
+        let mut cfg = TaskConfig { seed: 4, ..Default::default() };
+        cfg.curriculum.enabled = false;
+        cfg.waypoints = crate::WaypointsConfig { share: 0.5, count_max: 5, radius_m: 1.0 };
+        let n = 16;
+        let mut e = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
+        let mut obs = vec![0f32; n * OBS_DIM];
+        e.reset_all(&mut obs);
+        let step_s = sim_cfg.dt_s * cfg.substeps as f64;
+        let (mut sequences, mut long) = (0, 0);
+        for s in &e.slots {
+            match &s.reference {
+                Reference::Trajectory(t) => {
+                    sequences += 1;
+                    let n = t.segment_times_s().len();
+                    let before_goal_s: f64 = t.segment_times_s()[..n - 1].iter().sum();
+                    assert!(before_goal_s > 0.0);
+                    assert_eq!(s.extra_steps, (before_goal_s / step_s).ceil() as u32);
+                    long += (t.total_time_s() > cfg.episode_s) as usize;
+                }
+                Reference::Segment(_) => assert_eq!(s.extra_steps, 0),
+            }
+        }
+        assert!(sequences >= 4 && sequences < n, "{sequences} sequences of {n}");
+        assert!(long >= 1, "no sequence longer than the episode");
+        // One step before `episode_s`: single goals truncate, sequences go on to their own end.
+        let max = e.max_steps();
+        let single: Vec<bool> = e.slots.iter().map(|s| s.waypoints.is_empty()).collect();
+        for s in &mut e.slots {
+            s.steps = max - 1;
+        }
+        let mut out = StepBuffers::new(n, OBS_DIM);
+        e.step(&vec![0f32; n * ACT_DIM], &mut out);
+        let mut going_on = 0;
+        for i in 0..n {
+            if !out.terminated[i] {
+                assert_eq!(out.truncated[i], single[i], "slot {i}");
+                going_on += !single[i] as usize;
+            }
+        }
+        assert!(going_on >= 2, "{going_on} sequences left to check");
     }
 
     #[test]

@@ -137,7 +137,8 @@ impl Default for WaypointsConfig {
 pub struct TaskConfig {
     /// Simulator steps per control step [steps]; with `sim.dt_s` = 1 ms, 10 gives 100 Hz control.
     pub substeps: usize,
-    /// Episode length before truncation [s] (the paper: 5 s).
+    /// Episode length before truncation [s] (the paper: 5 s); a waypoint sequence lasts longer by
+    /// the PMM time from its start to the waypoint before the goal (docs/TASK.md).
     pub episode_s: f64,
     /// The episode terminates when any axis of `p − p_goal` exceeds this [m]. Must exceed the largest
     /// curriculum range.
