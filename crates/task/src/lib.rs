@@ -9,7 +9,8 @@
 //! the goal at rest is planned (`pmm::state_to_state`, allocation-free; in a waypoint sequence,
 //! `[task.waypoints]`, `pmm::plan` through the remaining waypoints, re-planned at every switch)
 //! and sampled at the elapsed time. Start positions come
-//! from a curriculum over the start distance ([`curriculum`]). Episodes last 5 s (truncated) and
+//! from a curriculum over the start distance ([`curriculum`]). Episodes last 5 s (a waypoint sequence
+//! longer, by its PMM time to the waypoint before the goal; truncated) and
 //! terminate when the vehicle leaves a box around the goal or its state stops being finite.
 //!
 //! [`PolicyBundle`] ([`bundle`]) is a trained network with what its inputs and outputs mean (the
