@@ -52,8 +52,47 @@ pub struct FlightResult {
     pub duration_s: f64,
     /// First time within each of `eval.approach_radii_m` of the final goal (in that order).
     pub approach: Vec<Approach>,
+    /// Per waypoint between the start and the goal (in order; empty for a single goal): how
+    /// close the flight came to it.
+    pub waypoints: Vec<WaypointPass>,
     /// Simulator or controller error that ended the flight (null if none).
     pub error: Option<String>,
+}
+
+/// The closest approach of a flight to one waypoint: the least distance from the waypoint to the
+/// flown path over the whole flight, the path taken as straight between control steps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WaypointPass {
+    /// Least distance [m].
+    pub closest_m: f64,
+    /// Time of the closest approach [s].
+    pub time_s: f64,
+    /// Speed there [m/s] (interpolated between the control steps).
+    pub speed_mps: f64,
+}
+
+impl WaypointPass {
+    /// No approach yet.
+    pub(crate) fn none() -> Self {
+        Self { closest_m: f64::INFINITY, time_s: f64::NAN, speed_mps: f64::NAN }
+    }
+
+    /// Takes the step from `a` (at `t_s`, speed `speed_a_mps`) to `b` (`dt_s` later, speed
+    /// `speed_b_mps`) into account for the waypoint `w`.
+    pub(crate) fn update(&mut self, w: [f64; 3], a: [f64; 3], b: [f64; 3], t_s: f64, dt_s: f64, speeds_mps: [f64; 2]) {
+        let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let aw = [w[0] - a[0], w[1] - a[1], w[2] - a[2]];
+        let len2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+        let u = if len2 > 0.0 { ((aw[0] * ab[0] + aw[1] * ab[1] + aw[2] * ab[2]) / len2).clamp(0.0, 1.0) } else { 0.0 };
+        let d = dist([a[0] + u * ab[0], a[1] + u * ab[1], a[2] + u * ab[2]], w);
+        if d < self.closest_m {
+            *self = Self {
+                closest_m: d,
+                time_s: t_s + u * dt_s,
+                speed_mps: speeds_mps[0] + u * (speeds_mps[1] - speeds_mps[0]),
+            };
+        }
+    }
 }
 
 /// When a flight first came within one approach radius of its final goal.
@@ -124,6 +163,7 @@ pub fn fly(
             .iter()
             .map(|&radius_m| Approach { radius_m, time_s: None, time_ratio: None })
             .collect(),
+        waypoints: vec![WaypointPass::none(); task.waypoints.len()],
         error: None,
     };
     let mut log = Vec::new();
@@ -153,6 +193,7 @@ pub fn fly(
     for k in 0..steps {
         let t = k as f64 * control_dt;
         let cmd = controller.control(t, &quad.state);
+        let (pos_before, speed_before) = (quad.state.pos_world, norm(quad.state.vel_world));
         if record {
             let r = controller.reference(t);
             log.push(LogRow {
@@ -173,6 +214,9 @@ pub fn fly(
         let t1 = t + control_dt;
         let speed = norm(s.vel_world);
         result.max_speed_mps = result.max_speed_mps.max(speed);
+        for (pass, w) in result.waypoints.iter_mut().zip(&task.waypoints) {
+            pass.update(*w, pos_before, s.pos_world, t, control_dt, [speed_before, speed]);
+        }
         let d = dist(s.pos_world, goal);
         if arrival_step.is_none() && d <= e.arrival_radius_m {
             arrival_step = Some(k);

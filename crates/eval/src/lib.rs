@@ -31,7 +31,7 @@ pub mod rest;
 pub mod tasks;
 
 pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController, ReplanningNmpc};
-pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow};
+pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow, WaypointPass};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
 pub use rest::{rest_point, RestPoint};
@@ -216,6 +216,9 @@ pub struct Summary {
     /// Per approach radius (`eval.approach_radii_m`, in the flights' order): the share of flights
     /// that came within it and the median of their time to it over the PMM time.
     pub approach: Vec<ApproachSummary>,
+    /// Percentiles of the closest approach to each waypoint between start and goal
+    /// ([`FlightResult::waypoints`]), over every such waypoint of every flight [m] (null without any).
+    pub waypoint_closest_m: Percentiles,
 }
 
 /// Median, 90th and 99th percentile of a quantity (null when there are no values).
@@ -275,6 +278,7 @@ pub fn summarize(results: &[FlightResult]) -> Summary {
         final_position_error_m: Percentiles::of(results.iter().map(|r| r.final_position_error_m)),
         final_heading_error_rad: Percentiles::of(results.iter().map(|r| r.final_heading_error_rad)),
         approach: approach_summary(results),
+        waypoint_closest_m: Percentiles::of(results.iter().flat_map(|r| r.waypoints.iter().map(|w| w.closest_m))),
     }
 }
 
@@ -399,6 +403,7 @@ fn failed(task: &FlightTask, error: String) -> FlightResult {
         rmse_to_reference_m: None,
         duration_s: 0.0,
         approach: Vec::new(),
+        waypoints: Vec::new(),
         error: Some(error),
     }
 }

@@ -138,6 +138,7 @@ fn summary_and_quantiles() {
         out_of_bounds: !ok,
         rmse_to_reference_m: None,
         duration_s: 1.0,
+        waypoints: vec![],
         error: None,
     };
     let s = summarize(&[mk(true, Some(1.2)), mk(false, None), mk(true, Some(1.4)), mk(true, Some(1.0))]);
@@ -285,4 +286,31 @@ fn replanning_nmpc_flies_through_waypoints_at_speed() {
     assert!(x.success, "{x:?}");
     let t = x.arrival_time_s.unwrap();
     assert!(t < 4.3, "zigzag arrival {t} s");
+    // Through each waypoint, not past it, and without stopping there.
+    assert_eq!(x.waypoints.len(), 3);
+    for w in &x.waypoints {
+        assert!(w.closest_m < 0.5 && w.speed_mps > 5.0 && w.time_s > 0.0 && w.time_s < t, "{w:?}");
+    }
+}
+
+/// The closest approach to a waypoint is taken on the straight path between control steps, with
+/// its time and speed interpolated; a later, farther step leaves it alone.
+#[test]
+fn waypoint_pass_is_the_closest_point_of_the_path_between_steps() {
+    let mut p = crate::flight::WaypointPass::none();
+    let w = [0.0, 0.5, 0.0];
+    p.update(w, [-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], 2.0, 0.1, [10.0, 12.0]);
+    assert!(
+        (p.closest_m - 0.5).abs() < 1e-12 && (p.time_s - 2.05).abs() < 1e-12 && (p.speed_mps - 11.0).abs() < 1e-12,
+        "{p:?}"
+    );
+    p.update(w, [1.0, 0.0, 0.0], [3.0, 0.0, 0.0], 2.1, 0.1, [12.0, 14.0]);
+    assert!((p.closest_m - 0.5).abs() < 1e-12 && (p.time_s - 2.05).abs() < 1e-12, "{p:?}");
+    // A step that ends before the waypoint: its end point is the closest.
+    let mut q = crate::flight::WaypointPass::none();
+    q.update(w, [-3.0, 0.5, 0.0], [-1.0, 0.5, 0.0], 0.0, 0.1, [5.0, 6.0]);
+    assert!(
+        (q.closest_m - 1.0).abs() < 1e-12 && (q.time_s - 0.1).abs() < 1e-12 && (q.speed_mps - 6.0).abs() < 1e-12,
+        "{q:?}"
+    );
 }

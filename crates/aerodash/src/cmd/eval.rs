@@ -175,5 +175,11 @@ pub fn run(args: EvalArgs, global: &Global) -> Result<()> {
             .collect();
         println!("{name}: time to within r of the goal over the PMM time, median: {}", parts.join(", "));
     }
+    if summary.waypoint_closest_m.p50.is_some() {
+        println!(
+            "{name}: closest approach to the waypoints before the goal, median / p90 / p99: {}",
+            p(&summary.waypoint_closest_m, "m")
+        );
+    }
     Ok(())
 }

@@ -133,6 +133,7 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
         println!("{:<22}{} s", format!("within {} m", a.radius_m), fmt(a.time_s));
     }
     println!("top speed             {:.2} m/s", res.max_speed_mps);
+    print_passes(&res.waypoints, "");
     println!("rmse to reference     {} m", fmt(res.rmse_to_reference_m));
     println!("final position error  {:.3} m", res.final_position_error_m);
     println!("final heading error   {:.3} rad", res.final_heading_error_rad);
@@ -153,6 +154,7 @@ pub fn run(args: FlyArgs, global: &Global) -> Result<()> {
     }
     if let Some((n, _)) = &nmpc {
         println!("nmpc arrival time     {} s", fmt(n.arrival_time_s));
+        print_passes(&n.waypoints, "nmpc ");
         let ratio = res.arrival_time_s.zip(n.arrival_time_s).map(|(a, b)| a / b);
         println!("arrival / nmpc        {}", fmt(ratio));
     }
@@ -217,4 +219,16 @@ fn refs_empty(log: &[eval::flight::LogRow]) -> bool {
 
 fn norm(v: [f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// Prints the closest approach to each waypoint between start and goal, and the speed there.
+fn print_passes(passes: &[eval::WaypointPass], prefix: &str) {
+    if passes.is_empty() {
+        return;
+    }
+    let join = |f: &dyn Fn(&eval::WaypointPass) -> f64, digits: usize| {
+        passes.iter().map(|p| format!("{:.digits$}", f(p))).collect::<Vec<_>>().join(" / ")
+    };
+    println!("{:<22}{} m", format!("{prefix}waypoint closest"), join(&|p| p.closest_m, 2));
+    println!("{:<22}{} m/s", format!("{prefix}waypoint speed"), join(&|p| p.speed_mps, 1));
 }
