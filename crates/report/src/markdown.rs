@@ -28,6 +28,14 @@ pub(crate) fn f3(x: Option<f64>) -> String {
     x.filter(|v| v.is_finite()).map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into())
 }
 
+/// One value per waypoint between start and goal, "/"-separated ("—" without any).
+fn join_passes(passes: &[eval::WaypointPass], f: impl Fn(&eval::WaypointPass) -> String) -> String {
+    if passes.is_empty() {
+        return "—".into();
+    }
+    passes.iter().map(f).collect::<Vec<_>>().join(" / ")
+}
+
 fn f2(x: f64) -> String {
     if x.is_finite() {
         format!("{x:.2}")
@@ -161,8 +169,8 @@ pub(crate) fn write_table2(md: &mut String, rows: &[ShapeRow], command: &str) {
          \"no arrival\": never within the arrival radius. The last column is added by Aerodash.\n"
     );
     let _ = writeln!(md, "Per flight:\n");
-    let _ = writeln!(md, "| shape | controller | success | arrival (s) | top speed (m/s) | RMSE to PMM reference (m) | final error (m) | out of bounds | failed NMPC solves |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| shape | controller | success | arrival (s) | top speed (m/s) | speed at the waypoints (m/s) | closest approach to the waypoints (m) | RMSE to PMM reference (m) | final error (m) | out of bounds | failed NMPC solves |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         for (name, f, fails) in [
             ("policy", &r.policy, None),
@@ -171,12 +179,14 @@ pub(crate) fn write_table2(md: &mut String, rows: &[ShapeRow], command: &str) {
         ] {
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.id,
                 name,
                 f.success,
                 f3(f.arrival_time_s),
                 f2(f.max_speed_mps),
+                join_passes(&f.waypoints, |w| format!("{:.1}", w.speed_mps)),
+                join_passes(&f.waypoints, |w| format!("{:.2}", w.closest_m)),
                 f3(f.rmse_to_reference_m),
                 f3(Some(f.final_position_error_m)),
                 f.out_of_bounds,
