@@ -8,8 +8,8 @@
 //!   the `imitate` crate)
 //!   and the learned policy flying waypoint to waypoint, seeing the next one ([`PolicyController`]).
 //! - [`flight`]: flying one task in the full simulator (1 ms RK4, motors, rate controller) and
-//!   judging it: arrival time, approach times (first within 5 / 2 / 1 m), top speed, RMSE to the
-//!   reference, success.
+//!   judging it: arrival time, approach times (first within 5 / 2 / 1 m), top speed, the closest
+//!   approach to each waypoint and the speed there ([`WaypointPass`]), RMSE to the reference, success.
 //! - [`evaluate`]: many tasks in parallel (rayon), reproducible from the seed whatever the thread
 //!   count, with optional per-task domain randomisation, and the summary.
 //! - [`perturb`]: robustness — the flown vehicle differs from the nominal one (motor time constant,
