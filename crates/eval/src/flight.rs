@@ -77,8 +77,8 @@ impl WaypointPass {
         Self { closest_m: f64::INFINITY, time_s: f64::NAN, speed_mps: f64::NAN }
     }
 
-    /// Takes the step from `a` (at `t_s`, speed `speed_a_mps`) to `b` (`dt_s` later, speed
-    /// `speed_b_mps`) into account for the waypoint `w`.
+    /// Takes the step from `a` (at `t_s`) to `b` (`dt_s` later) into account for the waypoint `w`;
+    /// `speeds_mps` are the speeds at `a` and at `b`.
     pub(crate) fn update(&mut self, w: [f64; 3], a: [f64; 3], b: [f64; 3], t_s: f64, dt_s: f64, speeds_mps: [f64; 2]) {
         let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
         let aw = [w[0] - a[0], w[1] - a[1], w[2] - a[2]];

@@ -155,6 +155,17 @@ fn summary_and_quantiles() {
     );
     assert_eq!(s.approach[1].reached_rate, 0.75);
     assert!((s.approach[1].median_time_ratio.unwrap() - 1.1).abs() < 1e-12);
+    // No waypoints: no closest-approach percentiles. With them: over every waypoint of every
+    // flight, skipping one never approached (a flight that failed at its first step).
+    assert_eq!(s.waypoint_closest_m.p50, None);
+    let pass = |closest_m: f64| crate::WaypointPass { closest_m, time_s: 1.0, speed_mps: 2.0 };
+    let mut a = mk(true, Some(1.0));
+    a.waypoints = vec![pass(0.1), pass(0.4)];
+    let mut b = mk(true, Some(1.0));
+    b.waypoints = vec![pass(0.2), pass(f64::INFINITY)];
+    let s = summarize(&[a, b]);
+    assert_eq!(s.waypoint_closest_m.p50, Some(0.2));
+    assert!((s.waypoint_closest_m.p90.unwrap() - 0.36).abs() < 1e-12);
 }
 
 #[test]
