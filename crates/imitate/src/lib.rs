@@ -98,11 +98,6 @@ pub struct ImitateConfig {
     pub sequence_share: f64,
     /// A sequence flight has 2 to this many waypoints, the last being the goal [count].
     pub sequence_waypoints_max: u32,
-    /// Who labels (and, with probability β, flies) the states with no next waypoint: single goals
-    /// and the last leg of a sequence. `expert`: the NMPC, as everywhere else; `initial`: the
-    /// initial policy (`--init`), so that the network keeps its single-goal flight while it learns
-    /// the sequences from the expert (docs/IMITATION.md).
-    pub last_leg_teacher: LastLegTeacher,
     /// Tasks flown by the network alone after each round to measure it (0 = none).
     pub eval_flights: usize,
     /// Seed of the tasks, vehicles, mixing draws, noise and minibatch order.
@@ -125,21 +120,10 @@ impl Default for ImitateConfig {
             randomize_dynamics: true,
             sequence_share: 0.0,
             sequence_waypoints_max: 5,
-            last_leg_teacher: LastLegTeacher::Expert,
             eval_flights: 200,
             seed: 1,
         }
     }
-}
-
-/// Who labels the states without a next waypoint ([`ImitateConfig::last_leg_teacher`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum LastLegTeacher {
-    /// The expert NMPC.
-    Expert,
-    /// The initial policy's mean action.
-    Initial,
 }
 
 impl ImitateConfig {
@@ -244,8 +228,6 @@ impl Dataset {
 /// with the expert's action.
 pub struct DaggerController {
     expert: ReplanningNmpc,
-    /// Labels the states without a next waypoint in the expert's place, when set.
-    last_leg_teacher: Option<Arc<GaussianPolicy>>,
     learner: PolicyController,
     beta: f64,
     noise_std: f64,
@@ -256,21 +238,10 @@ pub struct DaggerController {
 
 impl DaggerController {
     /// The expert flies each step with probability `beta`; `noise_std` [action units] is added to the applied action; `seed` seeds both draws.
-    /// `last_leg_teacher`, when set, takes the expert's place wherever the observation has no next
-    /// waypoint (its mean action is the label, unclamped, so that a network started from it fits
-    /// it exactly).
-    pub fn new(
-        expert: ReplanningNmpc,
-        last_leg_teacher: Option<Arc<GaussianPolicy>>,
-        learner: PolicyController,
-        beta: f64,
-        noise_std: f64,
-        seed: u64,
-    ) -> Self {
+    pub fn new(expert: ReplanningNmpc, learner: PolicyController, beta: f64, noise_std: f64, seed: u64) -> Self {
         let obs_dim = learner.policy().obs_dim();
         Self {
             expert,
-            last_leg_teacher,
             learner,
             beta,
             noise_std,
@@ -298,18 +269,8 @@ impl Controller for DaggerController {
 
     fn control(&mut self, t_s: f64, state: &State) -> Ctbr {
         let obs = self.learner.observe(t_s, state).to_vec();
-        let label = match &self.last_leg_teacher {
-            // The next waypoint's flag (observation 26) is 0 from the last switch on, so the expert
-            // is asked for every step before it, as without a teacher.
-            Some(t) if obs[HAS_NEXT] == 0.0 => {
-                t.act_deterministic(&obs, &mut self.act);
-                [0, 1, 2, 3].map(|k| self.act[k] as f64)
-            }
-            _ => {
-                let e = self.expert.control(t_s, state);
-                self.learner.action_map().inverse(e.thrust_mps2, e.rates_body_rad_s)
-            }
-        };
+        let e = self.expert.control(t_s, state);
+        let label = self.learner.action_map().inverse(e.thrust_mps2, e.rates_body_rad_s);
         // Both draws are made every step, so that the streams do not depend on the outcome.
         let by_expert = self.rng.random::<f64>() < self.beta;
         let noise: [f64; 4] = [0, 1, 2, 3].map(|_| self.rng.sample::<f64, _>(StandardNormal) * self.noise_std);
@@ -333,9 +294,6 @@ impl Controller for DaggerController {
         None
     }
 }
-
-/// Index of the observation's next-waypoint flag ([`task::OBS_LAYOUT`]'s `has_next`).
-const HAS_NEXT: usize = task::OBS_LAYOUT[7].1;
 
 /// What flying needs besides the tasks and the network.
 pub struct Setup<'a> {
@@ -369,11 +327,10 @@ fn mix(seed: u64, i: u64) -> u64 {
 
 /// Flies `tasks` with the DAgger mixture of the expert and `policy` (expert share `beta`, action
 /// noise `noise_std`), in parallel; returns the recorded data in task order and each flight's result
-/// (judged as `aerodash eval` judges). `last_leg_teacher`: see [`DaggerController::new`].
+/// (judged as `aerodash eval` judges).
 pub fn collect(
     tasks: &[FlightTask],
     policy: &Arc<GaussianPolicy>,
-    last_leg_teacher: Option<&Arc<GaussianPolicy>>,
     setup: &Setup,
     beta: f64,
     noise_std: f64,
@@ -397,8 +354,7 @@ pub fn collect(
             )?;
             let learner =
                 PolicyController::new(policy.clone(), setup.action_map, setup.eval_cfg.waypoint_switch_radius_m)?;
-            let mut c =
-                DaggerController::new(expert, last_leg_teacher.cloned(), learner, beta, noise_std, rng.random());
+            let mut c = DaggerController::new(expert, learner, beta, noise_std, rng.random());
             let fs = FlightSetup {
                 vehicle,
                 sim_cfg: setup.sim_cfg,
@@ -576,8 +532,8 @@ mod tests {
         };
         let tasks = vec![eval::from_waypoints("t", &[[0.0, 0.0, 0.0], [3.0, -2.0, 1.0]]).unwrap()];
         let p = hovering_policy();
-        let (expert, r1) = collect(&tasks, &p, None, &setup, 1.0, 0.0, 7).unwrap();
-        let (net, r0) = collect(&tasks, &p, None, &setup, 0.0, 0.0, 7).unwrap();
+        let (expert, r1) = collect(&tasks, &p, &setup, 1.0, 0.0, 7).unwrap();
+        let (net, r0) = collect(&tasks, &p, &setup, 0.0, 0.0, 7).unwrap();
         assert!(r1[0].success, "{:?}", r1[0]);
         assert!(r0[0].arrival_time_s.is_none() && r0[0].final_position_error_m > 3.0, "{:?}", r0[0]);
         let steps = (r1[0].duration_s / 0.01).round() as usize;
@@ -588,52 +544,9 @@ mod tests {
         }
         // The labels are the expert's commands, not constants: it accelerates hard at some point.
         assert!(expert.actions.chunks(4).any(|a| a[0] > 0.3), "no thrust label above 0.3");
-        let (again, _) = collect(&tasks, &p, None, &setup, 1.0, 0.0, 7).unwrap();
+        let (again, _) = collect(&tasks, &p, &setup, 1.0, 0.0, 7).unwrap();
         assert_eq!(again.actions, expert.actions);
         assert_eq!(again.obs, expert.obs);
-    }
-
-    /// With the initial policy as the last leg's teacher, the states without a next waypoint are
-    /// labelled with its mean action (here 0: the hovering network) and those before the last
-    /// switch with the expert's; a single goal never asks the expert.
-    #[test]
-    fn the_last_leg_teacher_labels_the_states_without_a_next_waypoint() {
-        let sim_cfg = sim::SimConfig::default();
-        let eval_cfg = eval::EvalConfig::default();
-        let pmm_cfg = pmm::PmmConfig::default();
-        let mpc_cfg = mpc::MpcConfig::default();
-        let nominal = sim_cfg.resolve_vehicle().unwrap();
-        let (_, f_max) = nominal.motor_thrust_range_n();
-        let setup = Setup {
-            sim_cfg: &sim_cfg,
-            eval_cfg: &eval_cfg,
-            pmm_limits: pmm::Limits::from_config(&pmm_cfg),
-            pmm_cfg: &pmm_cfg,
-            mpc_cfg: &mpc_cfg,
-            mpc_model: eval::mpc_model_for(&nominal, &mpc_cfg.model, sim_cfg.gravity_mps2),
-            action_map: task::ActionMap::new(
-                &task::ActionConfig::default(),
-                4.0 * f_max / nominal.mass_kg,
-                sim_cfg.gravity_mps2,
-            )
-            .unwrap(),
-            substeps: 10,
-            randomize_dynamics: false,
-        };
-        let p = hovering_policy();
-        let single = vec![eval::from_waypoints("t", &[[0.0, 0.0, 0.0], [3.0, -2.0, 1.0]]).unwrap()];
-        let (d, r) = collect(&single, &p, Some(&p), &setup, 1.0, 0.0, 7).unwrap();
-        assert!(d.rows() > 100 && d.actions.iter().all(|a| *a == 0.0), "{:?}", r[0]);
-        let seq = vec![eval::from_waypoints("s", &[[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [4.0, 4.0, 0.0]]).unwrap()];
-        let (d, r) = collect(&seq, &p, Some(&p), &setup, 1.0, 0.0, 7).unwrap();
-        let rows: Vec<(&[f32], &[f32])> = d.obs.chunks(task::OBS_DIM).zip(d.actions.chunks(task::ACT_DIM)).collect();
-        let first_leg = rows.iter().take_while(|(o, _)| o[HAS_NEXT] == 1.0).count();
-        assert!(first_leg > 10 && first_leg < rows.len(), "{first_leg} of {} rows before the switch", rows.len());
-        assert!(rows[..first_leg].iter().any(|(_, a)| a[0] > 0.3), "the expert labels the first leg");
-        assert!(rows[first_leg..].iter().all(|(o, a)| o[HAS_NEXT] == 0.0 && a.iter().all(|x| *x == 0.0)));
-        // The teacher flies the last leg (β = 1): a hover where it switched, short of the goal.
-        assert!(r[0].arrival_time_s.is_none(), "{:?}", r[0]);
-        assert_eq!(task::OBS_LAYOUT[7].0, "has_next");
     }
 
     #[test]
