@@ -382,7 +382,23 @@ impl Slot {
         let ltd =
             pmm::LtdSettings { precision_mps2: pmm::segment::STATE_TO_STATE_PRECISION_MPS2, ..Default::default() };
         let seg = pmm::segment_scanned(p, v, wp, pass_vel, limits, &ltd).ok()?;
-        Some(seg.duration_s() + rest_s)
+        let mut best = seg.duration_s() + rest_s;
+        // The waypoint passed slower: λ · the plan's velocity there, then the plan's next segment
+        // re-made from it (to the next waypoint at the plan's velocity there, or the goal at rest).
+        let next = self.waypoints.get(self.index + 1).map(|o| crate::obs::turn_to_goal(*o, yaw)).unwrap_or([0.0; 3]);
+        let next_vel = t.waypoint_velocities().get(2).copied().unwrap_or([0.0; 3]);
+        let after_next_s = rest_s - t.segment_times_s().get(1).copied().unwrap_or(0.0);
+        for lambda in [0.0, 0.25, 0.5, 0.75] {
+            let vw = pass_vel.map(|x| lambda * x);
+            let (Ok(a), Ok(b)) = (
+                pmm::segment_scanned(p, v, wp, vw, limits, &ltd),
+                pmm::segment_scanned(wp, vw, next, next_vel, limits, &ltd),
+            ) else {
+                continue;
+            };
+            best = best.min(a.duration_s() + b.duration_s() + after_next_s);
+        }
+        Some(best)
     }
 
     /// The current goal [m, world].
@@ -1083,6 +1099,44 @@ mod tests {
             }
         }
         assert!(checked > 20, "{checked}");
+    }
+
+    /// Approached from rest along the plan's passing direction, a waypoint that the plan passes fast
+    /// does not get farther in time as the vehicle nears it: the time to go may pass it slower than
+    /// the plan does (the least over five passing speeds, so it may rise by a little between two
+    /// samples; 0.1 s allowed). Held at the plan's passing velocity it rose by 0.2 s from 2 m to
+    /// 1.1 m here (one must back off to pass at 12 m/s), and PPO trained on it stopped short.
+    #[test]
+    fn sequence_time_to_go_does_not_rise_as_a_slow_vehicle_nears_a_waypoint() {
+        let sim_cfg = sim::SimConfig { randomization: sim::Randomization::off(), ..Default::default() };
+        let lim = &pmm::PmmConfig::default();
+        let mut cfg = TaskConfig { seed: 4, ..Default::default() };
+        cfg.waypoints = crate::WaypointsConfig { share: 1.0, count_max: 3, radius_m: 1.0 };
+        cfg.start.goal_heading_range_rad = 3.0;
+        cfg.reward = time_to_go_only();
+        let n = 16;
+        let mut e = QuadEnv::new(n, &cfg, &sim_cfg, lim).unwrap();
+        e.curriculum.stage = 3;
+        let mut obs = vec![0f32; n * OBS_DIM];
+        e.reset_all(&mut obs);
+        let mut fast = 0;
+        for (i, s) in e.slots.iter().enumerate() {
+            let Reference::Trajectory(t) = &s.reference else { continue };
+            let pass = crate::obs::turn_to_goal(t.waypoint_velocities()[1], -s.goal_yaw_rad(&e.cfg));
+            let speed = (pass[0] * pass[0] + pass[1] * pass[1] + pass[2] * pass[2]).sqrt();
+            if speed < 8.0 {
+                continue;
+            }
+            fast += 1;
+            let wp = s.goal(&e.cfg);
+            let at = |d: f64| {
+                let p = std::array::from_fn(|k| wp[k] - d * pass[k] / speed);
+                s.sequence_time_to_go_s(p, [0.0; 3], &e.cfg, &e.limits).unwrap()
+            };
+            let times: Vec<f64> = [5.0, 4.0, 3.0, 2.0, 1.5, 1.1].map(at).to_vec();
+            assert!(times.windows(2).all(|w| w[1] <= w[0] + 0.1), "env {i}, pass at {speed:.1} m/s: {times:?}");
+        }
+        assert!(fast >= 3, "{fast} sequences pass their first waypoint at 8 m/s or more");
     }
 
     #[test]
