@@ -27,6 +27,12 @@ struct Slot {
     start_vel_world: [f64; 3],
     #[serde(skip)]
     reference: Reference,
+    /// For each of [`SLOWER_PASS_FACTORS`]: the reference's time from the current waypoint, passed
+    /// at that factor times the reference's velocity there, to the goal [s] (its next segment
+    /// re-made from that velocity); NaN where that segment failed or no trajectory is held. Set
+    /// with the reference, since it does not depend on the vehicle's state.
+    #[serde(skip)]
+    slower_pass_rest_s: [f64; 4],
     /// Control steps taken in this episode.
     steps: u32,
     prev_action: [f64; 4],
@@ -54,6 +60,28 @@ struct Slot {
     extra_steps: u32,
     /// Undiscounted return so far.
     ep_return: f64,
+}
+
+/// Factors on the reference's velocity at the current waypoint with which the sequence time to go
+/// also tries to pass it ([`Slot::sequence_time_to_go_s`]).
+const SLOWER_PASS_FACTORS: [f64; 4] = [0.0, 0.25, 0.5, 0.75];
+
+/// The LTD settings of the time to go's segments.
+const TIME_TO_GO_LTD: pmm::LtdSettings =
+    pmm::LtdSettings { precision_mps2: pmm::segment::STATE_TO_STATE_PRECISION_MPS2, max_iter: 20 };
+
+/// For a trajectory from the start through `waypoint` and `next` (goal frame): its time from
+/// `waypoint` to its end when `waypoint` is passed at each of [`SLOWER_PASS_FACTORS`] times its
+/// velocity there (the segment to `next` re-made, to the trajectory's velocity at `next`; the rest
+/// unchanged); NaN where that segment fails.
+fn slower_pass_rest_s(t: &pmm::Trajectory, waypoint: [f64; 3], next: [f64; 3], limits: &pmm::Limits) -> [f64; 4] {
+    let (v, times) = (t.waypoint_velocities(), t.segment_times_s());
+    let (pass, next_vel) = (v[1], v.get(2).copied().unwrap_or([0.0; 3]));
+    let after_next_s: f64 = times.iter().skip(2).sum();
+    SLOWER_PASS_FACTORS.map(|lambda| {
+        pmm::segment_scanned(waypoint, pass.map(|x| lambda * x), next, next_vel, limits, &TIME_TO_GO_LTD)
+            .map_or(f64::NAN, |b| b.duration_s() + after_next_s)
+    })
 }
 
 /// The PMM reference of an episode, in the goal frame relative to `task.goal_world`: one segment
@@ -180,6 +208,7 @@ impl QuadEnv {
                 start_pos_world: cfg.goal_world,
                 start_vel_world: [0.0; 3],
                 reference: Reference::default(),
+                slower_pass_rest_s: [f64::NAN; 4],
                 steps: 0,
                 prev_action: [0.0; 4],
                 stage: 0,
@@ -335,6 +364,7 @@ impl Slot {
             pts.push(p0);
             pts.extend(self.waypoints[self.index..].iter().map(|w| crate::obs::turn_to_goal(*w, yaw)));
             if let Ok(t) = pmm::plan(&pts, v0, [0.0; 3], limits, pmm_cfg) {
+                self.slower_pass_rest_s = slower_pass_rest_s(&t, pts[1], pts[2], limits);
                 self.reference = Reference::Trajectory(t);
                 return;
             }
@@ -344,6 +374,7 @@ impl Slot {
         // sequence, refuse a start faster than its per-axis speed limit), the reference degenerates
         // to the goal at rest (documented), never a panic.
         let g = crate::obs::turn_to_goal(self.waypoints.get(self.index).copied().unwrap_or([0.0; 3]), yaw);
+        self.slower_pass_rest_s = [f64::NAN; 4];
         self.reference = Reference::Segment(
             pmm::state_to_state(p0, v0, g, limits)
                 .or_else(|_| pmm::state_to_state(g, [0.0; 3], g, limits))
@@ -362,7 +393,10 @@ impl Slot {
     /// In a sequence with more than the goal left: the PMM time to go through the rest of it [s],
     /// in the goal frame (that of the reference): the time from `(pos, vel)` to the current
     /// waypoint at the velocity the reference passes it with, plus the reference's time from there
-    /// to the goal at rest. At the step of a switch this is the reference's total time. `None` for
+    /// to the goal at rest, or, where shorter, the same through the waypoint passed at one of
+    /// [`SLOWER_PASS_FACTORS`] times that velocity (so that it does not rise as a slow vehicle nears
+    /// a waypoint that the reference passes fast, docs/TASK.md). At the step of a switch this is
+    /// the reference's total time (up to the planner's optimum over the waypoint velocities). `None` for
     /// a single goal, at the last waypoint, or where the planner failed (the reference is then a
     /// segment, and the time to go is that to the current waypoint at rest).
     fn sequence_time_to_go_s(
@@ -379,24 +413,17 @@ impl Slot {
         let p = crate::obs::turn_to_goal(std::array::from_fn(|k| pos_world[k] - cfg.goal_world[k]), yaw);
         let v = crate::obs::turn_to_goal(vel_world, yaw).map(|x| x.clamp(-limits.max_vel_mps, limits.max_vel_mps));
         let wp = crate::obs::turn_to_goal(*self.waypoints.get(self.index)?, yaw);
-        let ltd =
-            pmm::LtdSettings { precision_mps2: pmm::segment::STATE_TO_STATE_PRECISION_MPS2, ..Default::default() };
+        let ltd = TIME_TO_GO_LTD;
         let seg = pmm::segment_scanned(p, v, wp, pass_vel, limits, &ltd).ok()?;
         let mut best = seg.duration_s() + rest_s;
-        // The waypoint passed slower: λ · the plan's velocity there, then the plan's next segment
-        // re-made from it (to the next waypoint at the plan's velocity there, or the goal at rest).
-        let next = self.waypoints.get(self.index + 1).map(|o| crate::obs::turn_to_goal(*o, yaw)).unwrap_or([0.0; 3]);
-        let next_vel = t.waypoint_velocities().get(2).copied().unwrap_or([0.0; 3]);
-        let after_next_s = rest_s - t.segment_times_s().get(1).copied().unwrap_or(0.0);
-        for lambda in [0.0, 0.25, 0.5, 0.75] {
-            let vw = pass_vel.map(|x| lambda * x);
-            let (Ok(a), Ok(b)) = (
-                pmm::segment_scanned(p, v, wp, vw, limits, &ltd),
-                pmm::segment_scanned(wp, vw, next, next_vel, limits, &ltd),
-            ) else {
+        // The waypoint passed slower: λ · the plan's velocity there, then the rest from it.
+        for (lambda, rest) in SLOWER_PASS_FACTORS.iter().zip(self.slower_pass_rest_s) {
+            if !rest.is_finite() {
                 continue;
-            };
-            best = best.min(a.duration_s() + b.duration_s() + after_next_s);
+            }
+            if let Ok(a) = pmm::segment_scanned(p, v, wp, pass_vel.map(|x| lambda * x), limits, &ltd) {
+                best = best.min(a.duration_s() + rest);
+            }
         }
         Some(best)
     }
