@@ -61,19 +61,6 @@ pub enum ImitateError {
     /// The network or its file failed.
     #[error(transparent)]
     Nn(#[from] nn::NnError),
-    /// A teacher policy file could not be read, or flies with another action map.
-    #[error("{field} = {path:?}: {reason}")]
-    Teacher {
-        /// Key path of the config value naming the file.
-        field: &'static str,
-        /// The file.
-        path: String,
-        /// What is wrong with it.
-        reason: String,
-        /// The loader's error, if the file could not be read.
-        #[source]
-        source: Option<Box<task::BundleError>>,
-    },
 }
 
 /// The `[imitate]` table.
@@ -111,13 +98,6 @@ pub struct ImitateConfig {
     pub sequence_share: f64,
     /// A sequence flight has 2 to this many waypoints, the last being the goal [count].
     pub sequence_waypoints_max: u32,
-    /// Who labels (and, with probability β, flies) the states without a next waypoint: single
-    /// goals and the last leg of a sequence. `nmpc`: the re-planning NMPC; otherwise a policy file,
-    /// whose mean action is the label (it must have the trained policy's action map).
-    pub single_teacher: String,
-    /// Who labels the states with a next waypoint (the legs of a sequence before the last):
-    /// `nmpc` or a policy file, as `single_teacher`.
-    pub sequence_teacher: String,
     /// Tasks flown by the network alone after each round to measure it (0 = none).
     pub eval_flights: usize,
     /// Seed of the tasks, vehicles, mixing draws, noise and minibatch order.
@@ -140,8 +120,6 @@ impl Default for ImitateConfig {
             randomize_dynamics: true,
             sequence_share: 0.0,
             sequence_waypoints_max: 5,
-            single_teacher: NMPC.into(),
-            sequence_teacher: NMPC.into(),
             eval_flights: 200,
             seed: 1,
         }
@@ -187,38 +165,7 @@ impl ImitateConfig {
                 format!("must be ≥ 2 (a waypoint and the goal), got {}", self.sequence_waypoints_max),
             );
         }
-        for (field, v) in
-            [("imitate.single_teacher", &self.single_teacher), ("imitate.sequence_teacher", &self.sequence_teacher)]
-        {
-            if v.is_empty() {
-                return bad(field, format!("must be \"{NMPC}\" or a policy file, got an empty string"));
-            }
-        }
         Ok(())
-    }
-
-    /// The two labellers this config names, the policy files among them loaded and checked
-    /// against the trained policy's `action_map`.
-    pub fn teachers(&self, action_map: &task::ActionMap) -> Result<Teachers, ImitateError> {
-        let load = |field: &'static str, v: &str| -> Result<Labeller, ImitateError> {
-            if v == NMPC {
-                return Ok(Labeller::Nmpc);
-            }
-            let bad = |reason: String, source| ImitateError::Teacher { field, path: v.into(), reason, source };
-            let b = task::PolicyBundle::load(std::path::Path::new(v))
-                .map_err(|e| bad("cannot load it as a policy file".into(), Some(Box::new(e))))?;
-            if b.spec.action_map != *action_map {
-                return Err(bad(
-                    format!("its action map {:?} is not the trained policy's {:?}", b.spec.action_map, action_map),
-                    None,
-                ));
-            }
-            Ok(Labeller::Policy(Arc::new(b.policy)))
-        };
-        Ok(Teachers {
-            single: load("imitate.single_teacher", &self.single_teacher)?,
-            sequence: load("imitate.sequence_teacher", &self.sequence_teacher)?,
-        })
     }
 
     /// `n` tasks of `base` (the random task distribution, `[eval.random]`) with this config's
@@ -277,44 +224,10 @@ impl Dataset {
     }
 }
 
-/// The value of [`ImitateConfig::single_teacher`] and [`ImitateConfig::sequence_teacher`] that
-/// names the re-planning NMPC.
-pub const NMPC: &str = "nmpc";
-
-/// Who labels a state.
-#[derive(Debug, Clone)]
-pub enum Labeller {
-    /// The re-planning NMPC ([`eval::ReplanningNmpc`]).
-    Nmpc,
-    /// A policy network's mean action.
-    Policy(Arc<GaussianPolicy>),
-}
-
-/// The labellers of the states without and with a next waypoint.
-#[derive(Debug, Clone)]
-pub struct Teachers {
-    /// Single goals and the last leg of a sequence.
-    pub single: Labeller,
-    /// The legs of a sequence before the last.
-    pub sequence: Labeller,
-}
-
-impl Teachers {
-    /// The NMPC labels every state (the default).
-    pub fn nmpc() -> Self {
-        Self { single: Labeller::Nmpc, sequence: Labeller::Nmpc }
-    }
-    fn needs_nmpc(&self) -> bool {
-        matches!(self.single, Labeller::Nmpc) || matches!(self.sequence, Labeller::Nmpc)
-    }
-}
-
-/// The DAgger mixture: the teacher or the network flies each control step; every step is recorded
-/// with the teacher's action.
+/// The DAgger mixture: the expert or the network flies each control step; every step is recorded
+/// with the expert's action.
 pub struct DaggerController {
-    /// The NMPC, when a labeller is the NMPC.
-    expert: Option<ReplanningNmpc>,
-    teachers: Teachers,
+    expert: ReplanningNmpc,
     learner: PolicyController,
     beta: f64,
     noise_std: f64,
@@ -324,21 +237,11 @@ pub struct DaggerController {
 }
 
 impl DaggerController {
-    /// The teacher flies each step with probability `beta`; `noise_std` [action units] is added to
-    /// the applied action; `seed` seeds both draws. `expert` is needed when a labeller of
-    /// `teachers` is the NMPC.
-    pub fn new(
-        expert: Option<ReplanningNmpc>,
-        teachers: Teachers,
-        learner: PolicyController,
-        beta: f64,
-        noise_std: f64,
-        seed: u64,
-    ) -> Self {
+    /// The expert flies each step with probability `beta`; `noise_std` [action units] is added to the applied action; `seed` seeds both draws.
+    pub fn new(expert: ReplanningNmpc, learner: PolicyController, beta: f64, noise_std: f64, seed: u64) -> Self {
         let obs_dim = learner.policy().obs_dim();
         Self {
             expert,
-            teachers,
             learner,
             beta,
             noise_std,
@@ -360,27 +263,14 @@ impl Controller for DaggerController {
     }
 
     fn reset(&mut self, task: &FlightTask, state: &State) -> Result<(), EvalError> {
-        if let Some(e) = &mut self.expert {
-            e.reset(task, state)?;
-        }
+        self.expert.reset(task, state)?;
         self.learner.reset(task, state)
     }
 
     fn control(&mut self, t_s: f64, state: &State) -> Ctbr {
         let obs = self.learner.observe(t_s, state).to_vec();
-        // The next waypoint's flag is 0 from the last switch on.
-        let labeller = if obs[HAS_NEXT] == 0.0 { &self.teachers.single } else { &self.teachers.sequence };
-        let label = match (labeller, &mut self.expert) {
-            (Labeller::Policy(t), _) => {
-                t.act_deterministic(&obs, &mut self.act);
-                [0, 1, 2, 3].map(|k| self.act[k] as f64)
-            }
-            (Labeller::Nmpc, Some(expert)) => {
-                let e = expert.control(t_s, state);
-                self.learner.action_map().inverse(e.thrust_mps2, e.rates_body_rad_s)
-            }
-            (Labeller::Nmpc, None) => unreachable!("DaggerController::new is given the NMPC its teachers need"),
-        };
+        let e = self.expert.control(t_s, state);
+        let label = self.learner.action_map().inverse(e.thrust_mps2, e.rates_body_rad_s);
         // Both draws are made every step, so that the streams do not depend on the outcome.
         let by_expert = self.rng.random::<f64>() < self.beta;
         let noise: [f64; 4] = [0, 1, 2, 3].map(|_| self.rng.sample::<f64, _>(StandardNormal) * self.noise_std);
@@ -404,9 +294,6 @@ impl Controller for DaggerController {
         None
     }
 }
-
-/// Index of the observation's next-waypoint flag ([`task::OBS_LAYOUT`]'s `has_next`).
-const HAS_NEXT: usize = task::OBS_LAYOUT[7].1;
 
 /// What flying needs besides the tasks and the network.
 pub struct Setup<'a> {
@@ -438,13 +325,12 @@ fn mix(seed: u64, i: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Flies `tasks` with the DAgger mixture of `teachers` and `policy` (teacher share `beta`, action
+/// Flies `tasks` with the DAgger mixture of the expert and `policy` (expert share `beta`, action
 /// noise `noise_std`), in parallel; returns the recorded data in task order and each flight's result
 /// (judged as `aerodash eval` judges).
 pub fn collect(
     tasks: &[FlightTask],
     policy: &Arc<GaussianPolicy>,
-    teachers: &Teachers,
     setup: &Setup,
     beta: f64,
     noise_std: f64,
@@ -459,20 +345,16 @@ pub fn collect(
             let vehicle =
                 if setup.randomize_dynamics { setup.sim_cfg.randomization.sample(&nominal, &mut rng) } else { nominal };
             let pmm_time_s = eval::pmm_time(task, &setup.pmm_limits, setup.pmm_cfg)?;
-            let expert = if teachers.needs_nmpc() {
-                Some(ReplanningNmpc::new(
-                    setup.mpc_cfg,
-                    setup.mpc_model.clone(),
-                    setup.pmm_limits,
-                    setup.pmm_cfg,
-                    setup.eval_cfg.waypoint_switch_radius_m,
-                )?)
-            } else {
-                None
-            };
+            let expert = ReplanningNmpc::new(
+                setup.mpc_cfg,
+                setup.mpc_model.clone(),
+                setup.pmm_limits,
+                setup.pmm_cfg,
+                setup.eval_cfg.waypoint_switch_radius_m,
+            )?;
             let learner =
                 PolicyController::new(policy.clone(), setup.action_map, setup.eval_cfg.waypoint_switch_radius_m)?;
-            let mut c = DaggerController::new(expert, teachers.clone(), learner, beta, noise_std, rng.random());
+            let mut c = DaggerController::new(expert, learner, beta, noise_std, rng.random());
             let fs = FlightSetup {
                 vehicle,
                 sim_cfg: setup.sim_cfg,
@@ -650,8 +532,8 @@ mod tests {
         };
         let tasks = vec![eval::from_waypoints("t", &[[0.0, 0.0, 0.0], [3.0, -2.0, 1.0]]).unwrap()];
         let p = hovering_policy();
-        let (expert, r1) = collect(&tasks, &p, &Teachers::nmpc(), &setup, 1.0, 0.0, 7).unwrap();
-        let (net, r0) = collect(&tasks, &p, &Teachers::nmpc(), &setup, 0.0, 0.0, 7).unwrap();
+        let (expert, r1) = collect(&tasks, &p, &setup, 1.0, 0.0, 7).unwrap();
+        let (net, r0) = collect(&tasks, &p, &setup, 0.0, 0.0, 7).unwrap();
         assert!(r1[0].success, "{:?}", r1[0]);
         assert!(r0[0].arrival_time_s.is_none() && r0[0].final_position_error_m > 3.0, "{:?}", r0[0]);
         let steps = (r1[0].duration_s / 0.01).round() as usize;
@@ -662,89 +544,9 @@ mod tests {
         }
         // The labels are the expert's commands, not constants: it accelerates hard at some point.
         assert!(expert.actions.chunks(4).any(|a| a[0] > 0.3), "no thrust label above 0.3");
-        let (again, _) = collect(&tasks, &p, &Teachers::nmpc(), &setup, 1.0, 0.0, 7).unwrap();
+        let (again, _) = collect(&tasks, &p, &setup, 1.0, 0.0, 7).unwrap();
         assert_eq!(again.actions, expert.actions);
         assert_eq!(again.obs, expert.obs);
-    }
-
-    /// A network whose mean action is `a` everywhere (zero weights, output bias `a`).
-    fn constant_policy(a: [f32; 4]) -> Arc<GaussianPolicy> {
-        let mut actor = nn::Mlp::new(&[task::OBS_DIM, 8, task::ACT_DIM], nn::Activation::Relu).unwrap();
-        actor.params.iter_mut().for_each(|w| *w = 0.0);
-        let (_, b) = actor.layer_offsets(1);
-        actor.params[b..b + 4].copy_from_slice(&a);
-        assert_eq!(actor.bias(1), &a[..]);
-        Arc::new(GaussianPolicy { actor, log_std: vec![-1.0; 4], obs_norm: nn::RunningNorm::new(task::OBS_DIM, 10.0) })
-    }
-
-    /// With network teachers, the states without a next waypoint are labelled with the single
-    /// teacher's mean action and those with one with the sequence teacher's; the NMPC is not asked.
-    #[test]
-    fn network_teachers_label_by_the_next_waypoint_flag() {
-        let sim_cfg = sim::SimConfig::default();
-        let eval_cfg = eval::EvalConfig::default();
-        let pmm_cfg = pmm::PmmConfig::default();
-        let mpc_cfg = mpc::MpcConfig::default();
-        let nominal = sim_cfg.resolve_vehicle().unwrap();
-        let (_, f_max) = nominal.motor_thrust_range_n();
-        let setup = Setup {
-            sim_cfg: &sim_cfg,
-            eval_cfg: &eval_cfg,
-            pmm_limits: pmm::Limits::from_config(&pmm_cfg),
-            pmm_cfg: &pmm_cfg,
-            mpc_cfg: &mpc_cfg,
-            mpc_model: eval::mpc_model_for(&nominal, &mpc_cfg.model, sim_cfg.gravity_mps2),
-            action_map: task::ActionMap::new(
-                &task::ActionConfig::default(),
-                4.0 * f_max / nominal.mass_kg,
-                sim_cfg.gravity_mps2,
-            )
-            .unwrap(),
-            substeps: 10,
-            randomize_dynamics: false,
-        };
-        let (hover, climb) = ([0.0; 4], [0.3, 0.0, 0.0, 0.0]);
-        let teachers = Teachers {
-            single: Labeller::Policy(constant_policy(hover)),
-            sequence: Labeller::Policy(constant_policy(climb)),
-        };
-        let p = hovering_policy();
-        let seq = vec![eval::from_waypoints("s", &[[0.0, 0.0, 0.0], [0.0, 0.0, 3.0], [0.0, 0.0, 8.0]]).unwrap()];
-        // β = 1: the sequence teacher climbs until the vehicle passes the waypoint above the start.
-        let (d, _) = collect(&seq, &p, &teachers, &setup, 1.0, 0.0, 7).unwrap();
-        let rows: Vec<(&[f32], &[f32])> = d.obs.chunks(task::OBS_DIM).zip(d.actions.chunks(task::ACT_DIM)).collect();
-        let first_leg = rows.iter().take_while(|(o, _)| o[HAS_NEXT] == 1.0).count();
-        assert!(first_leg > 10 && first_leg < rows.len(), "{first_leg} of {} rows before the switch", rows.len());
-        assert!(rows[..first_leg].iter().all(|(_, a)| *a == climb));
-        assert!(rows[first_leg..].iter().all(|(o, a)| o[HAS_NEXT] == 0.0 && *a == hover));
-        // A single goal asks only the single teacher.
-        let single = vec![eval::from_waypoints("t", &[[0.0, 0.0, 0.0], [3.0, -2.0, 1.0]]).unwrap()];
-        let (d, _) = collect(&single, &p, &teachers, &setup, 0.5, 0.0, 7).unwrap();
-        assert!(d.rows() > 100 && d.actions.iter().all(|a| *a == 0.0));
-        assert_eq!(task::OBS_LAYOUT[7].0, "has_next");
-    }
-
-    #[test]
-    fn a_teacher_file_must_exist_and_fly_the_same_action_map() {
-        let map = task::ActionMap::new(&task::ActionConfig::default(), 30.0, 9.81).unwrap();
-        let c = ImitateConfig { sequence_teacher: "no/such/policy.safetensors".into(), ..Default::default() };
-        let e = c.teachers(&map).unwrap_err().to_string();
-        assert!(e.contains("imitate.sequence_teacher") && e.contains("no/such/policy.safetensors"), "{e}");
-        let e =
-            ImitateConfig { single_teacher: String::new(), ..Default::default() }.validate().unwrap_err().to_string();
-        assert!(e.contains("imitate.single_teacher"), "{e}");
-        let dir = std::env::temp_dir().join(format!("imitate-teacher-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("p.safetensors");
-        let other = task::ActionMap::new(&task::ActionConfig::default(), 40.0, 9.81).unwrap();
-        let vehicle = sim::SimConfig::default().resolve_vehicle().unwrap();
-        let spec = task::BundleSpec::new(other, 0.01, "test", vehicle);
-        task::PolicyBundle { policy: (*constant_policy([0.0; 4])).clone(), spec }.save(&path).unwrap();
-        let c = ImitateConfig { single_teacher: path.display().to_string(), ..Default::default() };
-        let e = c.teachers(&map).unwrap_err().to_string();
-        assert!(e.contains("imitate.single_teacher") && e.contains("action map"), "{e}");
-        assert!(matches!(c.teachers(&other).unwrap().single, Labeller::Policy(_)));
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

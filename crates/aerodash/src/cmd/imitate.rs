@@ -58,7 +58,6 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
             task::ACT_DIM
         );
     }
-    let teachers = ic.teachers(&action_map)?;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(ic.seed);
     if args.fresh {
         policy.actor.init_orthogonal(2f64.sqrt(), 0.01, &mut rng);
@@ -93,8 +92,7 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
         let beta = ic.beta(r);
         let tasks = ic.tasks(&cfg.eval.random, ic.flights_per_round, round_seed(ic.seed, r))?;
         let shared = Arc::new(policy.clone());
-        let (d, flown) =
-            imitate::collect(&tasks, &shared, &teachers, &setup, beta, ic.action_noise_std, round_seed(ic.seed, r))?;
+        let (d, flown) = imitate::collect(&tasks, &shared, &setup, beta, ic.action_noise_std, round_seed(ic.seed, r))?;
         let mix = eval::summarize(&flown);
         data.extend(&d);
         let lr = ic.lr(r);
