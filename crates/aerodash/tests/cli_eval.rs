@@ -361,6 +361,30 @@ fn readme_flights_run_from_an_empty_directory() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The shipped policy through the paper's line: with the passing frame (the default) it passes the
+/// two waypoints at speed, without it (`eval.passing_speed_scale = 0`) it brakes at each; the
+/// state-to-state flight of the zigzag's sharp turns is the same either way (docs/TASK.md).
+#[test]
+fn the_passing_frame_flies_the_line_faster_and_leaves_sharp_turns_alone() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let policy = root.join("policies/s2s");
+    let fly = |scenario: &str, set: &[&str]| -> (f64, String) {
+        let mut args: Vec<&str> = set.to_vec();
+        args.extend(["fly", "--controller", "policy", "--policy", policy.to_str().unwrap(), "--scenario", scenario]);
+        let out = aerodash().args(&args).output().expect("runs");
+        assert!(out.status.success(), "{args:?}: {}", stderr(&out));
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        let line = text.lines().find(|l| l.starts_with("arrival time")).unwrap_or_else(|| panic!("{text}"));
+        (line["arrival time".len()..].trim().trim_end_matches(" s").parse().unwrap_or_else(|_| panic!("{line}")), text)
+    };
+    let off = ["--set", "eval.passing_speed_scale=0"];
+    let ((with, t_with), (without, t_without)) = (fly("line", &[]), fly("line", &off));
+    assert!(with < 2.7 && without > 3.7, "{t_with}\n{t_without}");
+    let (zig_with, _) = fly("zigzag", &[]);
+    let (zig_without, _) = fly("zigzag", &off);
+    assert_eq!(zig_with, zig_without);
+}
+
 /// `inspect` prints the shipped policy's rest point, the same at every goal heading (the goal
 /// frame), close to the goal; bad values are refused naming the flag.
 #[test]

@@ -461,9 +461,87 @@ impl Controller for ReplanningNmpc {
     }
 }
 
+/// The passing frame (`eval.passing_speed_scale`, `eval.passing_max_turn_rad`; docs/TASK.md,
+/// "Flying through waypoints"): on a leg whose waypoint the path turns at by at most `max_turn_rad`,
+/// the policy observes the world in the frame that moves with the velocity `v_p` at which the PMM
+/// plan from the present state through the remaining waypoints passes the current one (times
+/// `speed_scale`). Its goal is the point `p_wp − v_p·τ` (τ the PMM time from the state to the
+/// waypoint at `v_p`) and its velocity `v − v_p`, so a hover at that moving point is a pass of
+/// the waypoint at `v_p` (only the drag differs between the frames). Re-planned at every control
+/// step; off on the last leg, so single goals fly exactly as without it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PassingFrame {
+    /// Factor on the PMM passing velocity (dimensionless, > 0).
+    pub speed_scale: f64,
+    /// Largest turn of the path at the waypoint, between the leg that reaches it (from the start or
+    /// the previous waypoint) and the leg that leaves it, at which the frame is used [rad].
+    pub max_turn_rad: f64,
+    /// The planner's limits.
+    pub limits: pmm::Limits,
+    /// The planner's settings.
+    pub pmm_cfg: pmm::PmmConfig,
+}
+
+impl PassingFrame {
+    /// The frame `eval_cfg` asks for with the planner `pmm_cfg` (its own limits); `None` when
+    /// `eval.passing_speed_scale` is 0.
+    pub fn from_config(eval_cfg: &crate::EvalConfig, pmm_cfg: &pmm::PmmConfig) -> Option<Self> {
+        (eval_cfg.passing_speed_scale > 0.0).then(|| Self {
+            speed_scale: eval_cfg.passing_speed_scale,
+            max_turn_rad: eval_cfg.passing_max_turn_rad,
+            limits: pmm::Limits::from_config(pmm_cfg),
+            pmm_cfg: pmm_cfg.clone(),
+        })
+    }
+
+    /// The moving goal and the frame's velocity `(p_wp − v_p·τ, v_p)` [m, m/s; world] for a
+    /// vehicle at `pos_world` with `vel_world`, coming from `prev_world` (the start or the
+    /// previous waypoint) to the waypoint `remaining[0]`, with `remaining[1..]` after it; `None`
+    /// (fly to the waypoint itself) with fewer than two points left, at a sharper turn than
+    /// `max_turn_rad`, or where the planner finds no plan.
+    pub fn moving_goal(
+        &self,
+        pos_world: [f64; 3],
+        vel_world: [f64; 3],
+        prev_world: [f64; 3],
+        remaining: &[[f64; 3]],
+    ) -> Option<([f64; 3], [f64; 3])> {
+        let (&wp, &next) = (remaining.first()?, remaining.get(1)?);
+        if turn_angle_rad(prev_world, wp, next).is_none_or(|a| a > self.max_turn_rad) {
+            return None;
+        }
+        let mut pts = Vec::with_capacity(remaining.len() + 1);
+        pts.push(pos_world);
+        pts.extend_from_slice(remaining);
+        let plan = pmm::plan(&pts, vel_world, [0.0; 3], &self.limits, &self.pmm_cfg).ok()?;
+        let vp = plan.waypoint_velocities().get(1)?.map(|x| x * self.speed_scale);
+        let tau_s =
+            pmm::segment_scanned(pos_world, vel_world, wp, vp, &self.limits, &self.pmm_cfg.ltd()).ok()?.duration_s();
+        let goal = [wp[0] - vp[0] * tau_s, wp[1] - vp[1] * tau_s, wp[2] - vp[2] * tau_s];
+        goal.iter().all(|x| x.is_finite()).then_some((goal, vp))
+    }
+}
+
+/// The angle between the legs `a → b` and `b → c` [rad, in [0, π]]; `None` where a leg has no
+/// length.
+fn turn_angle_rad(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Option<f64> {
+    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let w = [c[0] - b[0], c[1] - b[1], c[2] - b[2]];
+    let (nu, nw) = (norm3(u), norm3(w));
+    if nu == 0.0 || nw == 0.0 {
+        return None;
+    }
+    Some(((u[0] * w[0] + u[1] * w[1] + u[2] * w[2]) / (nu * nw)).clamp(-1.0, 1.0).acos())
+}
+
+fn norm3(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
 /// The learned policy: observes the current target waypoint as its goal, and the waypoint after it
 /// (observation 23..27), and switches to the next one when within `switch_radius_m` (the last is
-/// the task's goal, never switched away from).
+/// the task's goal, never switched away from); with a [`PassingFrame`], the legs before the last
+/// are observed in that frame.
 pub struct PolicyController {
     policy: std::sync::Arc<nn::GaussianPolicy>,
     action_map: task::ActionMap,
@@ -474,6 +552,8 @@ pub struct PolicyController {
     prev_action: [f64; 4],
     obs: Vec<f32>,
     act: [f32; task::ACT_DIM],
+    start_world: [f64; 3],
+    passing: Option<PassingFrame>,
 }
 
 impl PolicyController {
@@ -503,7 +583,15 @@ impl PolicyController {
             prev_action: [0.0; 4],
             obs: vec![0.0; od],
             act: [0.0; task::ACT_DIM],
+            start_world: [0.0; 3],
+            passing: None,
         })
+    }
+
+    /// Flies the legs before the last in `frame` (`None`: never).
+    pub fn with_passing_frame(mut self, frame: Option<PassingFrame>) -> Self {
+        self.passing = frame;
+        self
     }
 
     /// The waypoint the policy is flying to.
@@ -523,12 +611,19 @@ impl PolicyController {
         if d < self.switch_radius_m && self.index + 1 < self.goals.len() {
             self.index += 1;
         }
+        let v = state.vel_world;
+        let prev = if self.index == 0 { self.start_world } else { self.goals[self.index - 1] };
+        let moving = self.passing.as_ref().and_then(|f| f.moving_goal(p, v, prev, &self.goals[self.index..]));
+        let (goal_world, vel_world) = match moving {
+            Some((g, vp)) => (g, [v[0] - vp[0], v[1] - vp[1], v[2] - vp[2]]),
+            None => (self.goals[self.index], v),
+        };
         task::obs::observe(
             &task::obs::ObsInputs {
-                vel_world: state.vel_world,
+                vel_world,
                 quat_body_to_world: state.quat_body_to_world,
                 pos_world: p,
-                goal_world: self.goals[self.index],
+                goal_world,
                 goal_yaw_rad: self.goal_yaw_rad,
                 next_world: self.goals.get(self.index + 1).copied(),
                 omega_body: state.omega_body,
@@ -562,6 +657,7 @@ impl Controller for PolicyController {
     }
 
     fn reset(&mut self, task: &FlightTask, _state: &State) -> Result<(), EvalError> {
+        self.start_world = task.points()[0];
         self.goals = task.points()[1..].to_vec();
         self.goal_yaw_rad = task.goal.heading;
         self.index = 0;
@@ -661,7 +757,7 @@ mod nmpc_heading_tests {
 
 #[cfg(test)]
 mod policy_controller_tests {
-    use super::{Controller, PolicyController};
+    use super::{Controller, PassingFrame, PolicyController};
     use std::sync::Arc;
 
     fn controller(obs_dim: usize) -> Result<PolicyController, crate::EvalError> {
@@ -700,5 +796,82 @@ mod policy_controller_tests {
         assert_eq!(c.current_goal(), [5.0, 0.0, 0.0]);
         c.reset(&task, &s).unwrap();
         assert_eq!(c.current_goal(), [0.0; 3]);
+    }
+
+    fn frame(max_turn_rad: f64) -> PassingFrame {
+        let cfg = crate::EvalConfig { passing_max_turn_rad: max_turn_rad, ..Default::default() };
+        PassingFrame::from_config(&cfg, &pmm::PmmConfig::default()).expect("on by default")
+    }
+
+    #[test]
+    fn passing_frame_moves_the_goal_back_along_the_passing_velocity_on_straight_legs_only() {
+        let f = frame(std::f64::consts::FRAC_PI_4);
+        // At rest at the origin, a waypoint 10 m ahead on a straight line to a goal 20 m away.
+        let (g, vp) = f.moving_goal([0.0; 3], [0.0; 3], [0.0; 3], &[[10.0, 0.0, 0.0], [20.0, 0.0, 0.0]]).unwrap();
+        assert!(vp[0] > 5.0 && vp[1].abs() < 1e-6 && vp[2].abs() < 1e-6, "{vp:?}");
+        // The moving goal lies behind the waypoint by v_p·τ, with τ the PMM time to the waypoint at v_p.
+        let tau = pmm::segment_scanned([0.0; 3], [0.0; 3], [10.0, 0.0, 0.0], vp, &f.limits, &f.pmm_cfg.ltd())
+            .unwrap()
+            .duration_s();
+        assert!((g[0] - (10.0 - vp[0] * tau)).abs() < 1e-9 && g[0] < 10.0, "{g:?}");
+        // The same speed scaled by `speed_scale` of the plan's own passing velocity.
+        let limits = pmm::Limits::default();
+        let plan = pmm::plan(&[[0.0; 3], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]], [0.0; 3], [0.0; 3], &limits, &f.pmm_cfg)
+            .unwrap();
+        assert!((vp[0] - 0.9 * plan.waypoint_velocities()[1][0]).abs() < 1e-9);
+        // A right-angle turn at the waypoint: no frame (fly to the waypoint itself) unless allowed.
+        let turn = [[10.0, 0.0, 0.0], [10.0, 10.0, 0.0]];
+        assert!(f.moving_goal([0.0; 3], [0.0; 3], [0.0; 3], &turn).is_none());
+        assert!(frame(std::f64::consts::PI).moving_goal([0.0; 3], [0.0; 3], [0.0; 3], &turn).is_some());
+        // The last waypoint (the goal): no frame.
+        assert!(f.moving_goal([0.0; 3], [0.0; 3], [0.0; 3], &[[10.0, 0.0, 0.0]]).is_none());
+        // Off when the scale is 0.
+        let off = crate::EvalConfig { passing_speed_scale: 0.0, ..Default::default() };
+        assert!(PassingFrame::from_config(&off, &pmm::PmmConfig::default()).is_none());
+    }
+
+    #[test]
+    fn policy_controller_observes_straight_legs_in_the_passing_frame_and_single_goals_as_without_it() {
+        let params = sim::VehicleParams::default();
+        let s = sim::State::hover_at([0.0; 3], &params);
+        let observe = |points: &[[f64; 3]], with: bool| {
+            let mut c = controller(task::OBS_DIM).unwrap().with_passing_frame(with.then(|| frame(0.5)));
+            let task = crate::tasks::from_waypoints("t", points).unwrap();
+            c.reset(&task, &s).unwrap();
+            c.observe(0.0, &s).to_vec()
+        };
+        // A single goal: the same observation, bit for bit.
+        let single = [[0.0; 3], [8.0, -3.0, 2.0]];
+        assert_eq!(observe(&single, true), observe(&single, false));
+        // A straight line through a waypoint: the observed velocity is −v_p (the vehicle is at
+        // rest, the frame moves forward) and the goal is the moving one, behind the waypoint
+        // (here behind the start too: v_p·τ is longer than the 10 m to the waypoint).
+        let line = [[0.0; 3], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]];
+        let (with, without) = (observe(&line, true), observe(&line, false));
+        assert_eq!(&without[0..3], &[0.0f32; 3]);
+        assert!(with[0] < -5.0, "{:?}", &with[0..3]);
+        assert_eq!(without[12], -10.0);
+        let (g, vp) = frame(0.5).moving_goal([0.0; 3], [0.0; 3], [0.0; 3], &line[1..]).unwrap();
+        assert_eq!((with[0], with[12]), (-vp[0] as f32, -g[0] as f32));
+        assert!(g[0] < 10.0, "{g:?}");
+        // A sharp turn at the waypoint (90° > 0.5 rad): flown to the waypoint itself.
+        let turn = [[0.0; 3], [10.0, 0.0, 0.0], [10.0, 10.0, 0.0]];
+        assert_eq!(observe(&turn, true), observe(&turn, false));
+    }
+
+    #[test]
+    fn passing_frame_settings_out_of_range_are_refused_naming_the_field() {
+        for (scale, turn, field) in [
+            (-0.1, 0.5, "eval.passing_speed_scale"),
+            (f64::NAN, 0.5, "eval.passing_speed_scale"),
+            (0.9, 4.0, "eval.passing_max_turn_rad"),
+            (0.9, f64::INFINITY, "eval.passing_max_turn_rad"),
+        ] {
+            let cfg =
+                crate::EvalConfig { passing_speed_scale: scale, passing_max_turn_rad: turn, ..Default::default() };
+            let e = cfg.validate().expect_err("out of range").to_string();
+            assert!(e.contains(field), "{e}");
+        }
+        assert!(crate::EvalConfig { passing_speed_scale: 0.0, ..Default::default() }.validate().is_ok());
     }
 }

@@ -30,7 +30,7 @@ pub mod report;
 pub mod rest;
 pub mod tasks;
 
-pub use controller::{mpc_model_for, Controller, NmpcController, PolicyController, ReplanningNmpc};
+pub use controller::{mpc_model_for, Controller, NmpcController, PassingFrame, PolicyController, ReplanningNmpc};
 pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow, WaypointPass};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
@@ -119,6 +119,14 @@ pub struct EvalConfig {
     pub bounds_margin_m: f64,
     /// The policy switches to the next waypoint within this distance of the current one [m].
     pub waypoint_switch_radius_m: f64,
+    /// The policy flies a waypoint that the path turns at by at most `passing_max_turn_rad` in
+    /// the frame moving with this share of the PMM plan's passing velocity
+    /// ([`controller::PassingFrame`]; docs/TASK.md) [dimensionless, ≥ 0; 0 = never, the goal is
+    /// the waypoint itself].
+    pub passing_speed_scale: f64,
+    /// See `passing_speed_scale`: the largest turn between the legs into and out of a waypoint
+    /// [rad, in [0, π]].
+    pub passing_max_turn_rad: f64,
     /// Control period of the NMPC [s] (a whole number of simulator steps).
     pub control_period_s: f64,
     /// Success needs the final heading within this of the goal heading [rad].
@@ -143,6 +151,8 @@ impl Default for EvalConfig {
             settle_speed_mps: 0.3,
             bounds_margin_m: 10.0,
             waypoint_switch_radius_m: 1.0,
+            passing_speed_scale: 0.9,
+            passing_max_turn_rad: std::f64::consts::FRAC_PI_4,
             control_period_s: 0.01,
             approach_radii_m: vec![5.0, 2.0, 1.0],
             heading_tolerance_rad: 0.1,
@@ -168,6 +178,19 @@ impl EvalConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(EvalError::Invalid { field, reason: format!("must be finite and > 0, got {v}") });
             }
+        }
+        if !(self.passing_speed_scale.is_finite() && (0.0..=2.0).contains(&self.passing_speed_scale)) {
+            return Err(EvalError::Invalid {
+                field: "eval.passing_speed_scale",
+                reason: format!("must be in [0, 2] (0 = off), got {}", self.passing_speed_scale),
+            });
+        }
+        if !(self.passing_max_turn_rad.is_finite() && (0.0..=std::f64::consts::PI).contains(&self.passing_max_turn_rad))
+        {
+            return Err(EvalError::Invalid {
+                field: "eval.passing_max_turn_rad",
+                reason: format!("must be in [0, π] rad, got {}", self.passing_max_turn_rad),
+            });
         }
         if let Some(r) = self.approach_radii_m.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
             return Err(EvalError::Invalid {

@@ -233,11 +233,14 @@ pub fn controller_factory(
             let net = Arc::new(lp.bundle.policy.clone());
             let map = lp.bundle.spec.action_map;
             let radius = cfg.eval.waypoint_switch_radius_m;
+            let frame = eval::PassingFrame::from_config(&cfg.eval, &cfg.pmm);
             eval::PolicyController::new(net.clone(), map, radius).map_err(SetupError::Eval)?;
             Ok((
                 cfg.task.substeps,
                 Box::new(move || {
-                    Ok(Box::new(eval::PolicyController::new(net.clone(), map, radius)?) as Box<dyn Controller>)
+                    Ok(Box::new(
+                        eval::PolicyController::new(net.clone(), map, radius)?.with_passing_frame(frame.clone()),
+                    ) as Box<dyn Controller>)
                 }),
             ))
         }
