@@ -89,6 +89,35 @@ impl Policy {
         rows_array(py, out, rows)
     }
 
+    /// The passing frame of `fly` and `eval` through waypoints (`eval::PassingFrame`, under the
+    /// config's `eval.passing_*` and `[pmm]`): for a vehicle at `pos_world` with `vel_world`
+    /// [m, m/s; world], coming from `prev_world` (the start or the previous waypoint) and flying to
+    /// `remaining[0]` with `remaining[1..]` after it, the goal to put in the observation and the
+    /// frame's velocity `v_p` to subtract from the observed velocity, `(goal_world, v_p_world)`;
+    /// `None` where the waypoint is flown as a fixed goal.
+    #[pyo3(signature = (pos_world, vel_world, prev_world, remaining))]
+    fn passing_goal(
+        &self,
+        pos_world: [f64; 3],
+        vel_world: [f64; 3],
+        prev_world: [f64; 3],
+        remaining: Vec<[f64; 3]>,
+    ) -> PyResult<Option<([f64; 3], [f64; 3])>> {
+        for (name, v) in [("pos_world", &pos_world), ("vel_world", &vel_world), ("prev_world", &prev_world)] {
+            if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+                return Err(error(format!("{name}[{k}]: must be finite, got {}", v[k])));
+            }
+        }
+        for (i, p) in remaining.iter().enumerate() {
+            if let Some(k) = p.iter().position(|x| !x.is_finite()) {
+                return Err(error(format!("remaining[{i}][{k}]: must be finite, got {}", p[k])));
+            }
+        }
+        let cfg = &self.loaded.config;
+        Ok(eval::PassingFrame::from_config(&cfg.eval, &cfg.pmm)
+            .and_then(|f| f.moving_goal(pos_world, vel_world, prev_world, &remaining)))
+    }
+
     fn __repr__(&self) -> String {
         format!("Policy({})", self.loaded.file.display())
     }

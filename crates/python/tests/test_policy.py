@@ -81,3 +81,28 @@ def test_bad_paths_and_configs_raise(root, tmp_path):
     # A vehicle with another thrust range than the policy was trained for is refused, as on the CLI.
     with pytest.raises(aerodash.AerodashError, match="action map"):
         aerodash.Policy.load(root / "policies/s2s", overrides={"sim.vehicle": "lol"})
+
+
+def test_passing_goal_is_the_frame_fly_uses_and_none_for_fixed_goals(root):
+    policy = aerodash.Policy.load(root / "policies/s2s")
+    line = [[10.0, 0.0, 0.0], [20.0, 0.0, 0.0]]
+    goal, vp = policy.passing_goal([0, 0, 0], [0, 0, 0], [0, 0, 0], line)
+    # The frame moves forward along the line; its goal lies behind the waypoint by v_p·τ.
+    assert vp[0] > 5.0 and abs(vp[1]) < 1e-6 and abs(vp[2]) < 1e-6
+    assert goal[0] < 10.0 and abs(goal[1]) < 1e-6
+    # The last waypoint, a right-angle turn, or the frame turned off: fixed goals.
+    assert policy.passing_goal([0, 0, 0], [0, 0, 0], [0, 0, 0], line[1:]) is None
+    assert policy.passing_goal([0, 0, 0], [0, 0, 0], [0, 0, 0], [[10, 0, 0], [10, 10, 0]]) is None
+    off = aerodash.Policy.load(root / "policies/s2s", overrides={"eval.passing_speed_scale": 0})
+    assert off.passing_goal([0, 0, 0], [0, 0, 0], [0, 0, 0], line) is None
+
+
+@pytest.mark.parametrize("args,field", [
+    (([0, 0], [0, 0, 0], [0, 0, 0], [[1, 0, 0], [2, 0, 0]]), "pos_world"),
+    (([0, 0, 0], [0, float("nan"), 0], [0, 0, 0], [[1, 0, 0], [2, 0, 0]]), "vel_world[1]"),
+    (([0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 0, 0]), "remaining"),
+])
+def test_passing_goal_bad_inputs_raise_naming_the_field(root, args, field):
+    policy = aerodash.Policy.load(root / "policies/s2s")
+    with pytest.raises(aerodash.AerodashError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        policy.passing_goal(*args)

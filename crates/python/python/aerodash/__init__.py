@@ -137,5 +137,32 @@ class Policy:
         out = self._native.action(_array("obs", a.reshape(1, -1) if one else a, np.float32, 2))
         return out[0] if one else out
 
+    def passing_goal(
+        self, pos_world: ArrayLike, vel_world: ArrayLike, prev_world: ArrayLike, remaining: ArrayLike
+    ) -> Optional[tuple[np.ndarray, np.ndarray]]:
+        """The passing frame ``fly`` and ``eval`` fly waypoints in (docs/TASK.md, "Flying through waypoints").
+
+        For a vehicle at ``pos_world`` with ``vel_world`` [m, m/s; world, z up], coming from
+        ``prev_world`` (the start or the previous waypoint) to the waypoint ``remaining[0]``, with
+        ``remaining[1:]`` after it (the goal last): ``(goal_world, v_p_world)``, the goal to
+        observe in place of the waypoint and the velocity to subtract from the observed one, or
+        ``None`` where the waypoint is flown as a fixed goal (the last one, a sharper turn than
+        ``eval.passing_max_turn_rad``, or ``eval.passing_speed_scale = 0``). Call it at every
+        control step, before building the world-frame observation.
+        """
+        def points(name: str, value: ArrayLike, ndim: int) -> np.ndarray:
+            a = _array(name, value, np.float64, ndim)
+            if a.shape[-1] != 3:
+                raise AerodashError(f"{name}: expected 3 coordinates, got shape {a.shape}")
+            return a
+
+        vec = lambda name, v: tuple(float(x) for x in points(name, v, 1))
+        pts = points("remaining", remaining, 2)
+        out = self._native.passing_goal(
+            vec("pos_world", pos_world), vec("vel_world", vel_world), vec("prev_world", prev_world),
+            [tuple(float(x) for x in p) for p in pts],
+        )
+        return None if out is None else (np.array(out[0]), np.array(out[1]))
+
     def __repr__(self) -> str:
         return repr(self._native)

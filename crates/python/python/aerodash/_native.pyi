@@ -74,6 +74,14 @@ class Policy:
         """``(rows, 4)``: thrust [m/s²] and body rates [rad/s], as ``aerodash act``."""
     def action(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
         """``(rows, 4)``: the deterministic action for goal-frame observations, in env units."""
+    def passing_goal(
+        self,
+        pos_world: tuple[float, float, float],
+        vel_world: tuple[float, float, float],
+        prev_world: tuple[float, float, float],
+        remaining: list[tuple[float, float, float]],
+    ) -> Optional[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+        """``(goal_world, v_p_world)`` of the passing frame, or ``None`` for a fixed goal."""
 
 class Sim:
     """One simulated vehicle."""
