@@ -367,7 +367,7 @@ pub fn write_report_with_progress(
     let command = opts.command_line.as_str();
     let mut md = String::new();
     markdown::write_header(&mut md, command, opts, cfg, &sizes);
-    markdown::write_table2(&mut md, &rows, command);
+    markdown::write_table2(&mut md, &rows, &cfg.eval, command);
     markdown::write_speed_and_paths(&mut md, &figs, &rows, &logs, &shapes, command)?;
     markdown::write_ablation(&mut md, &figs, main_run.as_ref(), ablation.as_ref(), command)?;
     markdown::write_rollouts(

@@ -137,7 +137,27 @@ pub(crate) fn write_header(md: &mut String, command: &str, opts: &ReportOptions,
     );
 }
 
-pub(crate) fn write_table2(md: &mut String, rows: &[ShapeRow], command: &str) {
+/// How the policy flies through the shapes' waypoints (docs/TASK.md, "Flying through waypoints").
+fn passing_note(eval_cfg: &eval::EvalConfig) -> String {
+    if eval_cfg.passing_speed_scale > 0.0 {
+        format!(
+            "The policy is a hover policy. Through a waypoint at which the path turns by at most \
+             `eval.passing_max_turn_rad` = {:.3} rad it flies in the passing frame (docs/TASK.md, \"Flying through \
+             waypoints\"): its goal moves with the velocity at which the PMM plan from its state passes the waypoint \
+             (times `eval.passing_speed_scale` = {}), so it passes the waypoint at speed; at sharper turns and at the \
+             goal it flies to the point at rest and switches to the next within {} m (`eval.waypoint_switch_radius_m`).",
+            eval_cfg.passing_max_turn_rad, eval_cfg.passing_speed_scale, eval_cfg.waypoint_switch_radius_m
+        )
+    } else {
+        format!(
+            "The policy is a hover policy: it flies to every waypoint as a goal at rest and switches to the next \
+             within {} m (`eval.waypoint_switch_radius_m`; the passing frame is off, `eval.passing_speed_scale` = 0).",
+            eval_cfg.waypoint_switch_radius_m
+        )
+    }
+}
+
+pub(crate) fn write_table2(md: &mut String, rows: &[ShapeRow], eval_cfg: &eval::EvalConfig, command: &str) {
     let _ = writeln!(md, "## Table 2: flight time and top speed on the paper's shapes\n");
     let _ = writeln!(md, "**Aerodash** (flight time in s; top speed in m/s; nominal vehicle):\n");
     let _ = writeln!(
@@ -168,6 +188,7 @@ pub(crate) fn write_table2(md: &mut String, rows: &[ShapeRow], command: &str) {
          as in the paper. \"(not settled)\": arrived but not a success (did not settle, or left the bounds); \
          \"no arrival\": never within the arrival radius. The last column is added by Aerodash.\n"
     );
+    let _ = writeln!(md, "{}\n", passing_note(eval_cfg));
     let _ = writeln!(md, "Per flight:\n");
     let _ = writeln!(md, "| shape | controller | success | arrival (s) | top speed (m/s) | speed at the waypoints (m/s) | closest approach to the waypoints (m) | RMSE to PMM reference (m) | final error (m) | out of bounds | failed NMPC solves |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
@@ -600,4 +621,21 @@ pub(crate) fn write_robustness(md: &mut String, rows: &[RobustRow], s: &Sizes, c
         let _ = writeln!(md, "| {} | {ps} | {pa} | {pr} | {ns} | {na} | {nr} |", r.label);
     }
     source(md, command, "Robustness table");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::passing_note;
+
+    #[test]
+    fn the_shapes_note_names_the_passing_frame_the_flights_used() {
+        let on = eval::EvalConfig::default();
+        let text = passing_note(&on);
+        assert!(text.contains("passing frame"), "{text}");
+        assert!(text.contains(&format!("`eval.passing_speed_scale` = {}", on.passing_speed_scale)), "{text}");
+        assert!(text.contains(&format!("{:.3} rad", on.passing_max_turn_rad)), "{text}");
+        let off = eval::EvalConfig { passing_speed_scale: 0.0, waypoint_switch_radius_m: 2.0, ..on };
+        let text = passing_note(&off);
+        assert!(text.contains("the passing frame is off") && text.contains("within 2 m"), "{text}");
+    }
 }
