@@ -144,8 +144,9 @@ fn passing_note(eval_cfg: &eval::EvalConfig) -> String {
             "The policy is a hover policy. Through a waypoint at which the path turns by at most \
              `eval.passing_max_turn_rad` = {:.3} rad it flies in the passing frame (docs/TASK.md, \"Flying through \
              waypoints\"): its goal moves with the velocity at which the PMM plan from its state passes the waypoint \
-             (times `eval.passing_speed_scale` = {}), so it passes the waypoint at speed; at sharper turns and at the \
-             goal it flies to the point at rest and switches to the next within {} m (`eval.waypoint_switch_radius_m`).",
+             (times `eval.passing_speed_scale` = {}), so it passes the waypoint at speed; at sharper turns it flies to \
+             the waypoint as a goal at rest and switches to the next within {} m (`eval.waypoint_switch_radius_m`), and \
+             the last leg is a single goal.",
             eval_cfg.passing_max_turn_rad, eval_cfg.passing_speed_scale, eval_cfg.waypoint_switch_radius_m
         )
     } else {
