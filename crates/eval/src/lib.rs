@@ -121,7 +121,7 @@ pub struct EvalConfig {
     pub waypoint_switch_radius_m: f64,
     /// The policy flies a waypoint that the path turns at by at most `passing_max_turn_rad` in
     /// the frame moving with this share of the PMM plan's passing velocity
-    /// ([`controller::PassingFrame`]; docs/TASK.md) [dimensionless, ≥ 0; 0 = never, the goal is
+    /// ([`controller::PassingFrame`]; docs/TASK.md) [dimensionless, in [0, 2]; 0 = never, the goal is
     /// the waypoint itself].
     pub passing_speed_scale: f64,
     /// See `passing_speed_scale`: the largest turn between the legs into and out of a waypoint
