@@ -363,7 +363,8 @@ fn readme_flights_run_from_an_empty_directory() {
 
 /// The shipped policy through the paper's line: with the passing frame (the default) it passes the
 /// two waypoints at speed, without it (`eval.passing_speed_scale = 0`) it brakes at each; the
-/// state-to-state flight of the zigzag's sharp turns is the same either way (docs/TASK.md).
+/// state-to-state flight of the zigzag's sharp turns is the same either way; with the frame's filter
+/// and hold the line and the semicircle take at most 1.15× the NMPC's time (docs/TASK.md).
 #[test]
 fn the_passing_frame_flies_the_line_faster_and_leaves_sharp_turns_alone() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -383,6 +384,12 @@ fn the_passing_frame_flies_the_line_faster_and_leaves_sharp_turns_alone() {
     let (zig_with, _) = fly("zigzag", &[]);
     let (zig_without, _) = fly("zigzag", &off);
     assert_eq!(zig_with, zig_without);
+    // The filter and the hold of the frame (the defaults) bring the line and the semicircle within
+    // 1.15× the NMPC's 2.04 s and 2.28 s; the frame re-planned at every step does not.
+    let plain = ["--set", "eval.passing_filter_s=0", "--set", "eval.passing_hold_s=0"];
+    let ((semi, t_semi), (semi_plain, t_semi_plain)) = (fly("semicircle", &[]), fly("semicircle", &plain));
+    assert!(with <= 1.15 * 2.04 && semi <= 1.15 * 2.28, "{t_with}\n{t_semi}");
+    assert!(semi_plain > 3.0 && fly("line", &plain).0 > 2.4, "{t_semi_plain}");
 }
 
 /// `inspect` prints the shipped policy's rest point, the same at every goal heading (the goal

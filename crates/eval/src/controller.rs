@@ -4,6 +4,7 @@
 use crate::tasks::FlightTask;
 use crate::EvalError;
 use sim::{Ctbr, State, VehicleParams};
+pub use task::{PassingFrame, PassingTracker};
 
 /// Something that flies a task: called at the control rate with the true state.
 pub trait Controller: Send {
@@ -461,81 +462,19 @@ impl Controller for ReplanningNmpc {
     }
 }
 
-/// The passing frame (`eval.passing_speed_scale`, `eval.passing_max_turn_rad`; docs/TASK.md,
-/// "Flying through waypoints"): on a leg whose waypoint the path turns at by at most `max_turn_rad`,
-/// the policy observes the world in the frame that moves with the velocity `v_p` at which the PMM
-/// plan from the present state through the remaining waypoints passes the current one (times
-/// `speed_scale`). Its goal is the point `p_wp − v_p·τ` (τ the PMM time from the state to the
-/// waypoint at `v_p`) and its velocity `v − v_p`, so a hover at that moving point is a pass of
-/// the waypoint at `v_p` (only the drag differs between the frames). Re-planned at every control
-/// step; off on the last leg, so single goals fly exactly as without it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PassingFrame {
-    /// Factor on the PMM passing velocity (dimensionless, > 0).
-    pub speed_scale: f64,
-    /// Largest turn of the path at the waypoint, between the leg that reaches it (from the start or
-    /// the previous waypoint) and the leg that leaves it, at which the frame is used [rad].
-    pub max_turn_rad: f64,
-    /// The planner's limits.
-    pub limits: pmm::Limits,
-    /// The planner's settings.
-    pub pmm_cfg: pmm::PmmConfig,
-}
-
-impl PassingFrame {
-    /// The frame `eval_cfg` asks for with the planner `pmm_cfg` (its own limits); `None` when
-    /// `eval.passing_speed_scale` is 0.
-    pub fn from_config(eval_cfg: &crate::EvalConfig, pmm_cfg: &pmm::PmmConfig) -> Option<Self> {
-        (eval_cfg.passing_speed_scale > 0.0).then(|| Self {
-            speed_scale: eval_cfg.passing_speed_scale,
-            max_turn_rad: eval_cfg.passing_max_turn_rad,
-            limits: pmm::Limits::from_config(pmm_cfg),
-            pmm_cfg: pmm_cfg.clone(),
-        })
-    }
-
-    /// The moving goal and the frame's velocity `(p_wp − v_p·τ, v_p)` [m, m/s; world] for a
-    /// vehicle at `pos_world` with `vel_world`, coming from `prev_world` (the start or the
-    /// previous waypoint) to the waypoint `remaining[0]`, with `remaining[1..]` after it; `None`
-    /// (fly to the waypoint itself) with fewer than two points left, at a sharper turn than
-    /// `max_turn_rad`, or where the planner finds no plan.
-    pub fn moving_goal(
-        &self,
-        pos_world: [f64; 3],
-        vel_world: [f64; 3],
-        prev_world: [f64; 3],
-        remaining: &[[f64; 3]],
-    ) -> Option<([f64; 3], [f64; 3])> {
-        let (&wp, &next) = (remaining.first()?, remaining.get(1)?);
-        if turn_angle_rad(prev_world, wp, next).is_none_or(|a| a > self.max_turn_rad) {
-            return None;
-        }
-        let mut pts = Vec::with_capacity(remaining.len() + 1);
-        pts.push(pos_world);
-        pts.extend_from_slice(remaining);
-        let plan = pmm::plan(&pts, vel_world, [0.0; 3], &self.limits, &self.pmm_cfg).ok()?;
-        let vp = plan.waypoint_velocities().get(1)?.map(|x| x * self.speed_scale);
-        let tau_s =
-            pmm::segment_scanned(pos_world, vel_world, wp, vp, &self.limits, &self.pmm_cfg.ltd()).ok()?.duration_s();
-        let goal = [wp[0] - vp[0] * tau_s, wp[1] - vp[1] * tau_s, wp[2] - vp[2] * tau_s];
-        goal.iter().all(|x| x.is_finite()).then_some((goal, vp))
-    }
-}
-
-/// The angle between the legs `a → b` and `b → c` [rad, in [0, π]]; `None` where a leg has no
-/// length.
-fn turn_angle_rad(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> Option<f64> {
-    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let w = [c[0] - b[0], c[1] - b[1], c[2] - b[2]];
-    let (nu, nw) = (norm3(u), norm3(w));
-    if nu == 0.0 || nw == 0.0 {
-        return None;
-    }
-    Some(((u[0] * w[0] + u[1] * w[1] + u[2] * w[2]) / (nu * nw)).clamp(-1.0, 1.0).acos())
-}
-
-fn norm3(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+/// The passing frame `eval_cfg` asks for (`eval.passing_speed_scale`, `eval.passing_max_turn_rad`,
+/// `eval.passing_filter_s`, `eval.passing_hold_s`) with the planner `pmm_cfg` (its own limits);
+/// `None` when `eval.passing_speed_scale` is 0.
+pub fn passing_frame(eval_cfg: &crate::EvalConfig, pmm_cfg: &pmm::PmmConfig) -> Option<PassingFrame> {
+    (eval_cfg.passing_speed_scale > 0.0).then(|| {
+        PassingFrame::new(
+            eval_cfg.passing_speed_scale,
+            eval_cfg.passing_max_turn_rad,
+            eval_cfg.passing_filter_s,
+            eval_cfg.passing_hold_s,
+            pmm_cfg,
+        )
+    })
 }
 
 /// The learned policy: observes the current target waypoint as its goal, and the waypoint after it
@@ -554,6 +493,7 @@ pub struct PolicyController {
     act: [f32; task::ACT_DIM],
     start_world: [f64; 3],
     passing: Option<PassingFrame>,
+    tracker: PassingTracker,
 }
 
 impl PolicyController {
@@ -585,6 +525,7 @@ impl PolicyController {
             act: [0.0; task::ACT_DIM],
             start_world: [0.0; 3],
             passing: None,
+            tracker: PassingTracker::default(),
         })
     }
 
@@ -603,7 +544,7 @@ impl PolicyController {
     /// returns the observation the policy sees there; [`Controller::control`] is this, the
     /// policy's mean action and [`PolicyController::set_applied_action`] with its sanitised action.
     /// `aerodash imitate` calls the parts itself, to apply another controller's command instead.
-    pub fn observe(&mut self, _t_s: f64, state: &State) -> &[f32] {
+    pub fn observe(&mut self, t_s: f64, state: &State) -> &[f32] {
         let p = state.pos_world;
         let g = self.goals[self.index];
         let rel = [p[0] - g[0], p[1] - g[1], p[2] - g[2]];
@@ -613,7 +554,10 @@ impl PolicyController {
         }
         let v = state.vel_world;
         let prev = if self.index == 0 { self.start_world } else { self.goals[self.index - 1] };
-        let moving = self.passing.as_ref().and_then(|f| f.moving_goal(p, v, prev, &self.goals[self.index..]));
+        let moving = match &self.passing {
+            Some(f) => self.tracker.moving_goal(f, t_s, self.index, p, v, prev, &self.goals[self.index..]),
+            None => None,
+        };
         let (goal_world, vel_world) = match moving {
             Some((g, vp)) => (g, [v[0] - vp[0], v[1] - vp[1], v[2] - vp[2]]),
             None => (self.goals[self.index], v),
@@ -662,6 +606,7 @@ impl Controller for PolicyController {
         self.goal_yaw_rad = task.goal.heading;
         self.index = 0;
         self.prev_action = [0.0; 4];
+        self.tracker.reset();
         Ok(())
     }
 
@@ -800,7 +745,7 @@ mod policy_controller_tests {
 
     fn frame(max_turn_rad: f64) -> PassingFrame {
         let cfg = crate::EvalConfig { passing_max_turn_rad: max_turn_rad, ..Default::default() };
-        PassingFrame::from_config(&cfg, &pmm::PmmConfig::default()).expect("on by default")
+        super::passing_frame(&cfg, &pmm::PmmConfig::default()).expect("on by default")
     }
 
     #[test]
@@ -827,7 +772,7 @@ mod policy_controller_tests {
         assert!(f.moving_goal([0.0; 3], [0.0; 3], [0.0; 3], &[[10.0, 0.0, 0.0]]).is_none());
         // Off when the scale is 0.
         let off = crate::EvalConfig { passing_speed_scale: 0.0, ..Default::default() };
-        assert!(PassingFrame::from_config(&off, &pmm::PmmConfig::default()).is_none());
+        assert!(super::passing_frame(&off, &pmm::PmmConfig::default()).is_none());
     }
 
     #[test]

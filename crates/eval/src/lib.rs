@@ -30,7 +30,10 @@ pub mod report;
 pub mod rest;
 pub mod tasks;
 
-pub use controller::{mpc_model_for, Controller, NmpcController, PassingFrame, PolicyController, ReplanningNmpc};
+pub use controller::{
+    mpc_model_for, passing_frame, Controller, NmpcController, PassingFrame, PassingTracker, PolicyController,
+    ReplanningNmpc,
+};
 pub use flight::{fly, pmm_time, Approach, FlightResult, FlightSetup, LogRow, WaypointPass};
 pub use perturb::{evaluate_perturbed, CommandDelay, Perturbation};
 pub use report::TrainingMetrics;
@@ -127,6 +130,12 @@ pub struct EvalConfig {
     /// See `passing_speed_scale`: the largest turn between the legs into and out of a waypoint
     /// [rad, in [0, π]].
     pub passing_max_turn_rad: f64,
+    /// Time constant of the filter on the passing frame from one control step to the next [s, ≥ 0;
+    /// 0 = none] (`task::PassingFrame::filter_s`).
+    pub passing_filter_s: f64,
+    /// The passing frame is held once the waypoint is less than this PMM time ahead [s, ≥ 0; 0 =
+    /// never] (`task::PassingFrame::hold_s`).
+    pub passing_hold_s: f64,
     /// Control period of the NMPC [s] (a whole number of simulator steps).
     pub control_period_s: f64,
     /// Success needs the final heading within this of the goal heading [rad].
@@ -153,6 +162,8 @@ impl Default for EvalConfig {
             waypoint_switch_radius_m: 1.0,
             passing_speed_scale: 0.9,
             passing_max_turn_rad: std::f64::consts::FRAC_PI_4,
+            passing_filter_s: 0.2,
+            passing_hold_s: 0.3,
             control_period_s: 0.01,
             approach_radii_m: vec![5.0, 2.0, 1.0],
             heading_tolerance_rad: 0.1,
@@ -191,6 +202,13 @@ impl EvalConfig {
                 field: "eval.passing_max_turn_rad",
                 reason: format!("must be in [0, π] rad, got {}", self.passing_max_turn_rad),
             });
+        }
+        for (field, v) in
+            [("eval.passing_filter_s", self.passing_filter_s), ("eval.passing_hold_s", self.passing_hold_s)]
+        {
+            if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
+                return Err(EvalError::Invalid { field, reason: format!("must be in [0, 10] s, got {v}") });
+            }
         }
         if let Some(r) = self.approach_radii_m.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
             return Err(EvalError::Invalid {

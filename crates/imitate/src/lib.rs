@@ -354,7 +354,7 @@ pub fn collect(
             )?;
             let learner =
                 PolicyController::new(policy.clone(), setup.action_map, setup.eval_cfg.waypoint_switch_radius_m)?
-                    .with_passing_frame(eval::PassingFrame::from_config(setup.eval_cfg, setup.pmm_cfg));
+                    .with_passing_frame(eval::passing_frame(setup.eval_cfg, setup.pmm_cfg));
             let mut c = DaggerController::new(expert, learner, beta, noise_std, rng.random());
             let fs = FlightSetup {
                 vehicle,

@@ -91,6 +91,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<plan::Trajectory>()?;
     m.add_class::<env::VecEnvCore>()?;
     m.add_class::<policy::Policy>()?;
+    m.add_class::<policy::PassingTracker>()?;
     m.add_class::<sim::Sim>()?;
     Ok(())
 }

@@ -89,8 +89,9 @@ impl Policy {
         rows_array(py, out, rows)
     }
 
-    /// The passing frame of `fly` and `eval` through waypoints (`eval::PassingFrame`, under the
-    /// config's `eval.passing_*` and `[pmm]`): for a vehicle at `pos_world` with `vel_world`
+    /// The passing frame of one control step (`eval::PassingFrame`, under the config's
+    /// `eval.passing_*` and `[pmm]`; without the filter and the hold of [`PassingTracker`], which
+    /// `fly` and `eval` use): for a vehicle at `pos_world` with `vel_world`
     /// [m, m/s; world], coming from `prev_world` (the start or the previous waypoint) and flying to
     /// `remaining[0]` with `remaining[1..]` after it, the goal to put in the observation and the
     /// frame's velocity `v_p` to subtract from the observed velocity, `(goal_world, v_p_world)`;
@@ -103,22 +104,79 @@ impl Policy {
         prev_world: [f64; 3],
         remaining: Vec<[f64; 3]>,
     ) -> PyResult<Option<([f64; 3], [f64; 3])>> {
-        for (name, v) in [("pos_world", &pos_world), ("vel_world", &vel_world), ("prev_world", &prev_world)] {
-            if let Some(k) = v.iter().position(|x| !x.is_finite()) {
-                return Err(error(format!("{name}[{k}]: must be finite, got {}", v[k])));
-            }
-        }
-        for (i, p) in remaining.iter().enumerate() {
-            if let Some(k) = p.iter().position(|x| !x.is_finite()) {
-                return Err(error(format!("remaining[{i}][{k}]: must be finite, got {}", p[k])));
-            }
-        }
+        check_points(&pos_world, &vel_world, &prev_world, &remaining)?;
         let cfg = &self.loaded.config;
-        Ok(eval::PassingFrame::from_config(&cfg.eval, &cfg.pmm)
+        Ok(eval::passing_frame(&cfg.eval, &cfg.pmm)
             .and_then(|f| f.moving_goal(pos_world, vel_world, prev_world, &remaining)))
+    }
+
+    /// The passing frame as `fly` and `eval` fly it from step to step (filtered and held,
+    /// `task::PassingTracker`), under this policy's config; one per flight.
+    fn passing_tracker(&self) -> PassingTracker {
+        let cfg = &self.loaded.config;
+        PassingTracker { frame: eval::passing_frame(&cfg.eval, &cfg.pmm), tracker: task::PassingTracker::default() }
     }
 
     fn __repr__(&self) -> String {
         format!("Policy({})", self.loaded.file.display())
     }
+}
+
+/// The passing frame of one flight ([`Policy::passing_tracker`]).
+#[pyclass(module = "aerodash._native")]
+pub struct PassingTracker {
+    frame: Option<task::PassingFrame>,
+    tracker: task::PassingTracker,
+}
+
+#[pymethods]
+impl PassingTracker {
+    /// Forgets the flight so far (a new flight).
+    fn reset(&mut self) {
+        self.tracker.reset();
+    }
+
+    /// At `t_s` [s] on the leg to waypoint number `index` (the current one, `remaining[0]`):
+    /// `(goal_world, v_p_world)` or `None`, as [`Policy::passing_goal`] with the filter and the
+    /// hold of `eval.passing_filter_s` and `eval.passing_hold_s`.
+    #[pyo3(signature = (t_s, index, pos_world, vel_world, prev_world, remaining))]
+    #[allow(clippy::too_many_arguments)]
+    fn moving_goal(
+        &mut self,
+        t_s: f64,
+        index: usize,
+        pos_world: [f64; 3],
+        vel_world: [f64; 3],
+        prev_world: [f64; 3],
+        remaining: Vec<[f64; 3]>,
+    ) -> PyResult<Option<([f64; 3], [f64; 3])>> {
+        if !t_s.is_finite() {
+            return Err(error(format!("t_s: must be finite, got {t_s}")));
+        }
+        check_points(&pos_world, &vel_world, &prev_world, &remaining)?;
+        Ok(match &self.frame {
+            Some(f) => self.tracker.moving_goal(f, t_s, index, pos_world, vel_world, prev_world, &remaining),
+            None => None,
+        })
+    }
+}
+
+/// Checks the passing frame's inputs finite, naming the first that is not.
+fn check_points(
+    pos_world: &[f64; 3],
+    vel_world: &[f64; 3],
+    prev_world: &[f64; 3],
+    remaining: &[[f64; 3]],
+) -> PyResult<()> {
+    for (name, v) in [("pos_world", pos_world), ("vel_world", vel_world), ("prev_world", prev_world)] {
+        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+            return Err(error(format!("{name}[{k}]: must be finite, got {}", v[k])));
+        }
+    }
+    for (i, p) in remaining.iter().enumerate() {
+        if let Some(k) = p.iter().position(|x| !x.is_finite()) {
+            return Err(error(format!("remaining[{i}][{k}]: must be finite, got {}", p[k])));
+        }
+    }
+    Ok(())
 }

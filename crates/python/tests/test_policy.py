@@ -106,3 +106,29 @@ def test_passing_goal_bad_inputs_raise_naming_the_field(root, args, field):
     policy = aerodash.Policy.load(root / "policies/s2s")
     with pytest.raises(aerodash.AerodashError, match=field.replace("[", r"\[").replace("]", r"\]")):
         policy.passing_goal(*args)
+
+
+def test_passing_tracker_filters_and_holds_the_frame_as_fly_does(root):
+    policy = aerodash.Policy.load(root / "policies/s2s")
+    line = [[10.0, 0.0, 0.0], [20.0, 0.0, 0.0]]
+    tracker = policy.passing_tracker()
+    # The first step of a leg: the frame itself.
+    goal, vp = tracker.moving_goal(0.0, 0, [0, 0, 0], [0, 0, 0], [0, 0, 0], line)
+    want_goal, want_vp = policy.passing_goal([0, 0, 0], [0, 0, 0], [0, 0, 0], line)
+    assert np.array_equal(goal, want_goal) and np.array_equal(vp, want_vp)
+    # A jump of the vehicle's velocity one step later: filtered (eval.passing_filter_s 0.2 s).
+    _, fresh = policy.passing_goal([0.1, 0, 0], [12, 0, 0], [0, 0, 0], line)
+    _, vp2 = tracker.moving_goal(0.01, 0, [0.1, 0, 0], [12, 0, 0], [0, 0, 0], line)
+    assert abs(vp2[0] - (vp[0] + 0.05 * (fresh[0] - vp[0]))) < 1e-9
+    # Without filter and hold it is the frame of each step.
+    plain = aerodash.Policy.load(
+        root / "policies/s2s", overrides={"eval.passing_filter_s": 0, "eval.passing_hold_s": 0}
+    ).passing_tracker()
+    got = plain.moving_goal(0.01, 0, [0.1, 0, 0], [12, 0, 0], [0, 0, 0], line)
+    assert np.array_equal(got[1], fresh)
+    # The last waypoint: a fixed goal.
+    assert tracker.moving_goal(0.02, 1, [9, 0, 0], [12, 0, 0], line[0], line[1:]) is None
+    with pytest.raises(aerodash.AerodashError, match="index"):
+        tracker.moving_goal(0.0, -1, [0, 0, 0], [0, 0, 0], [0, 0, 0], line)
+    with pytest.raises(aerodash.AerodashError, match="t_s"):
+        tracker.moving_goal(float("nan"), 0, [0, 0, 0], [0, 0, 0], [0, 0, 0], line)

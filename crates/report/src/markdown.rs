@@ -144,10 +144,15 @@ fn passing_note(eval_cfg: &eval::EvalConfig) -> String {
             "The policy is a hover policy. Through a waypoint at which the path turns by at most \
              `eval.passing_max_turn_rad` = {:.3} rad it flies in the passing frame (docs/TASK.md, \"Flying through \
              waypoints\"): its goal moves with the velocity at which the PMM plan from its state passes the waypoint \
-             (times `eval.passing_speed_scale` = {}), so it passes the waypoint at speed; at sharper turns it flies to \
-             the waypoint as a goal at rest and switches to the next within {} m (`eval.waypoint_switch_radius_m`), and \
-             the last leg is a single goal.",
-            eval_cfg.passing_max_turn_rad, eval_cfg.passing_speed_scale, eval_cfg.waypoint_switch_radius_m
+             (times `eval.passing_speed_scale` = {}), filtered over `eval.passing_filter_s` = {} s and held once the \
+             waypoint is less than `eval.passing_hold_s` = {} s ahead, so it passes the waypoint at speed; at sharper \
+             turns it flies to the waypoint as a goal at rest and switches to the next within {} m \
+             (`eval.waypoint_switch_radius_m`), and the last leg is a single goal.",
+            eval_cfg.passing_max_turn_rad,
+            eval_cfg.passing_speed_scale,
+            eval_cfg.passing_filter_s,
+            eval_cfg.passing_hold_s,
+            eval_cfg.waypoint_switch_radius_m
         )
     } else {
         format!(
@@ -635,6 +640,8 @@ mod tests {
         assert!(text.contains("passing frame"), "{text}");
         assert!(text.contains(&format!("`eval.passing_speed_scale` = {}", on.passing_speed_scale)), "{text}");
         assert!(text.contains(&format!("{:.3} rad", on.passing_max_turn_rad)), "{text}");
+        assert!(text.contains(&format!("`eval.passing_hold_s` = {} s", on.passing_hold_s)), "{text}");
+        assert!(text.contains(&format!("`eval.passing_filter_s` = {} s", on.passing_filter_s)), "{text}");
         let off = eval::EvalConfig { passing_speed_scale: 0.0, waypoint_switch_radius_m: 2.0, ..on };
         let text = passing_note(&off);
         assert!(text.contains("the passing frame is off") && text.contains("within 2 m"), "{text}");

@@ -233,7 +233,7 @@ pub fn controller_factory(
             let net = Arc::new(lp.bundle.policy.clone());
             let map = lp.bundle.spec.action_map;
             let radius = cfg.eval.waypoint_switch_radius_m;
-            let frame = eval::PassingFrame::from_config(&cfg.eval, &cfg.pmm);
+            let frame = eval::passing_frame(&cfg.eval, &cfg.pmm);
             eval::PolicyController::new(net.clone(), map, radius).map_err(SetupError::Eval)?;
             Ok((
                 cfg.task.substeps,

@@ -13,6 +13,9 @@
 //! longer, by its PMM time to the waypoint before the goal; truncated) and
 //! terminate when the vehicle leaves a box around the goal or its state stops being finite.
 //!
+//! [`PassingFrame`] and [`PassingTracker`] ([`passing`]) are how a hover policy flies through a
+//! waypoint at speed: the goal moved with the PMM plan's passing velocity (docs/TASK.md).
+//!
 //! [`PolicyBundle`] ([`bundle`]) is a trained network with what its inputs and outputs mean (the
 //! observation layout and frame, the action map, the control period, the vehicle): the policy
 //! file every other crate loads through one function.
@@ -26,6 +29,7 @@ pub mod bundle;
 pub mod curriculum;
 pub mod env;
 pub mod obs;
+pub mod passing;
 pub mod reward;
 
 pub use action::{ActionConfig, ActionMap};
@@ -33,6 +37,7 @@ pub use bundle::{BundleError, BundleSpec, PolicyBundle, BUNDLE_KEY};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use env::QuadEnv;
 pub use obs::{ObsFrame, ACT_DIM, OBS_DIM, OBS_LAYOUT};
+pub use passing::{PassingFrame, PassingTracker};
 pub use reward::{RewardConfig, RewardTerms, TERM_NAMES};
 
 use serde::{Deserialize, Serialize};

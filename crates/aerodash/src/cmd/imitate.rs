@@ -104,7 +104,7 @@ pub fn run(args: ImitateArgs, global: &Global) -> Result<()> {
         if ic.eval_flights > 0 {
             let p = Arc::new(policy.clone());
             let radius = cfg.eval.waypoint_switch_radius_m;
-            let frame = eval::PassingFrame::from_config(&cfg.eval, &cfg.pmm);
+            let frame = eval::passing_frame(&cfg.eval, &cfg.pmm);
             let make = move || -> Result<Box<dyn eval::Controller>, eval::EvalError> {
                 Ok(Box::new(
                     eval::PolicyController::new(p.clone(), action_map, radius)?.with_passing_frame(frame.clone()),

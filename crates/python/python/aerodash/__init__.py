@@ -25,6 +25,7 @@ __all__ = [
     "OBS_DIM",
     "OBS_LAYOUT",
     "AerodashError",
+    "PassingTracker",
     "Policy",
     "Sim",
     "Trajectory",
@@ -140,9 +141,10 @@ class Policy:
     def passing_goal(
         self, pos_world: ArrayLike, vel_world: ArrayLike, prev_world: ArrayLike, remaining: ArrayLike
     ) -> Optional[tuple[np.ndarray, np.ndarray]]:
-        """The passing frame ``fly`` and ``eval`` fly waypoints in (docs/TASK.md, "Flying through waypoints").
+        """The passing frame of one control step (docs/TASK.md, "Flying through waypoints").
 
-        For a vehicle at ``pos_world`` with ``vel_world`` [m, m/s; world, z up], coming from
+        Without the filter and the hold between steps that ``fly`` and ``eval`` apply: fly with
+        :meth:`passing_tracker`. For a vehicle at ``pos_world`` with ``vel_world`` [m, m/s; world, z up], coming from
         ``prev_world`` (the start or the previous waypoint) to the waypoint ``remaining[0]``, with
         ``remaining[1:]`` after it (the goal last): ``(goal_world, v_p_world)``, the goal to
         observe in place of the waypoint and the velocity to subtract from the observed one, or
@@ -150,19 +152,55 @@ class Policy:
         ``eval.passing_max_turn_rad``, or ``eval.passing_speed_scale = 0``). Call it at every
         control step, before building the world-frame observation.
         """
-        def points(name: str, value: ArrayLike, ndim: int) -> np.ndarray:
-            a = _array(name, value, np.float64, ndim)
-            if a.shape[-1] != 3:
-                raise AerodashError(f"{name}: expected 3 coordinates, got shape {a.shape}")
-            return a
-
-        vec = lambda name, v: tuple(float(x) for x in points(name, v, 1))
-        pts = points("remaining", remaining, 2)
-        out = self._native.passing_goal(
-            vec("pos_world", pos_world), vec("vel_world", vel_world), vec("prev_world", prev_world),
-            [tuple(float(x) for x in p) for p in pts],
-        )
+        out = self._native.passing_goal(*_frame_inputs(pos_world, vel_world, prev_world, remaining))
         return None if out is None else (np.array(out[0]), np.array(out[1]))
+
+    def passing_tracker(self) -> "PassingTracker":
+        """The passing frame as ``fly`` and ``eval`` fly it, step to step: one per flight."""
+        return PassingTracker(self._native.passing_tracker())
 
     def __repr__(self) -> str:
         return repr(self._native)
+
+
+def _frame_inputs(pos_world: ArrayLike, vel_world: ArrayLike, prev_world: ArrayLike, remaining: ArrayLike):
+    """The passing frame's arguments as the native module takes them, shapes checked."""
+    def points(name: str, value: ArrayLike, ndim: int) -> np.ndarray:
+        a = _array(name, value, np.float64, ndim)
+        if a.shape[-1] != 3:
+            raise AerodashError(f"{name}: expected 3 coordinates, got shape {a.shape}")
+        return a
+
+    vec = lambda name, v: tuple(float(x) for x in points(name, v, 1))
+    pts = points("remaining", remaining, 2)
+    return (vec("pos_world", pos_world), vec("vel_world", vel_world), vec("prev_world", prev_world),
+            [tuple(float(x) for x in p) for p in pts])
+
+
+class PassingTracker:
+    """The passing frame of one flight, filtered and held from step to step as ``fly`` flies it.
+
+    Made by :meth:`Policy.passing_tracker`; :meth:`reset` before the next flight.
+    """
+
+    def __init__(self, native):
+        self._native = native
+
+    def reset(self) -> None:
+        """Forgets the flight so far."""
+        self._native.reset()
+
+    def moving_goal(
+        self, t_s: float, index: int, pos_world: ArrayLike, vel_world: ArrayLike, prev_world: ArrayLike,
+        remaining: ArrayLike,
+    ) -> Optional[tuple[np.ndarray, np.ndarray]]:
+        """At ``t_s`` [s] on the leg to waypoint number ``index`` (``remaining[0]``, counted from
+        0 over the flight's waypoints): ``(goal_world, v_p_world)`` as :meth:`Policy.passing_goal`
+        gives it, filtered over ``eval.passing_filter_s`` and held once the waypoint is less than
+        ``eval.passing_hold_s`` ahead; ``None`` where the waypoint is flown as a fixed goal. Call it
+        at every control step, before building the world-frame observation.
+        """
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or index < 0:
+            raise AerodashError(f"index: must be a whole number ≥ 0, got {index!r}")
+        out = self._native.moving_goal(float(t_s), int(index), *_frame_inputs(pos_world, vel_world, prev_world, remaining))
+        return None if out is None else (np.array(out[0]), np.array(out[1]))
