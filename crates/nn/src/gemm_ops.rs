@@ -661,21 +661,29 @@ mod cpu_time_bench {
 
     use super::tests::Product;
 
-    /// GFLOP per CPU-second of `f` on (m, n, k), about `budget` CPU-seconds of repetitions.
+    /// GFLOP per CPU-second of `f` on (m, n, k), over at least `budget` CPU-seconds of
+    /// repetitions (the clock ticks every 10 ms, so the budget, not a repetition count, sets the
+    /// resolution: ±2 % at 0.6 s on any CPU).
     fn rate(f: Product, m: usize, n: usize, k: usize, acc: bool, budget: f64) -> f64 {
         let (a, b) = (data(m * k), data(k * n));
         let mut c = vec![0.0f32; m * n];
         let flop = (2 * m * n * k) as f64;
-        let reps = ((budget * 60e9 / flop) as usize).max(10);
-        for _ in 0..reps / 10 + 1 {
+        for _ in 0..10 {
             f(&mut c, &a, &b, m, n, k, acc);
         }
         let c0 = cpu_s();
-        for _ in 0..reps {
-            f(&mut c, &a, &b, m, n, k, acc);
+        let mut reps = 0usize;
+        loop {
+            for _ in 0..10 {
+                f(&mut c, &a, &b, m, n, k, acc);
+            }
+            reps += 10;
+            let dt = cpu_s() - c0;
+            if dt >= budget {
+                std::hint::black_box(&c);
+                return flop * reps as f64 / dt / 1e9;
+            }
         }
-        std::hint::black_box(&c);
-        flop * reps as f64 / (cpu_s() - c0) / 1e9
     }
 
     /// Register-only AVX-512 FMA loop (24 independent chains): the core's practical FMA peak, in
@@ -695,7 +703,7 @@ mod cpu_time_bench {
             _mm512_reduce_add_ps(acc.iter().fold(_mm512_setzero_ps(), |s, &x| _mm512_add_ps(s, x)))
         }
         crate::kernel::Avx512::detect_cpu()?;
-        let iters = 20_000_000;
+        let iters = 200_000_000;
         let c0 = cpu_s();
         // SAFETY: AVX-512F was detected just above.
         std::hint::black_box(unsafe { chains(iters) });
@@ -722,7 +730,7 @@ mod cpu_time_bench {
             out.iter().sum()
         }
         crate::kernel_avx2::Avx2::detect_cpu()?;
-        let iters = 40_000_000;
+        let iters = 400_000_000;
         let c0 = cpu_s();
         // SAFETY: AVX2 and FMA were detected just above.
         std::hint::black_box(unsafe { chains(iters) });

@@ -23,9 +23,13 @@
 //!   always when it is stored transposed (`a·bᵀ`, packed with gathers). With m > 2·MR the whole
 //!   KC-row block of B is packed (≤ 256 KiB) and C is swept row block by row block, so A's row
 //!   block stays in L1 across the 32-column panels; with few row blocks (or a very wide B) one
-//!   16 KiB panel at a time is packed and all row blocks run over it from L1. A is read in place
-//!   through its strides (row-major for `a·b`/`a·bᵀ`, transposed for `aᵀ·b`). Column edges use
-//!   masked loads/stores, row edges smaller tiles (1..=11 rows).
+//!   16 KiB panel at a time is packed and all row blocks run over it from L1. In the row-block
+//!   sweep a row-major A (`a·b`, `a·bᵀ`) is packed too, one MR×KC block at a time, column by
+//!   column, so every tile reads A as `aᵀ·b` reads it in place: MR broadcasts from one pointer
+//!   (read through twelve row pointers the tile loop spilled accumulators; packing took the
+//!   512×256×256 `a·b` from 55 % to the `aᵀ·b` path's share of the FMA peak on a Zen 5 EPYC).
+//!   Otherwise A is read in place through its strides. Column edges use masked loads/stores, row
+//!   edges smaller tiles (1..=11 rows).
 //!   Summation order: every output element is `c₀ + Σ_p a_ip·b_pj` with one fused multiply-add per
 //!   `p` in increasing `p` (k-blocking reloads the partial sums, so it does not change the order).
 //!   The result is therefore a pure function of the inputs, independent of m, of the row
@@ -59,8 +63,10 @@ mod x86 {
     const NV_MAX: usize = 2;
     /// Rows of B per packed panel (KC × NR × 4 B, stays in L1 while the row blocks run).
     pub(crate) const KC: usize = 128;
-    /// Floats of packing scratch (256 KiB): all panels of a KC-row block of B up to n = 2048.
+    /// Floats of B packing scratch (256 KiB): all panels of a KC-row block of B up to n = 2048.
     const PANEL_CAP: usize = 2048 * NR;
+    /// Floats of scratch per call: the B panels, then one packed MR×KC block of A.
+    const SCRATCH_CAP: usize = PANEL_CAP + MR * KC;
     /// Outputs at most this wide take the narrow paths.
     pub(crate) const NARROW: usize = 8;
 
@@ -170,9 +176,9 @@ mod x86 {
                 unsafe { dot_all(c.as_mut_ptr(), a.as_ptr(), bt, m, n, k, accumulate) }
             });
         } else {
-            with_scratch(PANEL_CAP, |panel| {
+            with_scratch(SCRATCH_CAP, |panel| {
                 // SAFETY: AVX-512F is present; A(i,p) = a[i·k + p] (m×k), B(p,j) = b[p·n + j] (k×n),
-                // c is m×n, all asserted above; panel holds PANEL_CAP ≥ KC·NR floats, 64-byte aligned.
+                // c is m×n, all asserted above; panel holds SCRATCH_CAP floats, 64-byte aligned.
                 unsafe {
                     blocked::<false>(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, BSrc::RowMajor, accumulate, panel)
                 }
@@ -204,9 +210,9 @@ mod x86 {
             // SAFETY: AVX-512F is present; a is k×m, b is k×n, c is m×n (asserted above).
             unsafe { at_b_narrow_all(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, accumulate) }
         } else {
-            with_scratch(PANEL_CAP, |panel| {
+            with_scratch(SCRATCH_CAP, |panel| {
                 // SAFETY: AVX-512F is present; A(i,p) = a[p·m + i] (a is k×m), B(p,j) = b[p·n + j],
-                // c is m×n, all asserted above; panel holds PANEL_CAP ≥ KC·NR floats, 64-byte aligned.
+                // c is m×n, all asserted above; panel holds SCRATCH_CAP floats, 64-byte aligned.
                 unsafe {
                     blocked::<true>(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, BSrc::RowMajor, accumulate, panel)
                 }
@@ -240,9 +246,9 @@ mod x86 {
             unsafe { dot_all(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, accumulate) }
         } else {
             assert!(k * (NR - 1) <= i32::MAX as usize / 4, "matmul_a_bt: k too large for 32-bit gather indices");
-            with_scratch(PANEL_CAP, |panel| {
+            with_scratch(SCRATCH_CAP, |panel| {
                 // SAFETY: AVX-512F is present; A(i,p) = a[i·k + p], B(p,j) = b[j·k + p] (b is n×k),
-                // c is m×n, all asserted above; panel holds PANEL_CAP ≥ KC·NR floats, 64-byte aligned.
+                // c is m×n, all asserted above; panel holds SCRATCH_CAP floats, 64-byte aligned.
                 unsafe {
                     blocked::<false>(
                         c.as_mut_ptr(),
@@ -313,7 +319,7 @@ mod x86 {
     ///
     /// # Safety
     /// AVX-512F present; c valid for m·n reads/writes; a valid for m·k reads; b valid for k·n reads
-    /// in the layout `bsrc`; `panel` valid for PANEL_CAP (≥ KC·NR) reads/writes and not aliasing the others;
+    /// in the layout `bsrc`; `panel` valid for SCRATCH_CAP reads/writes and not aliasing the others;
     /// m, n, k ≥ 1; for `Transposed`, (NR−1)·k fits an i32 index (×4 bytes).
     #[target_feature(enable = "avx512f")]
     #[allow(clippy::too_many_arguments)]
@@ -392,10 +398,45 @@ mod x86 {
                     // SAFETY: panel jp's slot ends at (jp + 1)·kc·NR ≤ PANEL_CAP.
                     pack_into(unsafe { panel.add(jp * kc * NR) }, jp);
                 }
+                // Row-major A is packed too, one row block at a time, column by column (A(i, p) at
+                // apack[p·MR + i]), and the tiles read it as the `aᵀ·b` path reads its A: twelve
+                // broadcasts from one pointer. Read in place through twelve row pointers, the
+                // compiler spills accumulators in the unrolled tile loop (a·b at 106 GFLOP per
+                // CPU-s against aᵀ·b's 200 on a Zen 5 EPYC, `gemm_rate`). Same FMAs in the same
+                // order, so the same bits.
+                // SAFETY: the A block follows the B panels inside the SCRATCH_CAP floats.
+                let apack = unsafe { panel.add(PANEL_CAP) };
                 for i0 in (0..m).step_by(MR) {
-                    for jp in 0..panels {
-                        // SAFETY: as for the packing above.
-                        run(i0, jp, unsafe { panel.add(jp * kc * NR) }, NR);
+                    if AT {
+                        for jp in 0..panels {
+                            // SAFETY: as for the packing above.
+                            run(i0, jp, unsafe { panel.add(jp * kc * NR) }, NR);
+                        }
+                    } else {
+                        let r = MR.min(m - i0);
+                        // SAFETY: rows i0..i0 + r < m and columns p0..p0 + kc ≤ k of A (m×k, row
+                        // stride lda = k) are inside a; apack holds MR·KC ≥ kc·MR floats.
+                        unsafe { pack_a(apack, a0.add(i0 * lda), lda, r, kc) };
+                        for jp in 0..panels {
+                            let (j0, w, masks) = geom(jp);
+                            // SAFETY: as `run`, with A(i, p) = apack[p·MR + i] for i < r, p < kc.
+                            unsafe {
+                                tile_dyn::<true>(
+                                    r,
+                                    w.div_ceil(16),
+                                    false,
+                                    kc,
+                                    apack,
+                                    MR,
+                                    panel.add(jp * kc * NR),
+                                    NR,
+                                    c.add(i0 * n + j0),
+                                    n,
+                                    masks,
+                                    load_c,
+                                )
+                            };
+                        }
                     }
                 }
             } else {
@@ -415,6 +456,21 @@ mod x86 {
                 }
             }
             p0 += KC;
+        }
+    }
+
+    /// Packs r ≤ MR rows of A (row stride `lda`, columns 0..kc) column by column: A(i, p) at
+    /// apack[p·MR + i].
+    ///
+    /// # Safety
+    /// `src` valid for reads of src[i·lda + p], i < r, p < kc; `apack` valid for kc·MR writes.
+    #[inline]
+    unsafe fn pack_a(apack: *mut f32, src: *const f32, lda: usize, r: usize, kc: usize) {
+        for i in 0..r {
+            for p in 0..kc {
+                // SAFETY: i < r, p < kc, by the contract.
+                unsafe { *apack.add(p * MR + i) = *src.add(i * lda + p) };
+            }
         }
     }
 
