@@ -414,8 +414,9 @@ mod x86 {
                         }
                     } else {
                         let r = MR.min(m - i0);
-                        // SAFETY: rows i0..i0 + r < m and columns p0..p0 + kc ≤ k of A (m×k, row
-                        // stride lda = k) are inside a; apack holds MR·KC ≥ kc·MR floats.
+                        // SAFETY: AVX-512F is present; rows i0..i0 + r < m and columns p0..p0 + kc
+                        // ≤ k of A (m×k, row stride lda = k) are inside a; apack holds MR·KC ≥
+                        // kc·MR floats.
                         unsafe { pack_a(apack, a0.add(i0 * lda), lda, r, kc) };
                         for jp in 0..panels {
                             let (j0, w, masks) = geom(jp);
@@ -460,17 +461,35 @@ mod x86 {
     }
 
     /// Packs r ≤ MR rows of A (row stride `lda`, columns 0..kc) column by column: A(i, p) at
-    /// apack[p·MR + i].
+    /// apack[p·MR + i]. Blocks of 16 columns are loaded row by row and transposed in registers
+    /// (as a plain loop the compiler turns this into scatters, a tenth of a PPO update on a Zen 5
+    /// EPYC).
     ///
     /// # Safety
-    /// `src` valid for reads of src[i·lda + p], i < r, p < kc; `apack` valid for kc·MR writes.
-    #[inline]
+    /// AVX-512F; `src` valid for reads of src[i·lda + p], i < r, p < kc; `apack` valid for kc·MR
+    /// writes.
+    #[target_feature(enable = "avx512f")]
     unsafe fn pack_a(apack: *mut f32, src: *const f32, lda: usize, r: usize, kc: usize) {
-        for i in 0..r {
-            for p in 0..kc {
-                // SAFETY: i < r, p < kc, by the contract.
-                unsafe { *apack.add(p * MR + i) = *src.add(i * lda + p) };
+        const _: () = assert!(MR <= 16, "a packed A column is one zmm vector");
+        let col_mask = lane_mask(MR);
+        let mut p = 0;
+        while p < kc {
+            let pw = 16.min(kc - p);
+            let pmask = lane_mask(pw);
+            let mut rows: [__m512; 16] = std::array::from_fn(|i| {
+                if i < r {
+                    // SAFETY: row i < r, columns p..p + pw < kc.
+                    unsafe { _mm512_maskz_loadu_ps(pmask, src.add(i * lda + p)) }
+                } else {
+                    _mm512_setzero_ps()
+                }
+            });
+            transpose16(&mut rows);
+            for (q, col) in rows.iter().enumerate().take(pw) {
+                // SAFETY: column p + q < kc; its MR floats at apack[(p + q)·MR..].
+                unsafe { _mm512_mask_storeu_ps(apack.add((p + q) * MR), col_mask, *col) };
             }
+            p += 16;
         }
     }
 
@@ -499,34 +518,87 @@ mod x86 {
     }
 
     /// Packs B(p, j) = src[j·ldb + p] (bᵀ storage, j < w ≤ 32, p < kc) into the panel (row
-    /// stride NR), zero-padding columns ≥ w. One 16-lane gather per panel half-row.
+    /// stride NR), zero-padding columns ≥ w: per 16 columns, blocks of 16 rows of bᵀ are loaded
+    /// (16 contiguous p each) and transposed in registers. (A 16-lane gather per panel half-row,
+    /// as before, made this packing a tenth of a PPO update on a Zen 5 EPYC; `perf` of `bench
+    /// train`.)
     ///
     /// # Safety
     /// AVX-512F; `src` valid for reads of src[j·ldb + p], j < w, p < kc (masks[v] = lane mask
-    /// of w − 16·v); (NR−1)·ldb·4 fits an i32; `panel` valid for kc·NR writes.
+    /// of w − 16·v); `panel` valid for kc·NR writes.
     #[target_feature(enable = "avx512f")]
     unsafe fn pack_cols(panel: *mut f32, src: *const f32, ldb: usize, kc: usize, masks: [u16; NV_MAX]) {
-        let idx = _mm512_mullo_epi32(
-            _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
-            _mm512_set1_epi32(ldb as i32),
-        );
-        let zero = _mm512_setzero_ps();
-        // Column 16·v of the block; only formed where that column exists (mask ≠ 0).
-        // SAFETY: 16·v < w for those, so the pointer is inside b.
-        let srcs: [*const f32; NV_MAX] =
-            std::array::from_fn(|v| if masks[v] != 0 { unsafe { src.add(16 * v * ldb) } } else { src });
-        for p in 0..kc {
-            for v in 0..NV_MAX {
-                // SAFETY: gathered lanes j < w read src[j·ldb + p] (in bounds by the contract);
-                // masked lanes are not read; panel row p has NR floats.
-                unsafe {
-                    _mm512_storeu_ps(
-                        panel.add(p * NR + 16 * v),
-                        _mm512_mask_i32gather_ps::<4>(zero, masks[v], idx, srcs[v].add(p)),
-                    );
+        for (v, &mask) in masks.iter().enumerate() {
+            let mut p = 0;
+            while p < kc {
+                let pw = 16.min(kc - p);
+                let pmask = lane_mask(pw);
+                let mut rows: [__m512; 16] = std::array::from_fn(|l| {
+                    if mask & (1 << l) != 0 {
+                        // SAFETY: column j = 16·v + l < w (its mask bit), p + q < kc for the
+                        // loaded lanes q < pw.
+                        unsafe { _mm512_maskz_loadu_ps(pmask, src.add((16 * v + l) * ldb + p)) }
+                    } else {
+                        _mm512_setzero_ps()
+                    }
+                });
+                transpose16(&mut rows);
+                for (q, row) in rows.iter().enumerate().take(pw) {
+                    // SAFETY: panel row p + q < kc has NR floats; lanes 16·v..16·v + 16 of it.
+                    unsafe { _mm512_storeu_ps(panel.add((p + q) * NR + 16 * v), *row) };
                 }
+                p += 16;
             }
         }
+    }
+
+    /// In-register 16×16 transpose: afterwards lane l of `r[q]` is what lane q of `r[l]` was.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn transpose16(r: &mut [__m512; 16]) {
+        // Pairs of rows interleaved within 128-bit lanes, then pairs of pairs (as f64), then
+        // 128-bit blocks exchanged twice.
+        let t: [__m512; 16] = std::array::from_fn(|i| {
+            let (x, y) = (r[i & !1], r[i | 1]);
+            if i % 2 == 0 {
+                _mm512_unpacklo_ps(x, y)
+            } else {
+                _mm512_unpackhi_ps(x, y)
+            }
+        });
+        let u: [__m512; 16] = std::array::from_fn(|i| {
+            // Rows 4g..4g + 4: u[4g] column 0 mod 4, u[4g + 1] column 1, u[4g + 2] column 2, ...
+            let g = i / 4;
+            let (x, y) = match i % 4 {
+                0 | 1 => (t[4 * g], t[4 * g + 2]),
+                _ => (t[4 * g + 1], t[4 * g + 3]),
+            };
+            let (x, y) = (_mm512_castps_pd(x), _mm512_castps_pd(y));
+            _mm512_castpd_ps(if i % 2 == 0 { _mm512_unpacklo_pd(x, y) } else { _mm512_unpackhi_pd(x, y) })
+        });
+        // u[4g + c], 128-bit block b: rows 4g..4g + 4 of column 4b + c.
+        let w: [__m512; 16] = std::array::from_fn(|i| {
+            // i = 8h + 4s + c: rows of groups 2h and 2h + 1, columns c + 4s (+ 8).
+            let (h, s, c) = (i / 8, (i / 4) % 2, i % 4);
+            let (x, y) = (u[8 * h + c], u[8 * h + 4 + c]);
+            if s == 0 {
+                _mm512_shuffle_f32x4::<0x88>(x, y)
+            } else {
+                _mm512_shuffle_f32x4::<0xdd>(x, y)
+            }
+        });
+        // w[8h + 4s + c], blocks: (rows 8h..8h+4, column 4s + c), (8h..8h+4, 4s + c + 8),
+        // (8h+4..8h+8, 4s + c), (8h+4..8h+8, 4s + c + 8).
+        *r = std::array::from_fn(|q| {
+            // Column q = 8e + 4s + c: blocks e of w[4s + c] and of w[8 + 4s + c].
+            let (e, sc) = (q / 8, q % 8);
+            let (x, y) = (w[sc], w[8 + sc]);
+            if e == 0 {
+                _mm512_shuffle_f32x4::<0x88>(x, y)
+            } else {
+                _mm512_shuffle_f32x4::<0xdd>(x, y)
+            }
+        });
     }
 
     /// Dispatches one tile of `r` (1..=MR) rows and `nv` (1..=NV_MAX) vectors of columns to its
