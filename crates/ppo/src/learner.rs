@@ -1,8 +1,11 @@
 //! Actor + critic + Adam state and the PPO gradient computation.
 //!
-//! Parallelism and determinism: a minibatch is cut into chunks of [`CHUNK_ROWS`] rows; chunk `c`
-//! belongs to slot `c mod SLOTS`. Each slot runs its chunks in order, accumulating gradients in its
-//! own buffers (gemm with accumulate), and slots are reduced in index order at the end. The slot
+//! Parallelism and determinism: a minibatch is cut into [`SLOTS`] equal ranges of rows (slot `s`
+//! takes rows `s·m/SLOTS .. (s+1)·m/SLOTS`), each cut into equal chunks of at most [`CHUNK_ROWS`]
+//! rows. Each slot runs its chunks in order, accumulating gradients in its own buffers (gemm with
+//! accumulate), and slots are reduced in index order at the end. Equal ranges keep two threads
+//! equally busy at the default minibatch of 5 000 rows (dealt out as 512-row chunks, one thread
+//! had 6 of the 10; `bench train`, docs/BENCHMARKS.md). The slot
 //! count is a constant, not the thread count, so gradients are bit-identical for any number of
 //! rayon threads (tested). The rollout forward pass is split the same way into fixed chunks of
 //! [`FORWARD_CHUNK_ROWS`]. Measured on the 2-core machine (NOTES.md, and docs/PPO.md): 512-row
@@ -203,7 +206,6 @@ impl Learner {
         let (od, ad) = (self.obs_dim(), self.act_dim());
         let rows = mb.returns.len();
         let inv_m = 1.0 / rows.max(1) as f32;
-        let chunks = rows.div_ceil(CHUNK_ROWS);
         let (actor, critic) = (&self.actor, &self.critic);
         let log_std = &self.log_std;
         let inv_std: Vec<f32> = log_std.iter().map(|l| (-l).exp()).collect();
@@ -212,10 +214,11 @@ impl Learner {
             slot.used = false;
             slot.sums = Sums::default();
             slot.g_log_std.iter_mut().for_each(|g| *g = 0.0);
-            let mut c = s;
-            while c < chunks {
-                let r0 = c * CHUNK_ROWS;
-                let n = CHUNK_ROWS.min(rows - r0);
+            let (lo, hi) = (s * rows / SLOTS, (s + 1) * rows / SLOTS);
+            let chunks = (hi - lo).div_ceil(CHUNK_ROWS);
+            for c in 0..chunks {
+                let r0 = lo + c * (hi - lo) / chunks;
+                let n = lo + (c + 1) * (hi - lo) / chunks - r0;
                 let x = &mb.obs[r0 * od..(r0 + n) * od];
                 let mu = actor.forward(x, n, &mut slot.aw);
                 let v = critic.forward(x, n, &mut slot.cw);
@@ -249,7 +252,6 @@ impl Learner {
                 actor.backward(x, n, &mut slot.aw, &slot.d_mu[..n * ad], &mut slot.g_actor, acc);
                 critic.backward(x, n, &mut slot.cw, &slot.d_v[..n], &mut slot.g_critic, acc);
                 slot.used = true;
-                c += SLOTS;
             }
         });
         // Reduce in slot order (fixed), whatever thread ran each slot.
