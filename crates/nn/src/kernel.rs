@@ -485,9 +485,13 @@ mod x86 {
                 }
             });
             transpose16(&mut rows);
-            for (q, col) in rows.iter().enumerate().take(pw) {
-                // SAFETY: column p + q < kc; its MR floats at apack[(p + q)·MR..].
-                unsafe { _mm512_mask_storeu_ps(apack.add((p + q) * MR), col_mask, *col) };
+            // All 16 indices with the bound inside, so the loop unrolls and `rows` stays in
+            // registers (`take(pw)` indexed the array on the stack).
+            for (q, col) in rows.iter().enumerate() {
+                if q < pw {
+                    // SAFETY: column p + q < kc; its MR floats at apack[(p + q)·MR..].
+                    unsafe { _mm512_mask_storeu_ps(apack.add((p + q) * MR), col_mask, *col) };
+                }
             }
             p += 16;
         }
@@ -543,9 +547,11 @@ mod x86 {
                     }
                 });
                 transpose16(&mut rows);
-                for (q, row) in rows.iter().enumerate().take(pw) {
-                    // SAFETY: panel row p + q < kc has NR floats; lanes 16·v..16·v + 16 of it.
-                    unsafe { _mm512_storeu_ps(panel.add((p + q) * NR + 16 * v), *row) };
+                for (q, row) in rows.iter().enumerate() {
+                    if q < pw {
+                        // SAFETY: panel row p + q < kc has NR floats; lanes 16·v..16·v + 16 of it.
+                        unsafe { _mm512_storeu_ps(panel.add((p + q) * NR + 16 * v), *row) };
+                    }
                 }
                 p += 16;
             }
