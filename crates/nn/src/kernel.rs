@@ -18,8 +18,9 @@
 //! - Main path (n > [`NARROW`]): register-blocked micro-tiles of [`MR`]×[`NR`] = 12 rows × 32
 //!   columns held in 24 zmm accumulators; per step `p` two vectors of B are loaded and each of the
 //!   12 A elements is broadcast and FMA-ed into its row (12×32, 6×64, 8×48, 14×32 measured alike
-//!   in L1; 12×32 kept). B is packed into an aligned, contiguous per-thread buffer, in [`KC`] = 128
-//!   row blocks (KC = 256 measured slower), whenever several row blocks reuse it (m > MR) and
+//!   in L1 on a Sapphire Rapids; 6×64 0.96× on a Zen 5 EPYC; 12×32 kept). B is packed into an
+//!   aligned, contiguous per-thread buffer, in [`KC`] = 256 row blocks (1.04× the PPO update of
+//!   KC = 128 on the Zen 5, per CPU-second; KC = 256 measured slower on the Sapphire Rapids), whenever several row blocks reuse it (m > MR) and
 //!   always when it is stored transposed (`a·bᵀ`, packed with gathers). With m > 2·MR the whole
 //!   KC-row block of B is packed (≤ 256 KiB) and C is swept row block by row block, so A's row
 //!   block stays in L1 across the 32-column panels; with few row blocks (or a very wide B) one
@@ -62,7 +63,7 @@ mod x86 {
     /// zmm vectors per tile row.
     const NV_MAX: usize = 2;
     /// Rows of B per packed panel (KC × NR × 4 B, stays in L1 while the row blocks run).
-    pub(crate) const KC: usize = 128;
+    pub(crate) const KC: usize = 256;
     /// Floats of B packing scratch (256 KiB): all panels of a KC-row block of B up to n = 2048.
     const PANEL_CAP: usize = 2048 * NR;
     /// Floats of scratch per call: the B panels, then one packed MR×KC block of A.
