@@ -482,7 +482,7 @@ mod tests {
     fn real_shapes_match_reference() {
         // (op, m, n, k): the MLP's forward (a·b), weight-gradient (aᵀ·b, k = chunk rows) and
         // input-gradient (a·bᵀ) products for 23→256→256→{4,1}, with 512/256/244-row chunks, and k
-        // across the KC = 128 block edges.
+        // across the KC = 256 block edges.
         let shapes = [
             (0, 512, 256, 23),
             (0, 512, 256, 256),

@@ -20,11 +20,12 @@
 //!   12 A elements is broadcast and FMA-ed into its row (12×32, 6×64, 8×48, 14×32 measured alike
 //!   in L1 on a Sapphire Rapids; 6×64 0.96× on a Zen 5 EPYC; 12×32 kept). B is packed into an
 //!   aligned, contiguous per-thread buffer, in [`KC`] = 256 row blocks (1.04× the PPO update of
-//!   KC = 128 on the Zen 5, per CPU-second; KC = 256 measured slower on the Sapphire Rapids), whenever several row blocks reuse it (m > MR) and
-//!   always when it is stored transposed (`a·bᵀ`, packed with gathers). With m > 2·MR the whole
+//!   KC = 128 on the Zen 5, per CPU-second; KC = 256 measured slower on the Sapphire Rapids),
+//!   whenever several row blocks reuse it (m > MR) and always when it is stored transposed
+//!   (`a·bᵀ`, packed by in-register 16×16 transposes). With m > 2·MR the whole
 //!   KC-row block of B is packed (≤ 256 KiB) and C is swept row block by row block, so A's row
 //!   block stays in L1 across the 32-column panels; with few row blocks (or a very wide B) one
-//!   16 KiB panel at a time is packed and all row blocks run over it from L1. In the row-block
+//!   32 KiB panel at a time is packed and all row blocks run over it from L1. In the row-block
 //!   sweep a row-major A (`a·b`, `a·bᵀ`) is packed too, one MR×KC block at a time, column by
 //!   column, so every tile reads A as `aᵀ·b` reads it in place: MR broadcasts from one pointer
 //!   (read through twelve row pointers the tile loop spilled accumulators; packing took the
@@ -246,7 +247,6 @@ mod x86 {
             // wants), c is m×n, all asserted above.
             unsafe { dot_all(c.as_mut_ptr(), a.as_ptr(), b.as_ptr(), m, n, k, accumulate) }
         } else {
-            assert!(k * (NR - 1) <= i32::MAX as usize / 4, "matmul_a_bt: k too large for 32-bit gather indices");
             with_scratch(SCRATCH_CAP, |panel| {
                 // SAFETY: AVX-512F is present; A(i,p) = a[i·k + p], B(p,j) = b[j·k + p] (b is n×k),
                 // c is m×n, all asserted above; panel holds SCRATCH_CAP floats, 64-byte aligned.
@@ -321,7 +321,7 @@ mod x86 {
     /// # Safety
     /// AVX-512F present; c valid for m·n reads/writes; a valid for m·k reads; b valid for k·n reads
     /// in the layout `bsrc`; `panel` valid for SCRATCH_CAP reads/writes and not aliasing the others;
-    /// m, n, k ≥ 1; for `Transposed`, (NR−1)·k fits an i32 index (×4 bytes).
+    /// m, n, k ≥ 1.
     #[target_feature(enable = "avx512f")]
     #[allow(clippy::too_many_arguments)]
     unsafe fn blocked<const AT: bool>(
