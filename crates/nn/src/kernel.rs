@@ -23,7 +23,7 @@
 //!   KC = 128 on the Zen 5, per CPU-second; KC = 256 measured slower on the Sapphire Rapids),
 //!   whenever several row blocks reuse it (m > MR) and always when it is stored transposed
 //!   (`a·bᵀ`, packed by in-register 16×16 transposes). With m > 2·MR the whole
-//!   KC-row block of B is packed (≤ 256 KiB) and C is swept row block by row block, so A's row
+//!   KC-row block of B is packed (≤ 512 KiB) and C is swept row block by row block, so A's row
 //!   block stays in L1 across the 32-column panels; with few row blocks (or a very wide B) one
 //!   32 KiB panel at a time is packed and all row blocks run over it from L1. In the row-block
 //!   sweep a row-major A (`a·b`, `a·bᵀ`) is packed too, one MR×KC block at a time, column by
@@ -65,8 +65,8 @@ mod x86 {
     const NV_MAX: usize = 2;
     /// Rows of B per packed panel (KC × NR × 4 B, stays in L1 while the row blocks run).
     pub(crate) const KC: usize = 256;
-    /// Floats of B packing scratch (256 KiB): all panels of a KC-row block of B up to n = 2048.
-    const PANEL_CAP: usize = 2048 * NR;
+    /// Floats of B packing scratch (512 KiB): all panels of a KC-row block of B up to n = 512.
+    const PANEL_CAP: usize = 4096 * NR;
     /// Floats of scratch per call: the B panels, then one packed MR×KC block of A.
     const SCRATCH_CAP: usize = PANEL_CAP + MR * KC;
     /// Outputs at most this wide take the narrow paths.
