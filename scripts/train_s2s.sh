@@ -3,7 +3,8 @@
 # 112 M-step snapshot, RUN_DIR/snapshots/policy_000112000000.safetensors, chosen on 1000 eval tasks
 # of seed 2 and confirmed on seeds 1 and 3, policies/s2s/stage1/README.md) and then of policies/s2s
 # (the steps after leg 3 below: DAgger from the re-planning NMPC, then PPO again in RUN_DIR-imitated,
-# then PPO with gae_lambda 0.99 in RUN_DIR-l99; policies/s2s/README.md).
+# then PPO with gae_lambda 0.99 in RUN_DIR-l99, then PPO with near-vertical starts in RUN_DIR-vertical;
+# policies/s2s/README.md).
 #   scripts/train_s2s.sh [RUN_DIR]        (default runs/s2s; AERODASH=path/to/aerodash to choose the binary)
 # About 2 h 05 min on a 2-core AMD EPYC VM: an estimate, 120 M steps at the 16.0-16.3 k steps/s
 # measured there on two threads (legs 2 and 3 took 1 284 s and 1 305 s); a 2-core Intel VM with
@@ -61,3 +62,12 @@ cp "$run-imitated/snapshots/policy_000144000000.safetensors" "$init/policy.safet
   --set ppo.log_std_min=-3.5 --set ppo.log_std_max=-2.8 --set ppo.snapshot_every_iters=40 \
   --set task.start.moving_share=0.5 --set task.start.speed_max_mps=3.0 \
   train --resume "$run-imitated" --out "$run-l99" --init-actor "$init/policy.safetensors"
+
+# Stage 5: a copy of stage 4's run continues with 30 % of the starts mostly vertical from the goal
+# (task.start.vertical_share 0.3, docs/TASK.md "Near-vertical starts"), learning rate 3e-5 -> 2e-5
+# over a schedule to 181 M, stopped at 175 M; the shipped weights are its 175 M network (chosen on
+# 1000 tasks of seed 3, policies/s2s/README.md). The shipped stage 5 started from stage 4's 161 M
+# checkpoint.
+"$bin" --set task.start.vertical_share=0.3 --set ppo.total_env_steps=181000000 --set ppo.lr_start=3e-5 \
+  --set ppo.lr_end=2e-5 --set ppo.snapshot_every_iters=40 \
+  train --resume "$run-l99" --out "$run-vertical" --until-steps 175000000

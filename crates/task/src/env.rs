@@ -282,6 +282,12 @@ impl Slot {
                 p[k] += self.rng.random_range(-r..=r);
             }
         }
+        let vs = cfg.start.vertical_share;
+        if vs > 0.0 && r > 0.0 && self.rng.random_range(0.0..1.0) < vs {
+            for k in 0..2 {
+                p[k] = cfg.goal_world[k] + (p[k] - cfg.goal_world[k]) / 3.0;
+            }
+        }
         let h = cfg.start.heading_range_rad;
         let yaw = if h > 0.0 { self.rng.random_range(-h..=h) } else { 0.0 };
         let v = crate::draw_start_velocity(&mut self.rng, cfg.start.moving_share, cfg.start.speed_max_mps);
@@ -931,6 +937,28 @@ mod tests {
                 assert!((oa.reward[i] - ob.reward[i]).abs() < 1e-3 * (1.0 + oa.reward[i].abs()), "step {k}");
             }
         }
+    }
+
+    #[test]
+    fn vertical_starts_keep_a_third_of_the_horizontal_offset() {
+        let mut cfg = TaskConfig { seed: 3, ..Default::default() };
+        let sim_cfg = sim::SimConfig::default();
+        let lim = &pmm::PmmConfig::default();
+        let mut obs = vec![0f32; 256 * OBS_DIM];
+        let mut plain = QuadEnv::new(256, &cfg, &sim_cfg, lim).unwrap();
+        plain.reset_all(&mut obs);
+        cfg.start.vertical_share = 1.0;
+        let mut vertical = QuadEnv::new(256, &cfg, &sim_cfg, lim).unwrap();
+        vertical.reset_all(&mut obs);
+        // The same draws, the horizontal part divided by 3 (goal at the origin), height unchanged.
+        for (a, b) in plain.slots.iter().zip(&vertical.slots) {
+            for k in 0..2 {
+                assert!((b.start_pos_world[k] - a.start_pos_world[k] / 3.0).abs() < 1e-12);
+            }
+            assert_eq!(a.start_pos_world[2], b.start_pos_world[2]);
+        }
+        cfg.start.vertical_share = 1.5;
+        assert!(QuadEnv::new(1, &cfg, &sim_cfg, lim).is_err(), "a share above 1 must be refused");
     }
 
     #[test]

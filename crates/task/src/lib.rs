@@ -86,6 +86,11 @@ pub struct StartConfig {
     /// where most of the training samples are, is always at that heading, and the world-frame
     /// policies fly worst from headings far from it (docs/TASK.md, "Goal heading").
     pub goal_heading_range_rad: f64,
+    /// Share of episodes whose start is mostly vertical from the goal [0, 1]: the horizontal
+    /// offset from the goal shrunk to a third (0: none, the paper). Not in the paper. Reason:
+    /// mostly vertical flights were the shipped network's weak spot (docs/TASK.md, "Near-vertical
+    /// starts").
+    pub vertical_share: f64,
 }
 
 impl Default for StartConfig {
@@ -96,6 +101,7 @@ impl Default for StartConfig {
             speed_max_mps: 0.0,
             tilt_range_rad: 0.0,
             goal_heading_range_rad: 0.0,
+            vertical_share: 0.0,
         }
     }
 }
@@ -224,6 +230,12 @@ impl TaskConfig {
             return Err(Invalid {
                 field: "task.start.moving_share",
                 reason: format!("must be in [0, 1], got {}", s.moving_share),
+            });
+        }
+        if !(0.0..=1.0).contains(&s.vertical_share) {
+            return Err(Invalid {
+                field: "task.start.vertical_share",
+                reason: format!("must be in [0, 1], got {}", s.vertical_share),
             });
         }
         let w = &self.waypoints;
