@@ -319,7 +319,7 @@ fn a_shipped_policy_resumes_only_into_a_copy() {
 /// configuration tree.
 #[test]
 fn the_committed_checkpoints_load_and_their_configs_parse() {
-    for (name, steps) in [("s2s", 161_000_000u64), ("s2s/stage1", 120_000_000), ("s2s-nocurr", 80_000_000)] {
+    for (name, steps) in [("s2s", 175_000_000u64), ("s2s/stage1", 120_000_000), ("s2s-nocurr", 80_000_000)] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../policies").join(name);
         let ck = ppo::Checkpoint::load(&path.join("checkpoint.safetensors")).unwrap();
         assert_eq!(ck.env_steps, steps, "{name}");
