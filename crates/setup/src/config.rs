@@ -180,10 +180,12 @@ mod tests {
         assert_eq!(paper.task.reward.k_acc, -0.15);
         assert_eq!(Config::default().task.reward.k_acc, -0.15);
         let shipped = Config::load(Some(&root.join("policies/s2s/config.resolved.toml")), &[]).unwrap();
-        // Its last stage trained with half the starts moving (policies/s2s/README.md, stage 4).
+        // Its last stages trained with half the starts moving (policies/s2s/README.md, stage 4) and
+        // 30 % of them near-vertical (stage 5).
         let mut task = default.task.clone();
         task.start.moving_share = 0.5;
         task.start.speed_max_mps = 3.0;
+        task.start.vertical_share = 0.3;
         assert_eq!(shipped.task, task);
         // The shipped policy flies the vehicle it was trained on (docs/SIM.md), the rest is the default's.
         assert_eq!(shipped.sim, sim::SimConfig { vehicle: "a300-km-as-kappa".into(), ..default.sim });
